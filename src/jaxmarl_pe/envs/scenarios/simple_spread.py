@@ -1,0 +1,75 @@
+"""`simple_spread` (cooperative navigation): N agents cover N landmarks without colliding.
+
+openai `scenarios/simple_spread.py` (paper) and mpe2 `simple_spread` 1.1.1.
+Observation (4 + 2N + 4(N-1)): [vel(2), pos(2), rel(landmarks)(2N), rel(others)(2(N-1)),
+others' c (2(N-1), always zero: agents are silent)].
+With g = -sum_l min_a d(a, l) and coll(i, a) = d(i, a) < 0.3 (strict):
+* paper: r_i = g - sum_a coll(i, a) (the sum includes a = i, a constant -1, as openai does),
+  then every agent gets the collaborative sum over agents.
+* mpe2: r_i = (1 - local_ratio) g + local_ratio * (-#{a != i : coll(i, a)}).
+Metrics: `min_dist` [N] each landmark's nearest-agent distance; `occupied` [] landmarks with
+a nearest agent within 0.1; `collisions` [N] other agents each agent collides with (self excluded,
+unlike openai's benchmark_data, so that the paper's per-episode counts can be formed).
+"""
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxmarl_pe.envs.base import Group, MPEEnv, State, others_index, uniform
+
+
+class SimpleSpread(MPEEnv):
+    name = "simple_spread"
+
+    def __init__(self, variant: str = "paper", N: int = 3, local_ratio: float = 0.5,
+                 continuous_actions: bool = False):
+        if not isinstance(N, int) or N < 1:
+            raise ValueError(f"simple_spread: N={N!r} must be an integer >= 1")
+        if not 0.0 <= local_ratio <= 1.0:
+            raise ValueError(f"simple_spread: local_ratio={local_ratio!r} must lie in [0, 1]")
+        self.n = N
+        self.local_ratio = float(local_ratio)
+        self.others = others_index(N)
+        group = Group("agent", "good", tuple(f"agent_{i}" for i in range(N)), 0,
+                      obs_dim=4 + 2 * N + 4 * (N - 1), move=True, msg=0)
+        self._build(variant, [group], num_landmarks=N, dim_c=2, size=[0.15] * N + [0.05] * N,
+                    movable=[True] * N + [False] * N, collide=[True] * N + [False] * N,
+                    max_speed=[None] * (2 * N), accel=[5.0] * N, continuous_actions=continuous_actions)
+
+    def reset_state(self, key) -> State:
+        p_pos = uniform(key, (2 * self.n, 2), -1.0, 1.0)
+        return State(p_pos=p_pos, p_vel=jnp.zeros_like(p_pos), c=jnp.zeros((self.n, 2), p_pos.dtype),
+                     step=jnp.zeros((), jnp.int32))
+
+    def observations(self, state: State) -> tuple:
+        n = self.n
+        pos, vel = state.p_pos[:n], state.p_vel[:n]
+        rel_lm = state.p_pos[None, n:] - pos[:, None]  # [N, N, 2]
+        rel_other = pos[self.others] - pos[:, None]  # [N, N-1, 2]
+        comm = state.c[self.others]  # [N, N-1, 2]
+        return (jnp.concatenate([vel, pos, rel_lm.reshape(n, -1), rel_other.reshape(n, -1),
+                                 comm.reshape(n, -1)], axis=-1),)
+
+    def _distances(self, state: State):
+        n = self.n
+        pos = state.p_pos[:n]
+        lm_dist = jnp.sqrt(jnp.sum(jnp.square(pos[:, None] - state.p_pos[None, n:]), -1))  # [agent, landmark]
+        agent_dist = jnp.sqrt(jnp.sum(jnp.square(pos[:, None] - pos[None]), -1))  # [N, N]
+        coll = agent_dist < 0.3  # sizes 0.15 + 0.15; the diagonal is always True
+        return lm_dist.min(axis=0), coll
+
+    def rewards(self, state: State) -> jax.Array:
+        min_dist, coll = self._distances(state)
+        g = -jnp.sum(min_dist)
+        if self.variant == "paper":
+            r = g - jnp.sum(coll, axis=1)
+            return jnp.full((self.n,), jnp.sum(r))
+        local = -jnp.sum(coll & ~np.eye(self.n, dtype=bool), axis=1).astype(g.dtype)
+        return g * (1 - self.local_ratio) + local * self.local_ratio
+
+    def metrics(self, state: State) -> dict:
+        min_dist, coll = self._distances(state)
+        return {"min_dist": min_dist, "occupied": jnp.sum(min_dist < 0.1),
+                "collisions": jnp.sum(coll & ~np.eye(self.n, dtype=bool), axis=1)}
