@@ -1,0 +1,73 @@
+"""`simple_adversary` (physical deception): N good agents cover N landmarks so that an adversary, who
+does not know which one is the goal, cannot tell where to go.
+
+openai `scenarios/simple_adversary.py` (paper, N = 2 fixed) and mpe2 `simple_adversary_v3` 1.1.1
+(argument `N`, full observability only).
+Entities: adversary_0, agent_0..N-1 (silent, no collisions), then landmarks 0..N-1.
+`State.goal` [] is the goal landmark (every agent's goal_a).
+Observations (no velocities): adversary (4N) = [rel(landmarks)(2N), rel(others)(2N)];
+good (4N + 2) = [rel(goal)(2), rel(landmarks)(2N), rel(others)(2N)], others in env.agents order.
+With d_adv the adversary's and d_i good agent i's distance to the goal:
+* good agents (all the same value): -min_i d_i + d_adv, in both variants.
+* adversary: paper -d_adv^2 (openai squares it); mpe2 -d_adv.
+Metrics: `adversary_dist` [] = d_adv; `good_dist` [] = min_i d_i (the closest good agent);
+`good_dists` [N] = every d_i. (openai's benchmark_data gives squared distances to every landmark;
+the paper's success rates need only the goal distances, thresholded at evaluation time.)
+"""
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxmarl_pe.envs.base import Group, MPEEnv, State, others_index, uniform
+
+
+class SimpleAdversary(MPEEnv):
+    name = "simple_adversary"
+
+    def __init__(self, variant: str = "paper", N: int = 2, continuous_actions: bool = False):
+        if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 1:
+            raise ValueError(f"simple_adversary: N={N!r} must be an integer >= 1 (good agents = landmarks)")
+        n = self.n = int(N)
+        self.others = others_index(n + 1)  # [N+1, N]
+        adversary = Group("adversary", "adversary", ("adversary_0",), 0, obs_dim=4 * n, move=True, msg=0)
+        agents = Group("agent", "good", tuple(f"agent_{i}" for i in range(n)), 1, obs_dim=4 * n + 2,
+                       move=True, msg=0)
+        e = 2 * n + 1
+        self._build(variant, [adversary, agents], num_landmarks=n, dim_c=2, size=[0.15] * (n + 1) + [0.08] * n,
+                    movable=[True] * (n + 1) + [False] * n, collide=[False] * e, max_speed=[None] * e,
+                    accel=[5.0] * (n + 1), continuous_actions=continuous_actions)
+
+    def reset_state(self, key) -> State:
+        key_goal, key_pos = jax.random.split(key)
+        goal = jax.random.randint(key_goal, (), 0, self.n, jnp.int32)
+        p_pos = uniform(key_pos, (self.num_entities, 2), -1.0, 1.0)
+        return State(p_pos=p_pos, p_vel=jnp.zeros_like(p_pos), c=jnp.zeros((self.n + 1, 2), p_pos.dtype),
+                     step=jnp.zeros((), jnp.int32), goal=goal)
+
+    def observations(self, state: State) -> tuple:
+        a = self.n + 1
+        pos, lm = state.p_pos[:a], state.p_pos[a:]
+        rel_lm = (lm[None] - pos[:, None]).reshape(a, -1)  # [N+1, 2N]
+        rel_other = (pos[self.others] - pos[:, None]).reshape(a, -1)  # [N+1, 2N]
+        rel_goal = lm[state.goal] - pos[1:]  # [N, 2]
+        adversary = jnp.concatenate([rel_lm[:1], rel_other[:1]], axis=-1)
+        good = jnp.concatenate([rel_goal, rel_lm[1:], rel_other[1:]], axis=-1)
+        return adversary, good
+
+    def _goal_dist_sq(self, state: State):
+        """[N+1] squared distances of every agent (adversary first) to the goal landmark."""
+        a = self.n + 1
+        return jnp.sum(jnp.square(state.p_pos[:a] - state.p_pos[a + state.goal]), axis=-1)
+
+    def rewards(self, state: State) -> jax.Array:
+        sq = self._goal_dist_sq(state)
+        d = jnp.sqrt(sq)
+        good = d[0] - jnp.min(d[1:])
+        adversary = -sq[0] if self.variant == "paper" else -d[0]
+        return jnp.concatenate([adversary[None], jnp.full((self.n,), good)])
+
+    def metrics(self, state: State) -> dict:
+        d = jnp.sqrt(self._goal_dist_sq(state))
+        return {"adversary_dist": d[0], "good_dist": jnp.min(d[1:]), "good_dists": d[1:]}

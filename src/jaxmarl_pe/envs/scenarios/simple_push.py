@@ -1,0 +1,69 @@
+"""`simple_push` (keep-away): a good agent goes to the goal landmark, an adversary that does not know
+which landmark it is keeps it away.
+
+openai `scenarios/simple_push.py` (paper) and mpe2 `simple_push_v3` 1.1.1; both are fixed at one
+adversary, one good agent and two landmarks, and their rewards and observations are the same (the
+variants differ only in the integration order, handled by the base class).
+Entities: adversary_0, agent_0 (both collide), landmarks 0, 1 with colours 0.1 + 0.8 at channel l+1.
+`State.goal` [] is the goal landmark (shared by both agents, openai's goal_a); the good agent's colour
+0.25 + 0.5 at channel goal+1 is part of its observation.
+Observations: adversary (8) = [vel(2), rel(landmarks)(4), rel(agent)(2)];
+good (19) = [vel(2), rel(goal)(2), own colour(3), rel(landmarks)(4), landmark colours(6), rel(adversary)(2)].
+With d_adv, d_agent the two agents' distances to the goal:
+good reward -d_agent; adversary reward d_agent - d_adv (not shared, both variants).
+Metrics: `adversary_dist` [] = d_adv and `agent_dist` [] = d_agent.
+"""
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxmarl_pe.envs.base import Group, MPEEnv, State, uniform
+
+NUM_LANDMARKS = 2
+# Landmark l is grey 0.1 with 0.8 added to colour channel l + 1.
+LANDMARK_COLOURS = 0.1 + 0.8 * np.eye(3)[1: NUM_LANDMARKS + 1]  # [L, 3]
+
+
+class SimplePush(MPEEnv):
+    name = "simple_push"
+
+    def __init__(self, variant: str = "paper", continuous_actions: bool = False):
+        adversary = Group("adversary", "adversary", ("adversary_0",), 0, obs_dim=2 + 2 * NUM_LANDMARKS + 2,
+                          move=True, msg=0)
+        agent = Group("agent", "good", ("agent_0",), 1, obs_dim=2 + 2 + 3 + 2 * NUM_LANDMARKS + 3 * NUM_LANDMARKS + 2,
+                      move=True, msg=0)
+        e = 2 + NUM_LANDMARKS
+        self._build(variant, [adversary, agent], num_landmarks=NUM_LANDMARKS, dim_c=2, size=[0.05] * e,
+                    movable=[True, True] + [False] * NUM_LANDMARKS, collide=[True, True] + [False] * NUM_LANDMARKS,
+                    max_speed=[None] * e, accel=[5.0, 5.0], continuous_actions=continuous_actions)
+
+    def reset_state(self, key) -> State:
+        key_goal, key_pos = jax.random.split(key)
+        goal = jax.random.randint(key_goal, (), 0, NUM_LANDMARKS, jnp.int32)
+        p_pos = uniform(key_pos, (self.num_entities, 2), -1.0, 1.0)
+        return State(p_pos=p_pos, p_vel=jnp.zeros_like(p_pos), c=jnp.zeros((2, 2), p_pos.dtype),
+                     step=jnp.zeros((), jnp.int32), goal=goal)
+
+    def observations(self, state: State) -> tuple:
+        dtype = state.p_pos.dtype
+        pos, vel, lm = state.p_pos[:2], state.p_vel[:2], state.p_pos[2:]
+        rel_lm = lm[None] - pos[:, None]  # [2, L, 2]
+        own_colour = 0.25 + 0.5 * jax.nn.one_hot(state.goal + 1, 3, dtype=dtype)
+        adversary = jnp.concatenate([vel[0], rel_lm[0].reshape(-1), pos[1] - pos[0]])
+        agent = jnp.concatenate([vel[1], lm[state.goal] - pos[1], own_colour, rel_lm[1].reshape(-1),
+                                 jnp.asarray(LANDMARK_COLOURS, dtype).reshape(-1), pos[0] - pos[1]])
+        return adversary[None], agent[None]
+
+    def _goal_dists(self, state: State):
+        """[2] distances of adversary_0 and agent_0 to the goal landmark."""
+        return jnp.sqrt(jnp.sum(jnp.square(state.p_pos[:2] - state.p_pos[2 + state.goal]), axis=-1))
+
+    def rewards(self, state: State) -> jax.Array:
+        d = self._goal_dists(state)
+        return jnp.stack([d[1] - d[0], -d[1]])
+
+    def metrics(self, state: State) -> dict:
+        d = self._goal_dists(state)
+        return {"adversary_dist": d[0], "agent_dist": d[1]}
