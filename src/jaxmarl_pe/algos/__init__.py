@@ -1,0 +1,1 @@
+"""Learning algorithms; they know nothing of environments or buffers."""

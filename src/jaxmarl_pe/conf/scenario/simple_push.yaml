@@ -1,0 +1,3 @@
+name: simple_push
+hidden: 64          # MLP width (2 layers)
+env: {}

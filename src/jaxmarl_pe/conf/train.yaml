@@ -1,0 +1,24 @@
+# Defaults of `python -m jaxmarl_pe.train`: the paper's protocol (openai/maddpg experiments/train.py).
+defaults:
+  - scenario: simple_speaker_listener
+  - algo: maddpg
+  - _self_
+
+variant: paper          # paper (openai MPE 83ba4d1) | mpe2 (mpe2 1.1.1)
+good: maddpg            # algorithm of the good team: maddpg | ddpg
+adversary: maddpg       # algorithm of the adversary team: maddpg | ddpg
+episodes: 25000         # training episodes of 25 steps, over all envs of one seed
+num_envs: 1             # parallel environments per seed
+num_seeds: 1            # independent runs vmapped in one program
+seed: 0                 # seed of the first run; run k uses seed + k
+batch_size: 1024        # minibatch transitions per agent update
+buffer_size: 1000000    # replay capacity in transitions
+update_every: 100       # transitions between update rounds (openai: t % 100 == 0)
+warmup: 25600           # transitions before the first update (openai: batch_size * max_episode_len)
+log_every: 1000         # episodes per training iteration (one jitted lax.scan), rounded to num_envs
+checkpoint_every: 5000  # episodes between checkpoints (rounded up to whole iterations; the end is always saved)
+save_buffer: true       # include the replay buffer in checkpoints (exact resume)
+run_dir: null           # default: runs/<scenario>-<variant>-<good>-<adversary>-s<seed>x<num_seeds>
+resume: null            # a run directory to continue exactly from its last checkpoint
+tensorboard: true
+progress: true

@@ -1,0 +1,150 @@
+"""Evaluate a trained run: `python -m jaxmarl_pe.evaluate run=<dir> episodes=1000 [actions=stochastic|deterministic]`.
+
+Loads the run's last checkpoint, plays `episodes` fresh episodes per seed (all in parallel, one
+jitted scan of 25 steps), and prints and saves `<dir>/eval.json` with the scenario's paper metrics
+per seed and their mean over seeds. Actions are stochastic by default, as openai/maddpg's
+`--benchmark` evaluates its policies (Gumbel-softmax samples); `actions=deterministic` executes
+the one-hot argmax of each chunk instead.
+
+Definitions (the paper does not give its thresholds; ours are the entities' touching radii):
+* speaker_listener: `target_reach_pct` = % of episodes whose listener ends (last step) within
+  listener+landmark radius 0.075 + 0.04 = 0.115 of the goal; `avg_dist` = mean final distance.
+* spread: `avg_dist` = per-step sum over landmarks of the nearest agent's distance, averaged over
+  the episode; `collisions_per_episode` = colliding agent pairs summed over the episode's steps;
+  `occupied_landmarks` = mean per step.
+* tag / world_comm: `touches_per_episode` = predator-prey touches summed over steps and predators.
+* adversary: success at the episode's end within 0.15 + 0.08 = 0.23 (agent + landmark radii), good
+  agents by the closest good agent (Lowe, openai/maddpg#20), adversary by its own distance.
+* crypto: Bob's and Eve's success = argmax of their message equals the goal, at the last step.
+* push: `adversary_goal_frames` = steps per episode the adversary is within 0.1 of the goal.
+* simple / reference: final distances.
+Every raw per-step metric is also saved as its episode mean (`raw/<name>`).
+"""
+from __future__ import annotations
+
+import json
+import pathlib
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxmarl_pe.envs import MAX_STEPS
+
+
+def _final(m, name):
+    return m[name][-1]
+
+
+def summarize(scenario: str, m: dict) -> dict:
+    """Paper metrics of one seed. m: {name: [25, episodes, ...]} per-step metrics -> {metric: float}."""
+    out = {f"raw/{k}": float(np.mean(v)) for k, v in m.items()}
+    if scenario == "simple_speaker_listener":
+        d = _final(m, "dist")
+        out.update(target_reach_pct=100.0 * float(np.mean(d < 0.115)), avg_dist=float(np.mean(d)))
+    elif scenario == "simple_spread":
+        out.update(avg_dist=float(np.mean(m["min_dist"].sum(-1))),
+                   collisions_per_episode=float(np.mean(m["collisions"].sum(-1).sum(0) / 2)),
+                   occupied_landmarks=float(np.mean(m["occupied"])))
+    elif scenario in ("simple_tag", "simple_world_comm"):
+        out.update(touches_per_episode=float(np.mean(m["touches"].sum(-1).sum(0))))
+    elif scenario == "simple_adversary":
+        out.update(good_success_pct=100.0 * float(np.mean(_final(m, "good_dist") < 0.23)),
+                   adversary_success_pct=100.0 * float(np.mean(_final(m, "adversary_dist") < 0.23)))
+        out["delta_pct"] = out["good_success_pct"] - out["adversary_success_pct"]
+    elif scenario == "simple_crypto":
+        out.update(bob_success_pct=100.0 * float(np.mean(_final(m, "bob_correct"))),
+                   eve_success_pct=100.0 * float(np.mean(_final(m, "eve_correct"))))
+        out["delta_pct"] = out["bob_success_pct"] - out["eve_success_pct"]
+    elif scenario == "simple_push":
+        out.update(adversary_goal_frames=float(np.mean((m["adversary_dist"] < 0.1).sum(0))),
+                   agent_final_dist=float(np.mean(_final(m, "agent_dist"))))
+    elif scenario in ("simple", "simple_reference"):
+        out.update(final_dist=float(np.mean(_final(m, "dist"))))
+    return out
+
+
+def make_rollout(tr, episodes: int, deterministic: bool):
+    """(learners, key) -> ({metric: [25, episodes, ...]}, rewards [25, episodes, A]) for one seed."""
+    env, learner = tr.env, tr.learner
+
+    def rollout(learners, key):
+        k_reset, k_steps = jax.random.split(key)
+        obs, state = jax.vmap(env.reset_arrays)(jax.random.split(k_reset, episodes))
+
+        def body(carry, k):
+            obs, state = carry
+            k_act, k_env = jax.random.split(k)
+            actions = learner.act(k_act, learners, obs, deterministic=deterministic)
+            obs, state, rew, _, info = jax.vmap(env.step_arrays)(jax.random.split(k_env, episodes), state, actions)
+            return (obs, state), (info["metrics"], jnp.concatenate(rew, -1))
+
+        _, (metrics, rewards) = jax.lax.scan(body, (obs, state), jax.random.split(k_steps, MAX_STEPS))
+        return metrics, rewards
+
+    return rollout
+
+
+def evaluate(run_dir, episodes: int = 1000, actions: str = "stochastic", seed: int = 12345) -> dict:
+    """Evaluate the last checkpoint of `run_dir`; writes and returns the eval.json contents."""
+    from jaxmarl_pe.checkpoint import Checkpointer
+    from jaxmarl_pe.config import from_dict
+    from jaxmarl_pe.train import _checkpoint_state, make_train, seed_keys
+
+    if actions not in ("stochastic", "deterministic"):
+        raise ValueError(f"actions={actions!r} is not one of ['stochastic', 'deterministic']")
+    if episodes < 1:
+        raise ValueError(f"episodes={episodes} must be >= 1")
+    run_dir = pathlib.Path(run_dir)
+    cfg_path = run_dir / "config.json"
+    if not cfg_path.exists():
+        raise ValueError(f"run={str(run_dir)!r} has no config.json (not a run directory)")
+    config = from_dict(json.loads(cfg_path.read_text()))
+    tr = make_train(config)
+    ckpt = Checkpointer(run_dir / "checkpoints")
+    if ckpt.latest_step() is None:
+        raise ValueError(f"run={str(run_dir)!r} has no checkpoint")
+    target = _checkpoint_state(jax.eval_shape(jax.vmap(tr.init), seed_keys(config)), config)
+    runner, meta = ckpt.restore(target)
+    ckpt.close()
+    rollout = jax.jit(jax.vmap(make_rollout(tr, episodes, actions == "deterministic")))
+    keys = jax.vmap(lambda s: jax.random.fold_in(jax.random.key(seed), s))(jnp.arange(config.num_seeds))
+    metrics, rewards = jax.device_get(rollout(runner.learners, keys))
+    per_seed = {}
+    for k in range(config.num_seeds):
+        s = summarize(config.scenario, {n: np.asarray(v[k]) for n, v in metrics.items()})
+        ret = np.asarray(rewards[k]).sum(0).mean(0)  # mean episode return per agent
+        s.update({f"reward/{a}": float(ret[i]) for i, a in enumerate(tr.env.agents)})
+        per_seed[str(config.seed + k)] = s
+    mean = {name: float(np.mean([s[name] for s in per_seed.values()])) for name in next(iter(per_seed.values()))}
+    result = {"scenario": config.scenario, "variant": config.variant, "good": config.good,
+              "adversary": config.adversary, "episodes": episodes, "actions": actions,
+              "checkpoint_episode": meta["episode"], "per_seed": per_seed, "mean": mean}
+    (run_dir / "eval.json").write_text(json.dumps(result, indent=2))
+    return result
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    opts = {"run": None, "episodes": "1000", "actions": "stochastic", "seed": "12345"}
+    for arg in argv:
+        key, sep, value = arg.partition("=")
+        if not sep or key not in opts:
+            print(f"error: bad argument {arg!r}; valid: {[f'{k}=...' for k in opts]}", file=sys.stderr)
+            return 2
+        opts[key] = value
+    if opts["run"] is None:
+        print("error: run=<run directory> is required", file=sys.stderr)
+        return 2
+    try:
+        result = evaluate(opts["run"], int(opts["episodes"]), opts["actions"], int(opts["seed"]))
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(json.dumps({"mean": result["mean"], "actions": result["actions"], "episodes": result["episodes"]}, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,286 @@
+"""Composition root: environment + replay buffer + MADDPG/DDPG, fused into jitted pure functions.
+
+`make_train(config)` returns `Train(init, iteration, run)`:
+* `init(key) -> RunnerState` (one seed);
+* `iteration(runner, update_counts) -> (runner, metrics)`: ONE `lax.scan` over `config.iteration_steps`
+  vectorized env steps; each step acts in `num_envs` envs, adds the transitions to the buffer and performs
+  the update rounds that fall due (`update_counts[k]` for step k, computed on the host by
+  `update_schedule` so that updates happen exactly at openai's transitions t % update_every == 0,
+  t >= warmup, for any num_envs);
+* `run(key) -> (runner, metrics)`: every iteration in one program (`lax.scan` over iterations).
+Seeds are a plain `vmap` axis over all three (no collective), so `jax.jit(jax.vmap(run))` sweeps seeds.
+The host loop (`main`) runs only between iterations: logging, progress, checkpoints, NaN checks.
+
+CLI: `python -m jaxmarl_pe.train scenario=simple_tag num_seeds=3 good=maddpg adversary=ddpg ...`.
+"""
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import json
+import os
+import pathlib
+import sys
+import time
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from jaxmarl_pe import buffer
+from jaxmarl_pe.algos.maddpg import MADDPG, AgentSpec
+from jaxmarl_pe.config import TrainConfig, compose, from_dict
+from jaxmarl_pe.envs import MAX_STEPS, make
+
+
+@struct.dataclass
+class RunnerState:
+    """Everything one seed's run carries between env steps."""
+
+    learners: tuple  # GroupLearner per group, leaves [n_g, ...]
+    buffer: buffer.BufferState
+    env_state: object  # envs.State with leading [num_envs] axis
+    obs: tuple  # per group [num_envs, n_g, obs_dim]
+    key: jax.Array  # PRNG key
+    t: jax.Array  # [] int32 transitions collected so far
+    updates: jax.Array  # [] int32 update rounds done so far
+
+
+@dataclasses.dataclass(frozen=True)
+class Train:
+    init: Callable
+    iteration: Callable
+    run: Callable
+    env: object
+    learner: MADDPG
+    config: TrainConfig
+
+
+def agent_specs(env, config: TrainConfig) -> tuple[AgentSpec, ...]:
+    """One AgentSpec per agent in env.agents order; the algorithm is chosen per team."""
+    specs = []
+    for gi, g in enumerate(env.groups):
+        chunks = ((5,) if g.move else ()) + ((g.msg,) if g.msg else ())
+        algo = config.good if g.team == "good" else config.adversary
+        specs += [AgentSpec(group=gi, slot=k, obs_dim=g.obs_dim, chunks=chunks, algo=algo) for k in range(g.num)]
+    return tuple(specs)
+
+
+def update_schedule(config: TrainConfig, t0: int, steps: int) -> np.ndarray:
+    """Update rounds due after each of `steps` env steps starting at transition t0: int32 [steps].
+
+    openai updates after transition t when t % update_every == 0 and t >= warmup; with num_envs
+    transitions per env step, every round that falls in (t_before, t_after] runs after that step.
+    """
+    u, e = config.update_every, config.num_envs
+    first = -(-config.warmup // u)  # index of the first due multiple of update_every
+    t = t0 + e * np.arange(steps + 1, dtype=np.int64)
+    due = np.maximum(t // u - first + 1, 0)
+    return np.diff(due).astype(np.int32)
+
+
+def make_train(config: TrainConfig) -> Train:
+    """Build the env and learner for `config` and return its jittable pure functions."""
+    env = make(config.scenario, variant=config.variant, **config.env)
+    learner = MADDPG(agent_specs(env, config), config.learner)
+    num_envs, steps = config.num_envs, config.iteration_steps
+    reset_batch = jax.vmap(env.reset_arrays)
+    step_batch = jax.vmap(env.step_arrays)
+
+    def example_item():
+        obs = tuple(jax.ShapeDtypeStruct((g.num, g.obs_dim), jnp.zeros(()).dtype) for g in env.groups)
+        act = tuple(jax.ShapeDtypeStruct((g.num, g.box_dim), jnp.zeros(()).dtype) for g in env.groups)
+        rew = tuple(jax.ShapeDtypeStruct((g.num,), jnp.zeros(()).dtype) for g in env.groups)
+        return {"obs": obs, "act": act, "rew": rew, "next_obs": obs,
+                "terminated": jax.ShapeDtypeStruct((), jnp.bool_)}
+
+    def init(key) -> RunnerState:
+        k_learn, k_env, k_run = jax.random.split(key, 3)
+        obs, env_state = reset_batch(jax.random.split(k_env, num_envs))
+        return RunnerState(learners=learner.init(k_learn), buffer=buffer.init(example_item(), config.buffer_size),
+                           env_state=env_state, obs=obs, key=k_run, t=jnp.zeros((), jnp.int32),
+                           updates=jnp.zeros((), jnp.int32))
+
+    def learn(key, learners, buf, n_updates):
+        def one_round(i, carry):
+            learners, loss_sum = carry
+            sample = lambda k: buffer.sample(buf, k, config.batch_size)  # noqa: E731
+            learners, m = learner.update(jax.random.fold_in(key, i), learners, sample)
+            return learners, jax.tree.map(jnp.add, loss_sum, m)
+
+        zeros = {k: jnp.zeros((len(learner.specs),)) for k in ("critic_loss", "actor_loss", "q")}
+        return jax.lax.fori_loop(0, n_updates, one_round, (learners, zeros))
+
+    def env_step(runner: RunnerState, n_updates):
+        key, k_act, k_env, k_learn = jax.random.split(runner.key, 4)
+        actions = learner.act(k_act, runner.learners, runner.obs)
+        obs, env_state, rewards, _, info = step_batch(jax.random.split(k_env, num_envs), runner.env_state, actions)
+        item = {"obs": runner.obs, "act": actions, "rew": rewards, "next_obs": info["real_next_obs"],
+                "terminated": info["terminated"]}
+        buf = buffer.add(runner.buffer, item)
+        learners, loss_sum = learn(k_learn, runner.learners, buf, n_updates)
+        runner = runner.replace(learners=learners, buffer=buf, env_state=env_state, obs=obs, key=key,
+                                t=runner.t + num_envs, updates=runner.updates + n_updates)
+        stats = {"reward": jnp.concatenate([r.sum(0) for r in rewards]),
+                 "metrics": jax.tree.map(lambda x: x.astype(jnp.zeros(()).dtype).mean(0), info["metrics"]),
+                 "loss": loss_sum, "num_updates": n_updates}
+        return runner, stats
+
+    def iteration(runner: RunnerState, update_counts):
+        """update_counts: int32 [iteration_steps] -> (runner, per-iteration metrics)."""
+        runner, stats = jax.lax.scan(env_step, runner, update_counts)
+        episodes = steps * num_envs / MAX_STEPS
+        out = {"reward": stats["reward"].sum(0) / episodes,  # mean episode return per agent [A]
+               "metrics": jax.tree.map(lambda x: x.mean(0), stats["metrics"]),  # per-step mean
+               "loss": jax.tree.map(lambda x: x.sum(0), stats["loss"]),
+               "num_updates": stats["num_updates"].sum()}
+        return runner, out
+
+    def run(key):
+        counts = np.stack([update_schedule(config, i * steps * num_envs, steps)
+                           for i in range(config.num_iterations)])
+        return jax.lax.scan(iteration, init(key), jnp.asarray(counts))
+
+    return Train(init=init, iteration=iteration, run=run, env=env, learner=learner, config=config)
+
+
+# ---------------------------------------------------------------------------------------------------
+# Host side: run directory, logging, checkpoints.
+# ---------------------------------------------------------------------------------------------------
+class TrainingDiverged(RuntimeError):
+    """A loss became NaN or inf; the last good checkpoint is kept."""
+
+
+def seed_keys(config: TrainConfig):
+    """[num_seeds] PRNG keys: run k uses seed + k, so a seed's run is the same alone or in a sweep."""
+    return jax.vmap(jax.random.key)(jnp.arange(config.seed, config.seed + config.num_seeds))
+
+
+def default_run_dir(config: TrainConfig) -> pathlib.Path:
+    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    return pathlib.Path("runs") / (f"{config.scenario}-{config.variant}-{config.good}-{config.adversary}"
+                                   f"-s{config.seed}x{config.num_seeds}-{stamp}")
+
+
+def write_json_atomic(path: pathlib.Path, obj) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=2, default=list))
+    os.replace(tmp, path)
+
+
+def iteration_log(train: Train, out, num_updates_before) -> dict:
+    """Host-side flat metrics dict {name: [S] or [S, k]} from one iteration's outputs."""
+    env = train.env
+    reward = np.asarray(out["reward"])  # [S, A]
+    logs = {f"episode/reward/{a}": reward[:, i] for i, a in enumerate(env.agents)}
+    for team in ("good", "adversary"):
+        idx = [i for g in env.groups if g.team == team for i in range(g.start, g.start + g.num)]
+        if idx:
+            logs[f"episode/reward/{team}"] = reward[:, idx].mean(1)
+    logs["episode/reward/total"] = reward.sum(1)  # openai train.py's logged quantity (sum over agents)
+    for name, value in out["metrics"].items():
+        logs[f"episode/{name}"] = np.asarray(value)
+    n = np.asarray(out["num_updates"])
+    if n.max() > 0:
+        for name, value in out["loss"].items():
+            per_agent = np.asarray(value) / n[:, None]
+            for i, a in enumerate(env.agents):
+                logs[f"train/{name}/{a}"] = per_agent[:, i]
+    logs["train/update_rounds"] = np.asarray(num_updates_before) + n
+    return logs
+
+
+def check_finite(out) -> None:
+    """Raise TrainingDiverged when any loss of this iteration is not finite."""
+    bad = [k for k, v in out["loss"].items() if not np.all(np.isfinite(np.asarray(v)))]
+    if bad:
+        raise TrainingDiverged(f"non-finite {bad} in this iteration; stopping. The last complete checkpoint is kept.")
+
+
+def _checkpoint_state(runner, config: TrainConfig):
+    return runner if config.save_buffer else runner.replace(buffer=None)
+
+
+def train(config: TrainConfig) -> pathlib.Path:
+    """Run the host loop for `config`; returns the run directory."""
+    from jaxmarl_pe.checkpoint import Checkpointer
+    from jaxmarl_pe.logger import RunLogger
+
+    run_dir = pathlib.Path(config.resume or config.run_dir or default_run_dir(config))
+    run_dir.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(run_dir / "config.json", config.to_dict())
+    tr = make_train(config)
+    init = jax.jit(jax.vmap(tr.init))
+    iteration = jax.jit(jax.vmap(tr.iteration, in_axes=(0, None)), donate_argnums=0)
+    runner = init(seed_keys(config))
+    ckpt = Checkpointer(run_dir / "checkpoints", max_to_keep=2)
+    start = 0
+    if config.resume and ckpt.latest_step() is not None:
+        target = _checkpoint_state(runner, config)
+        restored, meta = ckpt.restore(target)
+        runner = restored if config.save_buffer else restored.replace(buffer=runner.buffer)
+        start = int(meta["iteration"])
+    seeds = list(range(config.seed, config.seed + config.num_seeds))
+    log = RunLogger(run_dir, config.num_seeds, seeds, config.episodes, tensorboard=config.tensorboard,
+                    progress=config.progress, resume_from_episode=start * config.iteration_episodes if start else None)
+    every = max(1, round(config.checkpoint_every / config.iteration_episodes))
+    steps = config.iteration_steps
+    try:
+        for it in range(start, config.num_iterations):
+            counts = jnp.asarray(update_schedule(config, it * steps * config.num_envs, steps))
+            before = np.asarray(runner.updates)
+            tic = time.perf_counter()
+            runner, out = iteration(runner, counts)
+            out = jax.device_get(out)
+            sps = steps * config.num_envs * config.num_seeds / (time.perf_counter() - tic)
+            check_finite(out)
+            episode = (it + 1) * config.iteration_episodes
+            logs = iteration_log(tr, out, before)
+            logs["perf/env_steps_per_s"] = np.full((config.num_seeds,), sps)
+            log.log(episode, logs, sps)
+            if (it + 1) % every == 0 or it + 1 == config.num_iterations:
+                ckpt.save(it + 1, _checkpoint_state(runner, config), {"iteration": it + 1, "episode": episode,
+                                                                     "config": config.to_dict()})
+    finally:
+        log.close()
+        ckpt.close()
+    return run_dir
+
+
+def config_from_argv(argv: list[str]) -> TrainConfig:
+    """Overrides -> TrainConfig; `resume=<dir>` reloads that run's saved config (other overrides on top)."""
+    resume = [a.split("=", 1)[1] for a in argv if a.startswith("resume=")]
+    if resume:
+        path = pathlib.Path(resume[0]) / "config.json"
+        if not path.exists():
+            raise ValueError(f"resume={resume[0]!r}: no {path} (not a run directory)")
+        raw = json.loads(path.read_text())
+        for arg in argv:
+            key, _, value = arg.partition("=")
+            if key not in raw:
+                raise ValueError(f"unknown override {key!r} with resume; valid: {sorted(raw)}")
+            raw[key] = value if key in ("resume", "run_dir") else json.loads(value)
+        return from_dict(raw)
+    return compose(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    try:
+        config = config_from_argv(argv)
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    try:
+        run_dir = train(config)
+    except TrainingDiverged as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 3
+    print(f"run directory: {run_dir}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,83 @@
+"""MADDPG/DDPG pieces: Gumbel-softmax, critic inputs, the per-tensor clip, the update schedule."""
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxmarl_pe import distributions
+from jaxmarl_pe.algos.maddpg import AgentSpec, MADDPGConfig, clip_per_tensor, critic_input
+from jaxmarl_pe.config import compose
+from jaxmarl_pe.train import update_schedule
+
+
+def test_gumbel_softmax_distribution_matches_softmax():
+    logits = jnp.array([1.0, 0.0, -1.0, 0.5, 2.0])
+    samples = jax.vmap(lambda k: distributions.gumbel_softmax(k, logits, (5,)))(
+        jax.random.split(jax.random.key(0), 40000))
+    assert samples.shape == (40000, 5)
+    np.testing.assert_allclose(samples.sum(-1), 1.0, atol=1e-5)
+    assert float(samples.min()) >= 0.0
+    freq = np.bincount(np.asarray(samples.argmax(-1)), minlength=5) / 40000
+    np.testing.assert_allclose(freq, jax.nn.softmax(logits), atol=0.01)  # argmax of a Gumbel sample ~ softmax
+
+
+def test_gumbel_softmax_chunks_and_gradient():
+    logits = jnp.arange(15.0) / 10
+    key = jax.random.key(1)
+    s = distributions.gumbel_softmax(key, logits, (5, 10))
+    np.testing.assert_allclose([s[:5].sum(), s[5:].sum()], [1.0, 1.0], atol=1e-6)
+    grad = jax.grad(lambda l: distributions.gumbel_softmax(key, l, (5, 10))[2])(logits)
+    assert np.all(np.isfinite(grad)) and np.abs(grad[:5]).sum() > 0
+    np.testing.assert_array_equal(grad[5:], 0.0)  # chunks are independent
+    hard = distributions.gumbel_softmax(key, logits, (5, 10), hard=True)
+    assert set(np.unique(np.asarray(hard)).tolist()) <= {0.0, 1.0}
+    hard_grad = jax.grad(lambda l: distributions.gumbel_softmax(key, l, (5, 10), hard=True)[2])(logits)
+    np.testing.assert_allclose(hard_grad, grad, atol=1e-6)  # straight-through: the soft gradient
+
+
+def test_critic_inputs_maddpg_and_ddpg():
+    b = 4
+    obs = (jnp.arange(b * 3 * 16.0).reshape(b, 3, 16), 1000 + jnp.arange(b * 14.0).reshape(b, 1, 14))
+    act = (-jnp.arange(b * 3 * 5.0).reshape(b, 3, 5), -1000 - jnp.arange(b * 5.0).reshape(b, 1, 5))
+    central = critic_input(AgentSpec(0, 1, 16, (5,), "maddpg"), obs, act)
+    assert central.shape == (b, 3 * 16 + 14 + 4 * 5)
+    expect = np.concatenate([obs[0][:, 0], obs[0][:, 1], obs[0][:, 2], obs[1][:, 0],
+                             act[0][:, 0], act[0][:, 1], act[0][:, 2], act[1][:, 0]], -1)
+    np.testing.assert_array_equal(central, expect)
+    local = critic_input(AgentSpec(0, 1, 16, (5,), "ddpg"), obs, act)
+    np.testing.assert_array_equal(local, np.concatenate([obs[0][:, 1], act[0][:, 1]], -1))
+    good_local = critic_input(AgentSpec(1, 0, 14, (5,), "ddpg"), obs, act)
+    np.testing.assert_array_equal(good_local, np.concatenate([obs[1][:, 0], act[1][:, 0]], -1))
+
+
+def test_clip_per_tensor_is_tf_clip_by_norm():
+    grads = {"a": jnp.array([3.0, 4.0]), "b": jnp.array([0.1, 0.0]), "c": jnp.zeros(3)}
+    out, _ = clip_per_tensor(0.5).update(grads, None)
+    np.testing.assert_allclose(out["a"], [0.3, 0.4], rtol=1e-6)  # norm 5 -> 0.5
+    np.testing.assert_allclose(out["b"], [0.1, 0.0])  # below the bound: unchanged
+    np.testing.assert_array_equal(out["c"], 0.0)
+
+
+def test_bad_learner_switch_rejected():
+    with pytest.raises(ValueError, match="update_order='bogus'"):
+        MADDPGConfig(update_order="bogus")
+
+
+def _openai_updates(warmup, every, total):
+    """openai/maddpg: after transition t (1-based), update iff t >= warmup and t % every == 0."""
+    return [t for t in range(1, total + 1) if t >= warmup and t % every == 0]
+
+
+@pytest.mark.parametrize("num_envs", [1, 3, 4, 64, 100, 256, 1024])
+def test_update_schedule_matches_openai_cadence(num_envs):
+    cfg = compose([f"num_envs={num_envs}", "warmup=25600", "update_every=100"])
+    steps = 30000 // num_envs + 7
+    total = steps * num_envs
+    counts = np.concatenate([update_schedule(cfg, 0, steps // 2),
+                             update_schedule(cfg, (steps // 2) * num_envs, steps - steps // 2)])
+    expected = np.zeros(steps, np.int64)
+    for t in _openai_updates(25600, 100, total):
+        expected[(t - 1) // num_envs] += 1  # rounds due within an env step run after it
+    np.testing.assert_array_equal(counts, expected)
