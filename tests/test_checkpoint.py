@@ -1,0 +1,232 @@
+"""Checkpointer: bit-identical round trips (typed keys included), metadata, retention, errors, SIGKILL mid-save."""
+from __future__ import annotations
+
+import inspect
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxmarl_pe import checkpoint
+from jaxmarl_pe.checkpoint import Checkpointer
+
+# orbax names the folder of an uncommitted step `<step>.orbax-checkpoint-tmp` (older releases add a timestamp).
+TMP_SUFFIX = ".orbax-checkpoint-tmp"
+
+
+def _small_state():
+    """A nested state with exactly representable values, so any backend builds the same bits.
+
+    Imports its own modules because the SIGKILL child runs this function's source.
+    """
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    key = jax.random.key(11)
+    return {
+        "params": {"w": jnp.arange(12, dtype=jnp.float32).reshape(3, 4) * 0.5 - 1.25,
+                   "special": jnp.array([np.nan, -0.0, np.inf, -np.inf], jnp.float32)},
+        "counters": (jnp.array(7, jnp.int32), jnp.array([-3, 0, 2**31 - 1], jnp.int32)),
+        "done": jnp.array([True, False, True]),
+        "key": key,
+        "keys": jax.random.split(jax.random.key(5), 4),
+        "rbg_key": jax.random.key(3, impl="rbg"),
+        "host": {"buffer": np.arange(6, dtype=np.int16).reshape(2, 3), "scalar": np.float32(0.1)},
+        "empty": jnp.zeros((0, 2), jnp.float32),
+        "nothing": None,
+    }
+
+
+def _assert_identical(restored, expected):
+    """Same treedef, and every leaf of the same type, dtype, shape and bits (keys: same impl and key data)."""
+    assert jax.tree.structure(restored) == jax.tree.structure(expected)
+    pairs = zip(jax.tree_util.tree_flatten_with_path(expected)[0], jax.tree.leaves(restored))
+    for (path, want), got in pairs:
+        where = jax.tree_util.keystr(path)
+        assert type(got) is type(want), where
+        assert got.dtype == want.dtype and got.shape == want.shape, where
+        if jax.dtypes.issubdtype(want.dtype, jax.dtypes.prng_key):
+            assert jax.random.key_impl(got) == jax.random.key_impl(want), where
+            got, want = jax.random.key_data(got), jax.random.key_data(want)
+        assert np.asarray(got).tobytes() == np.asarray(want).tobytes(), where
+
+
+METADATA = {"config": {"env": "simple_spread", "lr": 0.01, "layers": [64, 64], "tau": None, "x64": False},
+            "counters": {"env_steps": 123456, "updates": 7}}
+
+
+@pytest.mark.parametrize("abstract_target", [False, True], ids=["concrete_target", "eval_shape_target"])
+def test_round_trip_is_bit_identical(tmp_path, abstract_target):
+    state = _small_state()
+    with Checkpointer(tmp_path / "ckpt") as ckpt:
+        ckpt.save(10, state, METADATA)
+    fresh = jax.tree.map(lambda x: x, _small_state())
+    target = jax.eval_shape(lambda: fresh) if abstract_target else fresh
+    with Checkpointer(tmp_path / "ckpt") as ckpt:
+        restored, metadata = ckpt.restore(target)
+    _assert_identical(restored, state)
+    # json text tells 1, 1.0 and True apart, which == does not.
+    assert json.dumps(metadata, sort_keys=True) == json.dumps(METADATA, sort_keys=True)
+
+
+def test_restored_keys_are_usable_keys(tmp_path):
+    state = {"key": jax.random.key(0), "keys": jax.random.split(jax.random.key(1), 4)}
+    with Checkpointer(tmp_path) as ckpt:
+        ckpt.save(0, state, {})
+        restored, _ = ckpt.restore(state)
+    np.testing.assert_array_equal(jax.random.uniform(restored["key"], (3,)), jax.random.uniform(state["key"], (3,)))
+    draws = jax.vmap(lambda k: jax.random.bits(k, (2,)))
+    np.testing.assert_array_equal(draws(restored["keys"]), draws(state["keys"]))
+
+
+def test_latest_step_and_specific_step(tmp_path):
+    ckpt = Checkpointer(tmp_path, max_to_keep=3)
+    assert ckpt.latest_step() is None
+    for step in (5, 9):
+        ckpt.save(step, {"x": jnp.full((2,), step, jnp.int32)}, {"step": step})
+    assert ckpt.latest_step() == 9
+    latest, meta_latest = ckpt.restore({"x": jnp.zeros(2, jnp.int32)})
+    older, meta_older = ckpt.restore({"x": jnp.zeros(2, jnp.int32)}, step=5)
+    ckpt.close()
+    np.testing.assert_array_equal(latest["x"], [9, 9])
+    np.testing.assert_array_equal(older["x"], [5, 5])
+    assert (meta_latest, meta_older) == ({"step": 9}, {"step": 5})
+
+
+def test_max_to_keep_keeps_the_newest(tmp_path):
+    with Checkpointer(tmp_path, max_to_keep=2) as ckpt:
+        for step in range(1, 5):
+            ckpt.save(step, {"x": jnp.array(step)}, {})
+        assert ckpt.all_steps() == [3, 4]
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.isdigit()) == ["3", "4"]
+    with Checkpointer(tmp_path, max_to_keep=2) as ckpt:
+        assert ckpt.all_steps() == [3, 4]
+        with pytest.raises(ValueError, match=r"step 1 .*kept steps: \[3, 4\]"):
+            ckpt.restore({"x": jnp.array(0)}, step=1)
+
+
+def test_errors(tmp_path, monkeypatch):
+    with pytest.raises(ValueError, match="max_to_keep"):
+        Checkpointer(tmp_path, max_to_keep=0)
+    ckpt = Checkpointer(tmp_path / "ckpt")
+    with pytest.raises(FileNotFoundError, match="no complete checkpoint"):
+        ckpt.restore({"x": jnp.zeros(2)})
+    with pytest.raises(ValueError, match="metadata changes in a JSON round trip"):
+        ckpt.save(1, {"x": jnp.zeros(2)}, {"shape": (2, 3)})
+    with pytest.raises(ValueError, match="not strict JSON"):
+        ckpt.save(1, {"x": jnp.zeros(2)}, {"loss": float("nan")})
+    with pytest.raises(ValueError, match=r"\['x'\] is a float"):
+        ckpt.save(1, {"x": 1.0}, {})
+    ckpt.save(1, {"x": jnp.zeros(2)}, {})
+    with pytest.raises(ValueError, match="greater than the latest saved step 1"):
+        ckpt.save(1, {"x": jnp.zeros(2)}, {})
+    with pytest.raises(ValueError, match=r"in the checkpoint only: \[\"\['x'\] float32\[2\]\"\]"):
+        ckpt.restore({"x": jnp.zeros(3)})
+    with pytest.raises(ValueError, match=r"in the target only: \[\"\['y'\] float32\[2\]\"\]"):
+        ckpt.restore({"x": jnp.zeros(2), "y": jnp.zeros(2)})
+    with pytest.raises(ValueError, match="step must be a non-negative int"):
+        ckpt.restore({"x": jnp.zeros(2)}, step=-1)
+    monkeypatch.setattr(checkpoint, "FORMAT_VERSION", 99)
+    ckpt.save(2, {"x": jnp.zeros(2)}, {})
+    monkeypatch.undo()
+    with pytest.raises(ValueError, match="format version 99; this code reads version 1"):
+        ckpt.restore({"x": jnp.zeros(2)})
+    ckpt.close()
+
+
+_CHILD = inspect.getsource(_small_state) + """
+import sys
+import jax.numpy as jnp
+from jaxmarl_pe.checkpoint import Checkpointer
+
+directory, megabytes = sys.argv[1], int(sys.argv[2])
+ckpt = Checkpointer(directory)
+ckpt.save(1, _small_state(), {"step": 1})
+# 2**18 float32 zeros per MiB: big enough that the save takes a while, so the parent can kill it mid-write.
+ckpt.save(2, {"big": jnp.zeros(megabytes * 2**18, jnp.float32)}, {"step": 2})
+print("step 2 saved")
+"""
+
+
+# When to kill, as a glob under the checkpoint directory: as soon as step 2's tmp folder exists, or once the
+# `state` item (itself in a tmp folder inside it) has started writing its array data (orbax 0.12 layout).
+KILL_POINTS = {"tmp_folder_created": f"2{TMP_SUFFIX}*",
+               "writing_arrays": f"2{TMP_SUFFIX}*/state*/ocdbt.process_*/d/*"}
+
+
+def _kill_during_save_of_step_2(directory, megabytes, kill_glob, log):
+    """Run the child, SIGKILL it once `kill_glob` matches; True if it died before committing step 2."""
+    env = dict(os.environ, JAX_PLATFORMS="cpu")  # keep the child off any accelerator the parent holds
+    proc = subprocess.Popen([sys.executable, "-c", _CHILD, str(directory), str(megabytes)],
+                            stdout=log, stderr=subprocess.STDOUT, env=env)
+    deadline = time.monotonic() + 60
+    try:
+        while not list(directory.glob(kill_glob)) and proc.poll() is None:
+            assert time.monotonic() < deadline, "child never started saving step 2"
+            time.sleep(0.001)
+        proc.send_signal(signal.SIGKILL)
+        returncode = proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert returncode in (0, -signal.SIGKILL), f"child failed (rc {returncode}); log in {log.name}"
+    committed = (directory / "2").exists()
+    assert committed or returncode == -signal.SIGKILL
+    return not committed
+
+
+@pytest.mark.parametrize("kill_point", sorted(KILL_POINTS))
+def test_sigkill_mid_save_keeps_the_previous_checkpoint(tmp_path, kill_point):
+    directory = tmp_path / "ckpt"
+    with open(tmp_path / "child.log", "w") as log:
+        for megabytes in (256, 512, 1024):
+            shutil.rmtree(directory, ignore_errors=True)  # a retry starts from an empty directory
+            if _kill_during_save_of_step_2(directory, megabytes, KILL_POINTS[kill_point], log):
+                break
+        else:
+            pytest.fail("every save of step 2 finished before SIGKILL arrived, even at 1 GiB")
+
+    partial = list(directory.glob(f"*{TMP_SUFFIX}*"))
+    assert [p.name.split(".")[0] for p in partial] == ["2"], "the kill should leave step 2's tmp folder behind"
+    assert (directory / "1").is_dir() and not (directory / "2").exists()
+
+    ckpt = Checkpointer(directory)
+    assert ckpt.latest_step() == 1
+    assert ckpt.all_steps() == [1]
+    restored, metadata = ckpt.restore(_small_state())
+    _assert_identical(restored, _small_state())
+    assert metadata == {"step": 1}
+    assert list(directory.glob(f"*{TMP_SUFFIX}*")) == partial, "opening or restoring deletes nothing"
+
+    new_state = {"x": jnp.arange(4, dtype=jnp.float32)}
+    ckpt.save(2, new_state, {"step": 2})
+    assert ckpt.all_steps() == [1, 2]
+    restored, metadata = ckpt.restore(new_state)
+    ckpt.close()
+    _assert_identical(restored, new_state)
+    assert metadata == {"step": 2}
+    assert not list(directory.glob(f"*{TMP_SUFFIX}*")), "the stale tmp folder should be gone"
+
+
+def test_save_removes_tmp_folders_of_other_steps(tmp_path):
+    with Checkpointer(tmp_path) as ckpt:
+        ckpt.save(1, {"x": jnp.ones(3)}, {})
+    # What a save of step 7 killed before its commit rename leaves behind (see the SIGKILL test).
+    stale = tmp_path / f"7{TMP_SUFFIX}"
+    (stale / f"state{TMP_SUFFIX}").mkdir(parents=True)
+    (stale / "_CHECKPOINT_METADATA").write_text("{}")
+    with Checkpointer(tmp_path) as ckpt:
+        assert ckpt.all_steps() == [1] and stale.is_dir()
+        ckpt.save(2, {"x": jnp.ones(3)}, {})
+        assert ckpt.all_steps() == [1, 2]
+    assert not stale.exists()
