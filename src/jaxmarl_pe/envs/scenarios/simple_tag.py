@@ -1,0 +1,114 @@
+"""`simple_tag` (predator-prey): slower adversaries (predators) chase faster good agents (prey).
+
+openai `scenarios/simple_tag.py` (paper) and mpe2 `simple_tag` 1.1.1; the scenario is the same in
+both variants (only base.py's integration order and action clipping differ).
+
+Agents, in order: adversary_0..A-1 (size 0.075, accel `adversary_accel`, max speed
+`adversary_max_speed`), then agent_0..G-1 (size 0.05, accel `good_accel`, max speed
+`good_max_speed`); all collide and are silent (dim_c 2, c always zero). Landmarks: L obstacles
+(size 0.2, collide, immovable). The defaults are the paper's PP1 setting ("prey 30% faster":
+1.3 vs 1.0); the paper's PP2 ("prey 100% faster") is `good_max_speed=2.0`.
+
+Reset: agents U(-1, 1)^2, obstacles U(-0.9, 0.9)^2, velocities and messages zero.
+
+Observation of agent i: [vel(2), pos(2), rel(obstacles)(2L), rel(other agents)(2(A+G-1)),
+vel(other good agents)], i.e. adversary 4 + 2L + 2(A+G-1) + 2G and good 4 + 2L + 2(A+G-1) + 2(G-1)
+(16 and 14 at the defaults). "rel(x)" is x's position minus the observer's; others are in
+`env.agents` order without the observer.
+
+Rewards, with touch(a, g) = d(adversary a, good g) < size_a + size_g (strict):
+* good g: -10 * #{a : touch(a, g)} - sum over x, y of bound(|p_g|) (see `base.bound_penalty`);
+* every adversary: +10 * #{(a, g) : touch(a, g)} (one team reward). Not summed over agents.
+
+Metrics: `touches` [A] int32, the number of good agents each adversary touches this step
+(openai's benchmark_data); the paper's "# touches per episode" is its sum over steps and adversaries.
+"""
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+
+from jaxmarl_pe.envs.base import Group, MPEEnv, State, bound_penalty, others_index, uniform
+
+ADVERSARY_SIZE = 0.075
+GOOD_SIZE = 0.05
+OBSTACLE_SIZE = 0.2
+TOUCH_REWARD = 10.0
+
+
+def _check_count(name, value, minimum):
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ValueError(f"simple_tag: {name}={value!r} must be an integer >= {minimum}")
+
+
+def _check_positive(name, value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
+        raise ValueError(f"simple_tag: {name}={value!r} must be a finite number > 0")
+
+
+class SimpleTag(MPEEnv):
+    name = "simple_tag"
+
+    def __init__(self, variant: str = "paper", num_good: int = 1, num_adversaries: int = 3, num_obstacles: int = 2,
+                 good_max_speed: float = 1.3, good_accel: float = 4.0, adversary_max_speed: float = 1.0,
+                 adversary_accel: float = 3.0, continuous_actions: bool = False):
+        _check_count("num_good", num_good, 1)
+        _check_count("num_adversaries", num_adversaries, 1)
+        _check_count("num_obstacles", num_obstacles, 0)
+        for arg, value in (("good_max_speed", good_max_speed), ("good_accel", good_accel),
+                           ("adversary_max_speed", adversary_max_speed), ("adversary_accel", adversary_accel)):
+            _check_positive(arg, value)
+        a, g, n_obs = num_adversaries, num_good, num_obstacles
+        n = a + g
+        self.num_adversaries, self.num_good, self.num_obstacles = a, g, n_obs
+        self.others = others_index(n)  # [N, N-1]
+        self.good_others = others_index(g) + a  # [G, G-1] entity indices of the other good agents
+        common = 4 + 2 * n_obs + 2 * (n - 1)
+        groups = [Group("adversary", "adversary", tuple(f"adversary_{i}" for i in range(a)), 0,
+                        obs_dim=common + 2 * g, move=True, msg=0),
+                  Group("agent", "good", tuple(f"agent_{i}" for i in range(g)), a,
+                        obs_dim=common + 2 * (g - 1), move=True, msg=0)]
+        self._build(variant, groups, num_landmarks=n_obs, dim_c=2,
+                    size=[ADVERSARY_SIZE] * a + [GOOD_SIZE] * g + [OBSTACLE_SIZE] * n_obs,
+                    movable=[True] * n + [False] * n_obs, collide=[True] * (n + n_obs),
+                    max_speed=[adversary_max_speed] * a + [good_max_speed] * g + [None] * n_obs,
+                    accel=[adversary_accel] * a + [good_accel] * g, continuous_actions=continuous_actions)
+
+    def reset_state(self, key) -> State:
+        k_agents, k_obstacles = jax.random.split(key)
+        agents = uniform(k_agents, (self.num_agents, 2), -1.0, 1.0)
+        obstacles = uniform(k_obstacles, (self.num_obstacles, 2), -0.9, 0.9)
+        p_pos = jnp.concatenate([agents, obstacles])
+        return State(p_pos=p_pos, p_vel=jnp.zeros_like(p_pos), c=jnp.zeros((self.num_agents, 2), p_pos.dtype),
+                     step=jnp.zeros((), jnp.int32))
+
+    def observations(self, state: State) -> tuple:
+        a, n = self.num_adversaries, self.num_agents
+        pos, vel = state.p_pos[:n], state.p_vel[:n]
+        rel_obstacles = (state.p_pos[None, n:] - pos[:, None]).reshape(n, -1)  # [N, 2L]
+        rel_others = (pos[self.others] - pos[:, None]).reshape(n, -1)  # [N, 2(N-1)]
+        own = jnp.concatenate([vel, pos, rel_obstacles, rel_others], axis=-1)
+        good_vel = jnp.broadcast_to(vel[a:].reshape(1, -1), (a, 2 * self.num_good))  # [A, 2G]
+        other_good_vel = vel[self.good_others].reshape(self.num_good, -1)  # [G, 2(G-1)]
+        return (jnp.concatenate([own[:a], good_vel], axis=-1),
+                jnp.concatenate([own[a:], other_good_vel], axis=-1))
+
+    def _touches(self, state: State):
+        """[A, G] bool: adversary a touches good agent g."""
+        a, n = self.num_adversaries, self.num_agents
+        dist = jnp.sqrt(jnp.sum(jnp.square(state.p_pos[:a, None] - state.p_pos[None, a:n]), axis=-1))
+        return dist < ADVERSARY_SIZE + GOOD_SIZE
+
+    def rewards(self, state: State) -> jax.Array:
+        a, n = self.num_adversaries, self.num_agents
+        touch = self._touches(state)
+        dtype = state.p_pos.dtype
+        adversary = jnp.full((a,), TOUCH_REWARD * jnp.sum(touch), dtype)
+        good = (-TOUCH_REWARD * jnp.sum(touch, axis=0).astype(dtype)
+                - jnp.sum(bound_penalty(jnp.abs(state.p_pos[a:n])), axis=-1))
+        return jnp.concatenate([adversary, good])
+
+    def metrics(self, state: State) -> dict:
+        return {"touches": jnp.sum(self._touches(state), axis=1, dtype=jnp.int32)}
