@@ -32,7 +32,8 @@ def test_gumbel_softmax_chunks_and_gradient():
     assert np.all(np.isfinite(grad)) and np.abs(grad[:5]).sum() > 0
     np.testing.assert_array_equal(grad[5:], 0.0)  # chunks are independent
     hard = distributions.gumbel_softmax(key, logits, (5, 10), hard=True)
-    assert set(np.unique(np.asarray(hard)).tolist()) <= {0.0, 1.0}
+    # forward value is the one-hot of each chunk (up to the rounding of onehot + soft - soft)
+    np.testing.assert_allclose(hard, distributions.mode(s, (5, 10)), atol=1e-6)
     hard_grad = jax.grad(lambda l: distributions.gumbel_softmax(key, l, (5, 10), hard=True)[2])(logits)
     np.testing.assert_allclose(hard_grad, grad, atol=1e-6)  # straight-through: the soft gradient
 

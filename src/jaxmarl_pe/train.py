@@ -241,8 +241,8 @@ def train(config: TrainConfig) -> pathlib.Path:
             logs["perf/env_steps_per_s"] = np.full((config.num_seeds,), sps)
             log.log(episode, logs, sps)
             if (it + 1) % every == 0 or it + 1 == config.num_iterations:
-                ckpt.save(it + 1, _checkpoint_state(runner, config), {"iteration": it + 1, "episode": episode,
-                                                                     "config": config.to_dict()})
+                meta = {"iteration": it + 1, "episode": episode, "config": json.loads(json.dumps(config.to_dict()))}
+                ckpt.save(it + 1, _checkpoint_state(runner, config), meta)
     finally:
         log.close()
         ckpt.close()

@@ -1,0 +1,175 @@
+"""The fused trainer: one iteration = one scan, determinism, seeds as a vmap axis, exact resume, NaN stop,
+truncation handling, and learning on tiny budgets."""
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxmarl_pe.train as train_mod
+from jaxmarl_pe.checkpoint import Checkpointer
+from jaxmarl_pe.config import compose, from_dict
+from jaxmarl_pe.logger import read_metrics
+from jaxmarl_pe.train import make_train, update_schedule
+
+SMALL = ["scenario=simple", "episodes=40", "log_every=20", "warmup=200", "batch_size=32", "buffer_size=2000",
+         "update_every=25", "num_envs=2", "progress=false", "tensorboard=false"]
+
+
+def _raw(x):
+    """A leaf as a numpy array; typed PRNG keys as their key data."""
+    if jnp.issubdtype(getattr(x, "dtype", np.float32), jax.dtypes.prng_key):
+        x = jax.random.key_data(x)
+    return np.asarray(x)
+
+
+def _leaves_equal(a, b) -> bool:
+    la, lb = jax.tree.leaves(a), jax.tree.leaves(b)
+    assert len(la) == len(lb)
+    return all(np.array_equal(_raw(x), _raw(y)) for x, y in zip(la, lb))
+
+
+def _run(overrides, seeds):
+    tr = make_train(compose(SMALL + overrides))
+    runner, out = jax.jit(jax.vmap(tr.run))(jax.vmap(jax.random.key)(jnp.asarray(seeds)))
+    return jax.device_get(runner.learners), jax.device_get(out)
+
+
+def test_iteration_is_one_scan_and_never_retraces():
+    cfg = compose(SMALL)
+    tr = make_train(cfg)
+    traces = []
+
+    def counted(runner, counts):
+        traces.append(1)
+        return tr.iteration(runner, counts)
+
+    it = jax.jit(jax.vmap(counted, in_axes=(0, None)))
+    runner = jax.jit(jax.vmap(tr.init))(jax.vmap(jax.random.key)(jnp.arange(2)))
+    steps = cfg.iteration_steps
+    for i in range(3):
+        runner, out = it(runner, jnp.asarray(update_schedule(cfg, i * steps * cfg.num_envs, steps)))
+    assert len(traces) == 1
+    assert np.asarray(runner.t).tolist() == [3 * steps * cfg.num_envs] * 2
+    jaxpr = jax.make_jaxpr(tr.iteration)(tr.init(jax.random.key(0)), jnp.zeros(steps, jnp.int32))
+    assert [e.primitive.name for e in jaxpr.jaxpr.eqns].count("scan") == 1
+
+
+def test_same_seed_identical_different_seeds_differ():
+    a, out_a = _run([], [3, 4])
+    b, out_b = _run([], [3, 4])
+    assert _leaves_equal(a, b) and _leaves_equal(out_a, out_b)
+    first = jax.tree.map(lambda x: x[0], a)
+    second = jax.tree.map(lambda x: x[1], a)
+    assert not _leaves_equal(first, second)
+    assert int(np.asarray(out_a["num_updates"]).sum()) > 0
+
+
+def test_vmapped_seed_equals_separate_run():
+    pick = lambda tree, i: jax.tree.map(lambda x: x[i], tree)  # noqa: E731
+    together, _ = _run([], [5, 6, 7])
+    other_mates, _ = _run([], [9, 6, 5])
+    # no interaction along the seed axis: seed 6 is bit-identical whatever runs beside it
+    assert _leaves_equal(pick(together, 1), pick(other_mates, 1))
+    # alone (no vmap at all): XLA picks other matmul kernels for unbatched shapes, so values agree to
+    # float32 rounding (measured max 1.1e-6 on this config) rather than bit for bit
+    tr = make_train(compose(SMALL))
+    runner, _ = jax.jit(tr.run)(jax.random.key(6))
+    alone = jax.device_get(runner.learners)
+    for x, y in zip(jax.tree.leaves(pick(together, 1)), jax.tree.leaves(alone)):
+        np.testing.assert_allclose(x, y, rtol=0, atol=1e-5)
+
+
+def test_truncation_bootstraps_and_stores_the_real_next_obs():
+    cfg = compose(SMALL + ["warmup=100000"])  # collect only
+    tr = make_train(cfg)
+    runner = tr.init(jax.random.key(0))
+    runner, _ = jax.jit(tr.iteration)(runner, jnp.zeros(cfg.iteration_steps, jnp.int32))
+    data = jax.device_get(runner.buffer.data)
+    assert not data["terminated"].any()  # the 25-step limit is truncation, never termination
+    obs, nxt = data["obs"][0], data["next_obs"][0]  # [T, 1, 4] for simple; env e at rows t*2+e
+    for t in range(cfg.iteration_steps - 1):
+        for e in range(2):
+            row, following = t * 2 + e, (t + 1) * 2 + e
+            same = np.array_equal(nxt[row], obs[following])
+            assert same == ((t + 1) % 25 != 0), (t, e)  # differs exactly where the env auto-reset
+
+
+def test_ddpg_and_maddpg_per_team_critic_sizes():
+    cfg = compose(["scenario=simple_tag", "good=ddpg", "adversary=maddpg"])
+    tr = make_train(cfg)
+    assert tr.learner.critic_dims == (3 * 16 + 14 + 4 * 5, 14 + 5)
+    learners = jax.eval_shape(tr.learner.init, jax.random.key(0))
+    kernel = lambda lg: jax.tree.leaves(lg.critic)[1]  # noqa: E731  first Dense kernel, [n_g, in, hidden]
+    assert kernel(learners[0]).shape == (3, 82, 128) and kernel(learners[1]).shape == (1, 19, 128)
+
+
+def _final_learners(run_dir):
+    ckpt = Checkpointer(run_dir / "checkpoints")
+    step = ckpt.latest_step()
+    cfg = from_dict(json.loads((run_dir / "config.json").read_text()))
+    tr = make_train(cfg)
+    target = jax.eval_shape(jax.vmap(tr.init), train_mod.seed_keys(cfg))
+    state, meta = ckpt.restore(target)
+    ckpt.close()
+    return step, state, meta
+
+
+def test_resume_is_bit_identical(tmp_path):
+    straight, stopped = tmp_path / "straight", tmp_path / "stopped"
+    common = SMALL + ["num_seeds=2", "checkpoint_every=20"]
+    assert train_mod.main(common + ["episodes=80", f"run_dir={straight}"]) == 0
+    assert train_mod.main(common + ["episodes=40", f"run_dir={stopped}"]) == 0
+    assert train_mod.main([f"resume={stopped}", "episodes=80"]) == 0
+    step_a, a, _ = _final_learners(straight)
+    step_b, b, meta = _final_learners(stopped)
+    assert step_a == step_b == 4 and meta["episode"] == 80
+    assert _leaves_equal(a, b)  # parameters, targets, optimizer states, buffer, keys, counters
+    rows = read_metrics(stopped)
+    assert [r["episode"] for r in rows[0]] == [20, 40, 60, 80]
+    ref = read_metrics(straight)
+    assert [r["episode/reward/agent_0"] for r in rows[1]] == [r["episode/reward/agent_0"] for r in ref[1]]
+
+
+def test_nan_loss_stops_and_keeps_last_good_checkpoint(tmp_path, monkeypatch, capsys):
+    real = train_mod.make_train
+
+    def poisoned(config):
+        tr = real(config)
+
+        def iteration(runner, counts):
+            runner, out = tr.iteration(runner, counts)
+            bad = runner.t > 2 * config.iteration_steps * config.num_envs  # from the third iteration on
+            out["loss"] = jax.tree.map(lambda x: jnp.where(bad, jnp.nan, x), out["loss"])
+            return runner, out
+
+        return dataclasses.replace(tr, iteration=iteration)
+
+    monkeypatch.setattr(train_mod, "make_train", poisoned)
+    run_dir = tmp_path / "nan"
+    code = train_mod.main(SMALL + ["episodes=100", "checkpoint_every=20", f"run_dir={run_dir}"])
+    assert code == 3
+    assert "non-finite" in capsys.readouterr().err
+    assert Checkpointer(run_dir / "checkpoints").latest_step() == 2
+    assert json.loads((run_dir / "config.json").read_text())["episodes"] == 100
+
+
+@pytest.mark.parametrize("scenario,overrides,random_return,threshold", [
+    # random soft-action return per agent: simple about -35; speaker_listener (paper: -2 d^2 summed) about -67
+    ("simple", ["episodes=1000", "warmup=2500", "batch_size=256", "num_envs=4", "buffer_size=100000",
+                "log_every=100"], -35.0, -15.0),
+    ("simple_speaker_listener", ["episodes=2400", "warmup=2500", "batch_size=256", "num_envs=4",
+                                 "buffer_size=100000", "log_every=400"], -67.0, -45.0),
+])
+def test_learning_beats_a_random_policy(scenario, overrides, random_return, threshold):
+    cfg = compose([f"scenario={scenario}"] + overrides)
+    tr = make_train(cfg)
+    _, out = jax.jit(jax.vmap(tr.run))(jax.vmap(jax.random.key)(jnp.arange(2)))
+    reward = np.asarray(out["reward"]).mean(-1)  # [seed, iteration], mean over agents
+    first, last = reward[:, 0], reward[:, -1]
+    assert np.all(first < threshold), first  # the untrained policy does not already pass
+    assert np.all(last > threshold), (reward, random_return)
