@@ -1,0 +1,54 @@
+"""`python -m jaxmarl_pe.evaluate`: paper metrics from a run's checkpoint, per seed and mean."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from jaxmarl_pe import evaluate
+from jaxmarl_pe.train import main as train_main
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    path = tmp_path_factory.mktemp("eval") / "run"
+    code = train_main(["scenario=simple_speaker_listener", "episodes=40", "log_every=20", "warmup=200",
+                       "batch_size=32", "buffer_size=2000", "num_envs=2", "num_seeds=2", "seed=3",
+                       "progress=false", "tensorboard=false", f"run_dir={path}"])
+    assert code == 0
+    return path
+
+
+def test_summaries_follow_their_definitions():
+    # 3 steps x 4 episodes; the listener ends within 0.115 of the goal in 2 of 4 episodes
+    dist = np.array([[1.0, 1.0, 1.0, 1.0], [0.5, 0.5, 0.5, 0.5], [0.1, 0.2, 0.05, 0.3]])
+    s = evaluate.summarize("simple_speaker_listener", {"dist": dist})
+    assert s["target_reach_pct"] == 50.0 and s["avg_dist"] == pytest.approx(0.1625)
+    touches = np.zeros((25, 2, 3), int)
+    touches[3, 0] = [1, 1, 0]
+    touches[7, 1] = [0, 0, 1]
+    assert evaluate.summarize("simple_tag", {"touches": touches})["touches_per_episode"] == 1.5
+
+
+@pytest.mark.parametrize("actions", ["stochastic", "deterministic"])
+def test_evaluate_writes_per_seed_and_mean(run_dir, actions, capsys):
+    assert evaluate.main([f"run={run_dir}", "episodes=64", f"actions={actions}"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    saved = json.loads((run_dir / "eval.json").read_text())
+    assert saved["actions"] == actions and saved["episodes"] == 64 and saved["checkpoint_episode"] == 40
+    assert sorted(saved["per_seed"]) == ["3", "4"]
+    for seed in saved["per_seed"].values():
+        assert 0.0 <= seed["target_reach_pct"] <= 100.0 and seed["avg_dist"] > 0
+    mean = np.mean([s["avg_dist"] for s in saved["per_seed"].values()])
+    assert saved["mean"]["avg_dist"] == pytest.approx(mean) == printed["mean"]["avg_dist"]
+
+
+@pytest.mark.parametrize("args,needle", [(["episodes=5"], "run=<run directory>"),
+                                         (["run=/nonexistent"], "not a run directory"),
+                                         (["run=RUN", "actions=greedy"], "actions='greedy'"),
+                                         (["run=RUN", "episodes=0"], "episodes=0"),
+                                         (["runs=RUN"], "bad argument")])
+def test_evaluate_errors(args, needle, capsys, run_dir):
+    assert evaluate.main([a.replace("RUN", str(run_dir)) for a in args]) == 2
+    assert needle in capsys.readouterr().err
