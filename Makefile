@@ -5,7 +5,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: venv test test-all train demo bench clean
+.PHONY: venv test test-all train demo bench peer-venv clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -29,6 +29,15 @@ train: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) -m benchmarks.run
+
+# Optional: BenchMARL (PyTorch) MADDPG, measured beside ours by `make bench` when present.
+peer-venv:
+	test -x .venv-peer/bin/python || $(PYTHON) -m venv .venv-peer
+	echo '*' > .venv-peer/.gitignore
+	.venv-peer/bin/python -m pip install -q --upgrade pip
+	.venv-peer/bin/python -m pip install -q torch==2.13.0
+	.venv-peer/bin/python -m pip install -q torch==2.13.0 benchmarl==1.5.2 vmas==1.5.2 torchrl==0.11.1 \
+		tensordict==0.11.0 torchvision==0.28.0 av==13.1.0
 
 clean:
 	rm -rf $(VENV) .pytest_cache
