@@ -18,8 +18,12 @@ ATOL = {False: 1e-5, True: 1e-9}
 @pytest.fixture(params=[False, True], ids=["f32", "x64"])
 def x64(request):
     """Run the test body in float32 and again with jax_enable_x64."""
+    # jax 0.10.2 can mis-lower a function traced in float32 when it is traced again under x64 in the same
+    # process; clearing the caches around each precision switch avoids it.
+    jax.clear_caches()
     with jax.enable_x64(request.param):
         yield request.param
+    jax.clear_caches()
 
 
 def inject(env, fields: dict):

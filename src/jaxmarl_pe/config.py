@@ -51,9 +51,11 @@ class TrainConfig:
 
     @property
     def num_iterations(self) -> int:
+        """Iterations of a whole run (the last may hold fewer episodes than the others)."""
         return -(-self.episodes // self.iteration_episodes)
 
     def to_dict(self) -> dict:
+        """The config as a plain nested dict (what config.json holds)."""
         return dataclasses.asdict(self)
 
 

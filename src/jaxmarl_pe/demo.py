@@ -34,6 +34,7 @@ def rollout_fn(env, num_envs: int, steps: int):
 
 
 def main(num_envs: int = 1024, steps: int = 100) -> None:
+    """Print compile time and env-steps/s of every scenario and variant."""
     print(f"{'scenario':26s} {'variant':7s} {'compile s':>9s} {'env-steps/s':>12s}")
     for name in jaxmarl_pe.SCENARIOS:
         for variant in jaxmarl_pe.VARIANTS:

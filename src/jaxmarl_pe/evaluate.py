@@ -126,6 +126,7 @@ def evaluate(run_dir, episodes: int = 1000, actions: str = "stochastic", seed: i
 
 
 def main(argv=None) -> int:
+    """CLI entry point; returns the exit status (2 on bad arguments)."""
     argv = sys.argv[1:] if argv is None else argv
     opts = {"run": None, "episodes": "1000", "actions": "stochastic", "seed": "12345"}
     for arg in argv:

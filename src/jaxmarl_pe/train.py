@@ -159,12 +159,14 @@ def seed_keys(config: TrainConfig):
 
 
 def default_run_dir(config: TrainConfig) -> pathlib.Path:
+    """runs/<scenario>-<variant>-<good>-<adversary>-s<seed>x<num_seeds>-<time>."""
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     return pathlib.Path("runs") / (f"{config.scenario}-{config.variant}-{config.good}-{config.adversary}"
                                    f"-s{config.seed}x{config.num_seeds}-{stamp}")
 
 
 def write_json_atomic(path: pathlib.Path, obj) -> None:
+    """Write JSON through a temporary file and an atomic rename."""
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(json.dumps(obj, indent=2, default=list))
     os.replace(tmp, path)
@@ -267,6 +269,7 @@ def config_from_argv(argv: list[str]) -> TrainConfig:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """CLI entry point; returns the exit status (2 bad config, 3 diverged)."""
     argv = sys.argv[1:] if argv is None else argv
     try:
         config = config_from_argv(argv)

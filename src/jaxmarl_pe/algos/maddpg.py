@@ -50,6 +50,7 @@ class AgentSpec:
 
     @property
     def act_dim(self) -> int:
+        """Length of the action vector."""
         return sum(self.chunks)
 
 

@@ -14,9 +14,11 @@ class Discrete:
         self.dtype = jnp.int32
 
     def sample(self, key):
+        """A uniform index: key -> [] int32."""
         return jax.random.randint(key, (), 0, self.n, dtype=jnp.int32)
 
     def contains(self, x) -> bool:
+        """Whether the concrete integer x is in 0..n-1."""
         return bool(0 <= int(x) < self.n)
 
     def __repr__(self):
@@ -31,9 +33,11 @@ class Box:
         self.dtype = jnp.float32
 
     def sample(self, key):
+        """A uniform vector: key -> shape float."""
         return jax.random.uniform(key, self.shape, minval=self.low, maxval=self.high)
 
     def contains(self, x) -> bool:
+        """Whether the concrete array x has this shape and lies inside the bounds."""
         x = jnp.asarray(x)
         return x.shape == self.shape and bool(jnp.all((x >= self.low) & (x <= self.high)))
 
