@@ -52,7 +52,7 @@ def update_flops(tr) -> float:
 def measure(scenario: str, num_envs: int, num_seeds: int, episodes_per_iter: int, warm_iters: int = 1) -> dict:
     """Throughput of iterations past the warm-up (so every iteration does its share of updates)."""
     cfg = compose([f"scenario={scenario}", f"num_envs={num_envs}", f"num_seeds={num_seeds}",
-                   f"log_every={episodes_per_iter}", f"buffer_size={min(10**6, 10**7 // num_seeds)}"])
+                   f"log_every={episodes_per_iter}", f"episodes={10 * episodes_per_iter}", f"buffer_size={min(10**6, 10**7 // num_seeds)}"])
     tr = make_train(cfg)
     init = jax.jit(jax.vmap(tr.init))
     it_fn = jax.jit(jax.vmap(tr.iteration, in_axes=(0, None)), donate_argnums=0)
@@ -115,7 +115,10 @@ def run(quick: bool = False) -> dict:
             print({k: (round(v, 3) if isinstance(v, float) else v) for k, v in row.items()}, flush=True)
     protocol = [paper_protocol("simple_speaker_listener", "maddpg")]
     print(protocol[-1], flush=True)
-    return {"matmul_flops_per_s": rate, "rows": rows, "paper_protocol": protocol}
+    from benchmarks import peer_benchmarl
+
+    peer = peer_benchmarl.run(quick=quick)  # {"available": False, "reason": ...} without the peer venv
+    return {"matmul_flops_per_s": rate, "rows": rows, "paper_protocol": protocol, "peer": peer}
 
 
 def markdown(result: dict) -> str:
@@ -131,6 +134,10 @@ def markdown(result: dict) -> str:
     for p in result["paper_protocol"]:
         lines.append(f"| {p['scenario']} | {p['algo']} | {p['episodes']} | {p['wall_s_including_compile']:.1f} | "
                      f"{p['update_rounds']} |")
+    if "peer" in result:
+        from benchmarks import peer_benchmarl
+
+        lines += ["", "PyTorch peer, measured in the same run:", "", peer_benchmarl.markdown(result["peer"])]
     return "\n".join(lines)
 
 

@@ -36,8 +36,17 @@ def test_scenario_group_sets_paper_widths_and_sizes():
     ("scenario=simple_nope", "simple_nope"),
     ("algo.lr=fast", "lr"),
     ("scenario.env.M=3", "M"),
+    ("num_envs=64", "multiple of num_envs=64"),
 ])
 def test_bad_overrides_fail_clearly(override, needle, capsys):
     assert main([override]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error:") and needle in err
+
+
+def test_iterations_tile_the_run_exactly():
+    for overrides in ([], ["num_envs=64", "episodes=25600"], ["episodes=100", "log_every=40"], ["num_envs=8"]):
+        cfg = compose(overrides)
+        assert cfg.iteration_episodes % cfg.num_envs == 0
+        assert cfg.iteration_episodes * cfg.num_iterations == cfg.episodes
+        assert cfg.iteration_steps % 25 == 0

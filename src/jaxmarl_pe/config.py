@@ -41,8 +41,12 @@ class TrainConfig:
     # --- derived values (one place) -----------------------------------------------------------
     @property
     def iteration_episodes(self) -> int:
-        """Episodes per training iteration (per seed): log_every rounded to a multiple of num_envs."""
-        return self.num_envs * max(1, round(self.log_every / self.num_envs))
+        """Episodes per training iteration (per seed): the multiple of num_envs nearest to log_every that
+        divides `episodes`, so every iteration has the same length (one compiled program)."""
+        per_env = self.episodes // self.num_envs
+        target = max(1, round(self.log_every / self.num_envs))
+        best = min((d for d in range(1, per_env + 1) if per_env % d == 0), key=lambda d: (abs(d - target), d))
+        return best * self.num_envs
 
     @property
     def iteration_steps(self) -> int:
@@ -51,8 +55,8 @@ class TrainConfig:
 
     @property
     def num_iterations(self) -> int:
-        """Iterations of a whole run (the last may hold fewer episodes than the others)."""
-        return -(-self.episodes // self.iteration_episodes)
+        """Iterations of a whole run."""
+        return self.episodes // self.iteration_episodes
 
     def to_dict(self) -> dict:
         """The config as a plain nested dict (what config.json holds)."""
@@ -97,6 +101,9 @@ def from_dict(raw: dict) -> TrainConfig:
             raise ValueError(f"config {name}={raw[name]} must be >= 1")
     if raw["warmup"] < 1:
         raise ValueError(f"config warmup={raw['warmup']} must be >= 1 (the buffer must hold data before sampling)")
+    if raw["episodes"] % raw["num_envs"]:
+        raise ValueError(f"episodes={raw['episodes']} must be a multiple of num_envs={raw['num_envs']} "
+                         "(every env runs the same number of 25-step episodes)")
     if raw["num_envs"] > raw["buffer_size"]:
         raise ValueError(f"num_envs={raw['num_envs']} exceeds buffer_size={raw['buffer_size']}")
     hidden = learner_raw.get("hidden")

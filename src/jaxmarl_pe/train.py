@@ -87,7 +87,7 @@ def make_train(config: TrainConfig) -> Train:
     learner = MADDPG(agent_specs(env, config), config.learner)
     num_envs, steps = config.num_envs, config.iteration_steps
     reset_batch = jax.vmap(env.reset_arrays)
-    step_batch = jax.vmap(env.step_arrays)
+    step_batch = jax.vmap(env.step_env)
 
     def example_item():
         obs = tuple(jax.ShapeDtypeStruct((g.num, g.obs_dim), jnp.zeros(()).dtype) for g in env.groups)
@@ -113,24 +113,32 @@ def make_train(config: TrainConfig) -> Train:
         zeros = {k: jnp.zeros((len(learner.specs),)) for k in ("critic_loss", "actor_loss", "q")}
         return jax.lax.fori_loop(0, n_updates, one_round, (learners, zeros))
 
-    def env_step(runner: RunnerState, n_updates):
+    def env_step(runner: RunnerState, xs):
+        n_updates, episode_ends = xs
         key, k_act, k_env, k_learn = jax.random.split(runner.key, 4)
         actions = learner.act(k_act, runner.learners, runner.obs)
-        obs, env_state, rewards, _, info = step_batch(jax.random.split(k_env, num_envs), runner.env_state, actions)
-        item = {"obs": runner.obs, "act": actions, "rew": rewards, "next_obs": info["real_next_obs"],
-                "terminated": info["terminated"]}
+        next_obs, env_state, rewards, metrics = step_batch(runner.env_state, actions)
+        # All envs run in lockstep and MPE has only the 25-step time limit, so the host knows when episodes
+        # end: a real `cond` on that (unbatched) flag resets only then, even under the seed vmap, where a
+        # per-env done would turn the reset into a select evaluated at every step.
+        obs, env_state = jax.lax.cond(episode_ends, lambda s: reset_batch(jax.random.split(k_env, num_envs)),
+                                      lambda s: (next_obs, s), env_state)
+        item = {"obs": runner.obs, "act": actions, "rew": rewards, "next_obs": next_obs,
+                "terminated": jnp.zeros((num_envs,), bool)}  # MPE never terminates: truncation bootstraps
         buf = buffer.add(runner.buffer, item)
         learners, loss_sum = learn(k_learn, runner.learners, buf, n_updates)
         runner = runner.replace(learners=learners, buffer=buf, env_state=env_state, obs=obs, key=key,
                                 t=runner.t + num_envs, updates=runner.updates + n_updates)
         stats = {"reward": jnp.concatenate([r.sum(0) for r in rewards]),
-                 "metrics": jax.tree.map(lambda x: x.astype(jnp.zeros(()).dtype).mean(0), info["metrics"]),
+                 "metrics": jax.tree.map(lambda x: x.astype(jnp.zeros(()).dtype).mean(0), metrics),
                  "loss": loss_sum, "num_updates": n_updates}
         return runner, stats
 
+    episode_ends = jnp.asarray((np.arange(steps) + 1) % MAX_STEPS == 0)  # iterations hold whole episodes
+
     def iteration(runner: RunnerState, update_counts):
         """update_counts: int32 [iteration_steps] -> (runner, per-iteration metrics)."""
-        runner, stats = jax.lax.scan(env_step, runner, update_counts)
+        runner, stats = jax.lax.scan(env_step, runner, (update_counts, episode_ends))
         episodes = steps * num_envs / MAX_STEPS
         out = {"reward": stats["reward"].sum(0) / episodes,  # mean episode return per agent [A]
                "metrics": jax.tree.map(lambda x: x.mean(0), stats["metrics"]),  # per-step mean
