@@ -73,7 +73,7 @@ def _openai_updates(warmup, every, total):
 
 @pytest.mark.parametrize("num_envs", [1, 3, 4, 64, 100, 256, 1024])
 def test_update_schedule_matches_openai_cadence(num_envs):
-    cfg = compose([f"num_envs={num_envs}", "warmup=25600", "update_every=100"])
+    cfg = compose([f"num_envs={num_envs}", f"episodes={100 * num_envs}", "warmup=25600", "update_every=100"])
     steps = 30000 // num_envs + 7
     total = steps * num_envs
     counts = np.concatenate([update_schedule(cfg, 0, steps // 2),
@@ -82,3 +82,27 @@ def test_update_schedule_matches_openai_cadence(num_envs):
     for t in _openai_updates(25600, 100, total):
         expected[(t - 1) // num_envs] += 1  # rounds due within an env step run after it
     np.testing.assert_array_equal(counts, expected)
+
+
+@pytest.mark.parametrize("overrides", [{"action_mode": "continuous"}, {"actor_other_actions": "current",
+                                                                      "update_order": "simultaneous",
+                                                                      "clip_mode": "global", "hard_gumbel": True}])
+def test_switches_run_one_update(overrides):
+    from jaxmarl_pe.algos.maddpg import MADDPG
+
+    specs = (AgentSpec(0, 0, 3, (3,), "maddpg"), AgentSpec(1, 0, 11, (5,), "ddpg"))
+    learner = MADDPG(specs, MADDPGConfig(**overrides))
+    learners = learner.init(jax.random.key(0))
+    b = 64
+    k = jax.random.split(jax.random.key(1), 4)
+    batch = {"obs": (jax.random.normal(k[0], (b, 1, 3)), jax.random.normal(k[1], (b, 1, 11))),
+             "next_obs": (jax.random.normal(k[2], (b, 1, 3)), jax.random.normal(k[3], (b, 1, 11))),
+             "act": (jnp.full((b, 1, 3), 1 / 3), jnp.full((b, 1, 5), 0.2)),
+             "rew": (jnp.ones((b, 1)), jnp.ones((b, 1))), "terminated": jnp.zeros((b,), bool)}
+    acts = learner.act(jax.random.key(2), learners, batch["obs"])
+    assert [a.shape for a in acts] == [(b, 1, 3), (b, 1, 5)]
+    assert all(float(a.min()) >= 0.0 and float(a.max()) <= 1.0 for a in acts)
+    new, metrics = jax.jit(lambda l, key: learner.update(key, l, lambda _: batch))(learners, jax.random.key(3))
+    assert all(np.all(np.isfinite(v)) for v in metrics.values())
+    changed = [not np.array_equal(x, y) for x, y in zip(jax.tree.leaves(new[0].actor), jax.tree.leaves(learners[0].actor))]
+    assert any(changed)
