@@ -22,6 +22,7 @@ message copied (soft Gumbel-softmax vectors act linearly, as in openai's MPE).
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Any
 
 import jax
@@ -62,6 +63,7 @@ class Group:
 
     @property
     def num(self) -> int:
+        """Number of agents in the group."""
         return len(self.agents)
 
     @property
@@ -85,6 +87,15 @@ def others_index(n: int) -> np.ndarray:
 def uniform(key, shape, low, high):
     """U(low, high) draws in the default float dtype (float32, or float64 under x64)."""
     return jax.random.uniform(key, shape, minval=low, maxval=high)
+
+
+def unrolled(op, x, axis: int = 0):
+    """Reduce a short static `axis` of x with a binary elementwise `op` (jnp.add, jnp.minimum, ...),
+    first element to last, e.g. `unrolled(jnp.add, x, 1)` is `x.sum(1)` for numeric x (cast bools first:
+    jnp.add of bools is a logical or). Under vmap, XLA:CPU runs this chain several times faster than
+    a reduction over a tiny axis. x: [..., k, ...] with k >= 1 -> x without `axis`.
+    """
+    return functools.reduce(op, [jax.lax.index_in_dim(x, i, axis, keepdims=False) for i in range(x.shape[axis])])
 
 
 def bound_penalty(x):
@@ -148,9 +159,11 @@ class MPEEnv:
 
     # --- spaces -------------------------------------------------------------------------------
     def observation_space(self, agent: str) -> Box:
+        """Unbounded Box of shape [obs_dim] of `agent`'s group; ValueError for an unknown agent."""
         return Box(-np.inf, np.inf, (self._group(agent).obs_dim,))
 
     def action_space(self, agent: str):
+        """mpe2's space of `agent`: Box(0, 1, [box_dim]) if continuous_actions, else Discrete(discrete_n)."""
         g = self._group(agent)
         return Box(0.0, 1.0, (g.box_dim,)) if self.continuous_actions else Discrete(g.discrete_n)
 
@@ -242,6 +255,31 @@ class MPEEnv:
         new_state = jax.tree.map(pick, state_reset, state)
         new_obs = jax.tree.map(pick, obs_reset, obs)
         info = {"real_next_obs": obs, "terminated": jnp.zeros((), bool), "truncated": done, "metrics": metrics}
+        return new_obs, new_state, rewards, done, info
+
+    def step_batch(self, keys, state: State, actions: tuple):
+        """`jax.vmap(step_arrays)` over a leading batch axis B, with the same outputs (states bit for
+        bit; observations and rewards up to last-bit float rounding, as XLA fuses the two programs
+        differently), but computing the resets only on steps where some env of the batch is done.
+
+        keys: [B] PRNG keys; state: State with leading axis B; actions: tuple over groups of [B, n_g]
+        ints or [B, n_g, box_dim] floats. Returns step_arrays' (obs, state, rewards, done [B], info)
+        with a leading B axis everywhere. Why: under `vmap` a per-env `lax.cond` becomes a select
+        that evaluates both branches, so `vmap(step_arrays)` draws a whole batch of fresh episodes
+        every step; here one batch-level `lax.cond` skips them on the 24 of 25 steps where no
+        episode ends (when episodes run in lockstep, as in a vectorized rollout). Under a further
+        `vmap` this cond turns into a select again and costs what `vmap(step_arrays)` costs.
+        """
+        obs, state, rewards, metrics = jax.vmap(self.step_env)(state, actions)
+        done = state.step >= self.max_steps
+
+        def with_resets(obs, state):
+            obs_reset, state_reset = jax.vmap(self.reset_arrays)(keys)
+            pick = lambda r, n: jnp.where(done.reshape(done.shape + (1,) * (n.ndim - 1)), r, n)  # noqa: E731
+            return jax.tree.map(pick, obs_reset, obs), jax.tree.map(pick, state_reset, state)
+
+        new_obs, new_state = jax.lax.cond(jnp.any(done), with_resets, lambda o, s: (o, s), obs, state)
+        info = {"real_next_obs": obs, "terminated": jnp.zeros_like(done), "truncated": done, "metrics": metrics}
         return new_obs, new_state, rewards, done, info
 
     # --- edge API (dicts keyed by agent name) -----------------------------------------------

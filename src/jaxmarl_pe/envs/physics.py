@@ -5,8 +5,16 @@ Source: openai/multiagent-particle-envs `multiagent/core.py` (the paper's code) 
 
 All functions are pure, unbatched (one world; `vmap` for batches) and work for float32 and, with
 `jax_enable_x64`, float64. Entities are the leading axis: agents first, then landmarks.
+
+Speed: under `vmap`, XLA:CPU runs reductions, gathers and matmuls over these tiny axes (2
+coordinates, a handful of entities) several times slower than the same arithmetic written as
+elementwise ops on static slices, so norms and the pair sums are spelled out coordinate by
+coordinate and pair by pair (see benchmarks/env_throughput.py).
 """
 from __future__ import annotations
+
+import functools
+import operator
 
 import jax.numpy as jnp
 import numpy as np
@@ -20,12 +28,17 @@ DEFAULT_ACCEL = 5.0
 INTEGRATION_ORDERS = ("velocity_first", "position_first")
 
 
+def sq_norm(x):
+    """Squared Euclidean norm of 2-vectors: x: [..., 2] -> [...] (x0^2 + x1^2, no reduction op)."""
+    return jnp.square(x[..., 0]) + jnp.square(x[..., 1])
+
+
 def _safe_norm(x):
     """Euclidean norm over the last axis, with zero value and zero gradient at the origin.
 
     x: [..., 2] -> ([...] norm, [...] mask of nonzero vectors).
     """
-    sq = jnp.sum(jnp.square(x), axis=-1)
+    sq = sq_norm(x)
     nonzero = sq > 0
     return jnp.sqrt(jnp.where(nonzero, sq, 1.0)) * nonzero, nonzero
 
@@ -61,22 +74,31 @@ def contact_forces(p_pos, size, movable, pair_a, pair_b):
     added to a and subtracted from b (only for movable entities). At dist == 0 the direction is
     taken as zero, so values and gradients stay finite. Returns [E, 2].
     """
-    num = p_pos.shape[0]
     if len(pair_a) == 0:
         return jnp.zeros_like(p_pos)
-    delta = p_pos[pair_a] - p_pos[pair_b]
-    dist, nonzero = _safe_norm(delta)
+    # The pairs are static: one-row slices and a concatenation rather than a gather. (Not jnp.stack:
+    # under vmap it puts the batch axis second, and the transposes that follow cost more than the math.)
+    pairs = list(zip(pair_a.tolist(), pair_b.tolist()))
+    delta = jnp.concatenate([p_pos[a:a + 1] - p_pos[b:b + 1] for a, b in pairs])  # [P, 2]
+    # The squared distances get their own contiguous [P] buffer: when the logaddexp below reads the
+    # interleaved [P, 2] deltas in the same kernel, XLA:CPU does not vectorize its exp/log1p (2.3x
+    # slower contact forces for simple_tag at batch 16384).
+    sq = jnp.concatenate([sq_norm(p_pos[a:a + 1] - p_pos[b:b + 1]) for a, b in pairs])  # [P]
+    nonzero = sq > 0
+    dist = jnp.sqrt(jnp.where(nonzero, sq, 1.0)) * nonzero
     dmin = size[pair_a] + size[pair_b]
     pen = CONTACT_MARGIN * jnp.logaddexp(0.0, -(dist - dmin) / CONTACT_MARGIN)
     direction = delta / jnp.where(nonzero, dist, 1.0)[:, None]
-    force = (CONTACT_FORCE * pen)[:, None] * direction
-    # Scatter-add through a static signed incidence matrix [E, P]: a dense matmul is faster than
-    # segment sums for these tiny sizes and vectorizes cleanly under vmap.
-    incidence = np.zeros((num, len(pair_a)))
-    incidence[pair_a, np.arange(len(pair_a))] = 1.0
-    incidence[pair_b, np.arange(len(pair_a))] = -1.0
-    incidence = incidence * np.asarray(movable, float)[:, None]
-    return jnp.asarray(incidence, force.dtype) @ force
+    force = (CONTACT_FORCE * pen)[:, None] * direction  # [P, 2], acting on a, minus on b
+    # Each entity sums its pairs' forces in pair order (openai's loop order), unrolled: faster under
+    # vmap than a scatter-add or an incidence matmul for these few pairs.
+    movable = np.asarray(movable, bool)
+    rows = []
+    for e in range(p_pos.shape[0]):
+        terms = [force[k:k + 1] if a == e else -force[k:k + 1] for k, (a, b) in enumerate(zip(pair_a, pair_b))
+                 if movable[e] and e in (a, b)]
+        rows.append(functools.reduce(operator.add, terms) if terms else jnp.zeros_like(force[:1]))
+    return jnp.concatenate(rows)
 
 
 def integrate(p_pos, p_vel, force, movable, max_speed, order="velocity_first"):

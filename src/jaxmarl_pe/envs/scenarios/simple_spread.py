@@ -17,7 +17,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxmarl_pe.envs.base import Group, MPEEnv, State, others_index, uniform
+from jaxmarl_pe.envs import physics
+from jaxmarl_pe.envs.base import Group, MPEEnv, State, others_index, uniform, unrolled
 
 
 class SimpleSpread(MPEEnv):
@@ -53,23 +54,25 @@ class SimpleSpread(MPEEnv):
                                  comm.reshape(n, -1)], axis=-1),)
 
     def _distances(self, state: State):
+        """-> (min_dist [landmark] nearest-agent distances, coll [N, N] bool, diagonal always True)."""
         n = self.n
         pos = state.p_pos[:n]
-        lm_dist = jnp.sqrt(jnp.sum(jnp.square(pos[:, None] - state.p_pos[None, n:]), -1))  # [agent, landmark]
-        agent_dist = jnp.sqrt(jnp.sum(jnp.square(pos[:, None] - pos[None]), -1))  # [N, N]
-        coll = agent_dist < 0.3  # sizes 0.15 + 0.15; the diagonal is always True
-        return lm_dist.min(axis=0), coll
+        lm_sq = physics.sq_norm(pos[:, None] - state.p_pos[None, n:])  # [agent, landmark]
+        # sqrt is monotonic and correctly rounded, so sqrt(min) == min(sqrt) exactly.
+        min_dist = jnp.sqrt(unrolled(jnp.minimum, lm_sq, 0))
+        agent_dist = jnp.sqrt(physics.sq_norm(pos[:, None] - pos[None]))  # [N, N]
+        return min_dist, agent_dist < 0.3  # sizes 0.15 + 0.15
 
     def rewards(self, state: State) -> jax.Array:
         min_dist, coll = self._distances(state)
-        g = -jnp.sum(min_dist)
+        g = -unrolled(jnp.add, min_dist)
         if self.variant == "paper":
-            r = g - jnp.sum(coll, axis=1)
-            return jnp.full((self.n,), jnp.sum(r))
-        local = -jnp.sum(coll & ~np.eye(self.n, dtype=bool), axis=1).astype(g.dtype)
+            r = g - unrolled(jnp.add, coll.astype(g.dtype), 1)
+            return jnp.full((self.n,), unrolled(jnp.add, r))
+        local = -unrolled(jnp.add, (coll & ~np.eye(self.n, dtype=bool)).astype(g.dtype), 1)
         return g * (1 - self.local_ratio) + local * self.local_ratio
 
     def metrics(self, state: State) -> dict:
         min_dist, coll = self._distances(state)
-        return {"min_dist": min_dist, "occupied": jnp.sum(min_dist < 0.1),
-                "collisions": jnp.sum(coll & ~np.eye(self.n, dtype=bool), axis=1)}
+        return {"min_dist": min_dist, "occupied": unrolled(jnp.add, (min_dist < 0.1).astype(int)),
+                "collisions": unrolled(jnp.add, (coll & ~np.eye(self.n, dtype=bool)).astype(int), 1)}

@@ -1,0 +1,72 @@
+"""`make bench` entry point: run the benchmark sections and write JSON + markdown to benchmarks/results/.
+
+    python -m benchmarks.run                  # every section, full size
+    python -m benchmarks.run --quick          # a fast subset of each section
+    python -m benchmarks.run --only env --out /tmp/bench
+
+A section is a module `benchmarks.<module>` exposing `run(quick: bool) -> dict` (JSON-able) and
+`markdown(result) -> str`; a section whose module does not exist yet is skipped with a note. Each
+section writes `<name>.json` and `<name>.md` (`<name>_quick.*` with --quick) under --out, and all
+section's markdown is also printed, and `README.md` (`README_quick.md`) there gathers the latest
+report of every section.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import json
+import pathlib
+
+from benchmarks import machine_info
+
+# section name -> module under benchmarks/. Add a section with one line.
+SECTIONS = {
+    "env": "env_throughput",
+    "train": "train_throughput",
+}
+DEFAULT_OUT = pathlib.Path(__file__).parent / "results"
+
+
+def available(module: str) -> bool:
+    """True when benchmarks.<module> exists (sections may be written later)."""
+    return importlib.util.find_spec(f"benchmarks.{module}") is not None
+
+
+def main(argv=None) -> dict:
+    """Parse the CLI, run the chosen sections, write their results; returns {section: result}."""
+    parser = argparse.ArgumentParser(description="jaxmarl_pe throughput benchmarks")
+    parser.add_argument("--quick", action="store_true", help="a fast subset of every section")
+    parser.add_argument("--only", choices=sorted(SECTIONS), action="append",
+                        help="run only this section (repeatable)")
+    parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
+    args = parser.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    suffix = "_quick" if args.quick else ""
+    results, reports = {}, []
+    for name in args.only or list(SECTIONS):
+        module = SECTIONS[name]
+        if not available(module):
+            print(f"[{name}] benchmarks/{module}.py does not exist yet: skipped")
+            continue
+        section = importlib.import_module(f"benchmarks.{module}")
+        print(f"[{name}] running benchmarks.{module} ({'quick' if args.quick else 'full'})", flush=True)
+        result = section.run(args.quick)
+        report = section.markdown(result)
+        (args.out / f"{name}{suffix}.json").write_text(json.dumps(result, indent=1) + "\n")
+        (args.out / f"{name}{suffix}.md").write_text(report)
+        results[name], reports = result, reports + [report]
+        print(report, flush=True)
+    if reports:
+        # The summary gathers every section's latest report in the folder, so `--only` keeps the others.
+        reports_here = [args.out / f"{n}{suffix}.md" for n in SECTIONS]
+        parts = [p.read_text() for p in reports_here if p.exists()]
+        info = machine_info()
+        header = (f"# jaxmarl_pe benchmarks{' (quick)' if args.quick else ''}\n\nWritten by `python -m benchmarks.run"
+                  f"{' --quick' if args.quick else ''}` (last run {info['date']}, commit {info['git_commit']}).\n\n")
+        (args.out / f"README{suffix}.md").write_text(header + "\n".join(parts))
+    return results
+
+
+if __name__ == "__main__":
+    main()
