@@ -24,7 +24,7 @@ def rollout_fn(env, num_envs: int, steps: int):
             ks = jax.random.split(k_act, len(env.groups))
             actions = tuple(jax.random.randint(ks[i], (num_envs, g.num), 0, g.discrete_n)
                             for i, g in enumerate(env.groups))
-            _, state, rew, _, _ = jax.vmap(env.step_arrays)(jax.random.split(k_env, num_envs), state, actions)
+            _, state, rew, _, _ = env.step_batch(jax.random.split(k_env, num_envs), state, actions)
             return state, sum(r.sum() for r in rew)
 
         _, rewards = jax.lax.scan(body, state, jax.random.split(k_run, steps))

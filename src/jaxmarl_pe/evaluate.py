@@ -75,10 +75,9 @@ def make_rollout(tr, episodes: int, deterministic: bool):
 
         def body(carry, k):
             obs, state = carry
-            k_act, k_env = jax.random.split(k)
-            actions = learner.act(k_act, learners, obs, deterministic=deterministic)
-            obs, state, rew, _, info = jax.vmap(env.step_arrays)(jax.random.split(k_env, episodes), state, actions)
-            return (obs, state), (info["metrics"], jnp.concatenate(rew, -1))
+            actions = learner.act(k, learners, obs, deterministic=deterministic)
+            obs, state, rew, metrics = jax.vmap(env.step_env)(state, actions)  # one episode: no reset needed
+            return (obs, state), (metrics, jnp.concatenate(rew, -1))
 
         _, (metrics, rewards) = jax.lax.scan(body, (obs, state), jax.random.split(k_steps, MAX_STEPS))
         return metrics, rewards
