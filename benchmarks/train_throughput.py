@@ -21,18 +21,23 @@ from jaxmarl_pe.train import make_train, seed_keys, update_schedule
 SCENARIOS = ("simple_spread", "simple_speaker_listener", "simple_tag")
 
 
-def matmul_rate(repeats: int = 20) -> float:
-    """Measured FLOP/s of float32 matmuls shaped like the MLP layers ([1024, 128] x [128, 64])."""
-    a = jax.random.normal(jax.random.key(0), (64, 1024, 128))
-    b = jax.random.normal(jax.random.key(1), (64, 128, 64))
-    f = jax.jit(lambda a, b: jnp.einsum("bij,bjk->bik", a, b))
-    f(a, b).block_until_ready()
+def matmul_rate(repeats: int = 10, width: int = 64, batch: int = 1024, chain: int = 200) -> float:
+    """Measured FLOP/s of float32 matmuls shaped like the update's hidden layers ([1024, 64] x [64, 64]),
+    as a jitted chain so dispatch does not count."""
+    x = jax.random.normal(jax.random.key(0), (batch, width))
+    w = jax.random.normal(jax.random.key(1), (width, width)) / width
+
+    def run(x, w):
+        return jax.lax.fori_loop(0, chain, lambda i, a: a + (x * (1.0 + i * 1e-6)) @ w, jnp.zeros_like(x))
+
+    f = jax.jit(run)
+    f(x, w).block_until_ready()
     best = np.inf
     for _ in range(repeats):
         tic = time.perf_counter()
-        f(a, b).block_until_ready()
+        f(x, w).block_until_ready()
         best = min(best, time.perf_counter() - tic)
-    return 2 * 64 * 1024 * 128 * 64 / best
+    return 2 * batch * width * width * chain / best
 
 
 def update_flops(tr) -> float:
@@ -123,7 +128,7 @@ def run(quick: bool = False) -> dict:
 
 def markdown(result: dict) -> str:
     """A markdown table of `run`'s result."""
-    lines = [f"Measured matmul rate: {result['matmul_flops_per_s'] / 1e9:.1f} GFLOP/s (float32, [1024,128]x[128,64]).",
+    lines = [f"Measured matmul rate: {result['matmul_flops_per_s'] / 1e9:.1f} GFLOP/s (float32, [1024,64]x[64,64], jitted chain).",
              "", "| scenario | num_envs | num_seeds | compile s | env-steps/s | updates/s | GFLOP/update | "
                  "matmul fraction | memory MB |", "|---|---|---|---|---|---|---|---|---|"]
     for r in result["rows"]:
