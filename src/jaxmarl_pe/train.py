@@ -3,8 +3,9 @@
 `make_train(config)` returns `Train(init, iteration, run)`:
 * `init(key) -> RunnerState` (one seed);
 * `iteration(runner, update_counts) -> (runner, metrics)`: ONE `lax.scan` over `config.iteration_steps`
-  vectorized env steps; each step acts in `num_envs` envs, adds the transitions to the buffer and performs
-  the update rounds that fall due (`update_counts[k]` for step k, computed on the host by
+  vectorized env steps; each step acts in `num_envs` envs, adds the transitions to the buffer (with the true
+  next observation and terminated=False: the time limit bootstraps), resets the envs where the 25-step
+  episode ends (a host-known boundary, so a real `cond`), and performs the update rounds that fall due (`update_counts[k]` for step k, computed on the host by
   `update_schedule` so that updates happen exactly at openai's transitions t % update_every == 0,
   t >= warmup, for any num_envs);
 * `run(key) -> (runner, metrics)`: every iteration in one program (`lax.scan` over iterations).
