@@ -50,3 +50,17 @@ def test_iterations_tile_the_run_exactly():
         assert cfg.iteration_episodes % cfg.num_envs == 0
         assert cfg.iteration_episodes * cfg.num_iterations == cfg.episodes
         assert cfg.iteration_steps % 25 == 0
+
+
+def test_resume_overrides_parse_strings_and_numbers(tmp_path):
+    import json
+
+    from jaxmarl_pe.train import config_from_argv
+
+    (tmp_path / "config.json").write_text(json.dumps(compose(["episodes=100"]).to_dict()))
+    cfg = config_from_argv([f"resume={tmp_path}", "episodes=200", "good=ddpg", "progress=false"])
+    assert (cfg.episodes, cfg.good, cfg.progress, cfg.resume) == (200, "ddpg", False, str(tmp_path))
+    with pytest.raises(ValueError, match="good='ppo'"):
+        config_from_argv([f"resume={tmp_path}", "good=ppo"])
+    with pytest.raises(ValueError, match="unknown override 'bogus'"):
+        config_from_argv([f"resume={tmp_path}", "bogus=1"])

@@ -69,10 +69,8 @@ _BOOL = ("save_buffer", "tensorboard", "progress")
 
 
 def _check_type(name, value, kind):
-    ok = isinstance(value, kind) and not (kind is int and isinstance(value, bool))
-    if kind is float:
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-    if not ok:
+    accepted = (int, float) if kind is float else kind  # an int literal is a valid float
+    if isinstance(value, bool) and kind is not bool or not isinstance(value, accepted):
         raise ValueError(f"config {name}={value!r} must be of type {kind.__name__}")
 
 

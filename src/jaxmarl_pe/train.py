@@ -87,13 +87,14 @@ def make_train(config: TrainConfig) -> Train:
     env = make(config.scenario, variant=config.variant, **config.env)
     learner = MADDPG(agent_specs(env, config), config.learner)
     num_envs, steps = config.num_envs, config.iteration_steps
+    float_dtype = jax.dtypes.canonicalize_dtype(jnp.float64)  # float32 unless jax_enable_x64
     reset_batch = jax.vmap(env.reset_arrays)
     step_batch = jax.vmap(env.step_env)
 
     def example_item():
-        obs = tuple(jax.ShapeDtypeStruct((g.num, g.obs_dim), jnp.zeros(()).dtype) for g in env.groups)
-        act = tuple(jax.ShapeDtypeStruct((g.num, g.box_dim), jnp.zeros(()).dtype) for g in env.groups)
-        rew = tuple(jax.ShapeDtypeStruct((g.num,), jnp.zeros(()).dtype) for g in env.groups)
+        obs = tuple(jax.ShapeDtypeStruct((g.num, g.obs_dim), float_dtype) for g in env.groups)
+        act = tuple(jax.ShapeDtypeStruct((g.num, g.box_dim), float_dtype) for g in env.groups)
+        rew = tuple(jax.ShapeDtypeStruct((g.num,), float_dtype) for g in env.groups)
         return {"obs": obs, "act": act, "rew": rew, "next_obs": obs,
                 "terminated": jax.ShapeDtypeStruct((), jnp.bool_)}
 
@@ -131,7 +132,7 @@ def make_train(config: TrainConfig) -> Train:
         runner = runner.replace(learners=learners, buffer=buf, env_state=env_state, obs=obs, key=key,
                                 t=runner.t + num_envs, updates=runner.updates + n_updates)
         stats = {"reward": jnp.concatenate([r.sum(0) for r in rewards]),
-                 "metrics": jax.tree.map(lambda x: x.astype(jnp.zeros(()).dtype).mean(0), metrics),
+                 "metrics": jax.tree.map(lambda x: x.astype(float_dtype).mean(0), metrics),
                  "loss": loss_sum, "num_updates": n_updates}
         return runner, stats
 
@@ -260,6 +261,14 @@ def train(config: TrainConfig) -> pathlib.Path:
     return run_dir
 
 
+def _parse_value(text: str):
+    """A command-line value: JSON (numbers, true/false, null, lists) or else the plain string."""
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
 def config_from_argv(argv: list[str]) -> TrainConfig:
     """Overrides -> TrainConfig; `resume=<dir>` reloads that run's saved config (other overrides on top)."""
     resume = [a.split("=", 1)[1] for a in argv if a.startswith("resume=")]
@@ -272,7 +281,7 @@ def config_from_argv(argv: list[str]) -> TrainConfig:
             key, _, value = arg.partition("=")
             if key not in raw:
                 raise ValueError(f"unknown override {key!r} with resume; valid: {sorted(raw)}")
-            raw[key] = value if key in ("resume", "run_dir") else json.loads(value)
+            raw[key] = value if key in ("resume", "run_dir") else _parse_value(value)
         return from_dict(raw)
     return compose(argv)
 

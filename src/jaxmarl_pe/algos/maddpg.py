@@ -168,8 +168,7 @@ class MADDPG:
     # --- acting -----------------------------------------------------------------------------------
     def logits(self, g: int, params, obs_g):
         """Group g's actor logits. params stacked [n_g, ...]; obs_g [..., n_g, obs_dim] -> [..., n_g, act_dim]."""
-        out = jax.vmap(self.actors[g].apply, in_axes=(0, -2), out_axes=-2)(params, obs_g)
-        return out
+        return jax.vmap(self.actors[g].apply, in_axes=(0, -2), out_axes=-2)(params, obs_g)
 
     def sample(self, key, g: int, params, obs_g, explore: bool = True):
         """Executed/stored actions of group g: Gumbel-softmax samples (discrete) or sigmoid (+ noise).
