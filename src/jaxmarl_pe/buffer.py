@@ -207,6 +207,24 @@ def sample(state: BufferState, key: jax.Array, batch_size: int):
     return gather(state, sample_indices(state, key, batch_size))
 
 
+def moments(state: BufferState, select=lambda data: data):
+    """Mean and standard deviation over the valid items [0, size) of the leaves `select(data)` picks.
+
+    select: data pytree -> the sub-pytree to summarise (default: everything).
+    Returns (mean, std) pytrees shaped like one item of the selection (zeros on an empty buffer).
+    """
+    def one(leaf):
+        mask = (jnp.arange(leaf.shape[0]) < state.size).reshape((-1,) + (1,) * (leaf.ndim - 1))
+        n = jnp.maximum(state.size, 1).astype(leaf.dtype)
+        mean = jnp.sum(jnp.where(mask, leaf, 0), axis=0) / n
+        var = jnp.sum(jnp.where(mask, jnp.square(leaf - mean), 0), axis=0) / n
+        return mean, jnp.sqrt(var)
+
+    pairs = jax.tree.map(one, select(state.data))
+    is_pair = lambda x: isinstance(x, tuple) and len(x) == 2 and not isinstance(x[0], tuple)  # noqa: E731
+    return (jax.tree.map(lambda x: x[0], pairs, is_leaf=is_pair), jax.tree.map(lambda x: x[1], pairs, is_leaf=is_pair))
+
+
 def bytes_per_item(example_item) -> int:
     """Bytes one stored item takes: the sum over leaves of prod(item_shape) * itemsize."""
     return sum(math.prod(shape) * dtype.itemsize for _, shape, dtype in _item_specs(example_item, "bytes_per_item"))

@@ -112,13 +112,21 @@ def from_dict(raw: dict) -> TrainConfig:
     unknown = sorted(set(learner_raw) - set(fields))
     if unknown:
         raise ValueError(f"unknown algo key(s) {unknown}; valid: {sorted(fields)}")
-    for name in ("lr", "gamma", "tau", "grad_clip", "logit_reg", "explore_std"):
+    for name in ("lr", "gamma", "tau", "grad_clip", "logit_reg", "explore_std", "reward_scale", "q_reg",
+                 "gumbel_temp", "lr_end_frac"):
         if name in learner_raw:
             _check_type(f"algo.{name}", learner_raw[name], float)
             learner_raw[name] = float(learner_raw[name])
+    for name in ("num_critics", "policy_delay"):
+        if name in learner_raw:
+            _check_type(f"algo.{name}", learner_raw[name], int)
     if "hard_gumbel" in learner_raw:
         _check_type("algo.hard_gumbel", learner_raw["hard_gumbel"], bool)
-    return TrainConfig(**raw, learner=MADDPGConfig(**learner_raw))
+    try:
+        learner = MADDPGConfig(**learner_raw)
+    except ValueError as err:
+        raise ValueError(f"algo.{err}") from None
+    return TrainConfig(**raw, learner=learner)
 
 
 def compose(overrides: list[str]) -> TrainConfig:

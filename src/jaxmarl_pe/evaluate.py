@@ -8,7 +8,13 @@ the one-hot argmax of each chunk instead.
 
 Definitions (the paper does not give its thresholds; ours are the entities' touching radii):
 * speaker_listener: `target_reach_pct` = % of episodes whose listener ends (last step) within
-  listener+landmark radius 0.075 + 0.04 = 0.115 of the goal; `avg_dist` = mean final distance.
+  listener+landmark radius 0.075 + 0.04 = 0.115 of the goal; `reach_pct@<r>` the same within r
+  (REACH_THRESHOLDS, 0.05 to 0.5); `avg_dist` = mean final distance d, `avg_dist_sq` = mean final
+  d^2 (most likely the paper's "average distance": DDPG's 0.456 is the 4/9 a listener at the
+  landmarks' centroid gets, and MPE e4d8133's compiled `benchmark_data` returns d^2);
+  `episode_dist` and `episode_dist_sq` their means over the 25 steps; `final_speed` the listener's
+  mean speed at the last step; `goal_nearest_pct` = % of episodes whose listener ends nearer the goal
+  than the other landmarks (the message was understood).
 * spread: `avg_dist` = per-step sum over landmarks of the nearest agent's distance, averaged over
   the episode; `collisions_per_episode` = colliding agent pairs summed over the episode's steps;
   `occupied_landmarks` = mean per step.
@@ -33,6 +39,9 @@ import numpy as np
 from jaxmarl_pe.envs import MAX_STEPS
 
 
+REACH_THRESHOLDS = tuple(round(0.05 * k, 2) for k in range(1, 11)) + (0.115,)  # speaker_listener reach radii
+
+
 def _final(m, name):
     return m[name][-1]
 
@@ -42,7 +51,13 @@ def summarize(scenario: str, m: dict) -> dict:
     out = {f"raw/{k}": float(np.mean(v)) for k, v in m.items()}
     if scenario == "simple_speaker_listener":
         d = _final(m, "dist")
-        out.update(target_reach_pct=100.0 * float(np.mean(d < 0.115)), avg_dist=float(np.mean(d)))
+        out.update(target_reach_pct=100.0 * float(np.mean(d < 0.115)), avg_dist=float(np.mean(d)),
+                   avg_dist_sq=float(np.mean(np.square(d))), episode_dist=float(np.mean(m["dist"])),
+                   episode_dist_sq=float(np.mean(np.square(m["dist"]))))
+        out.update({f"reach_pct@{r:g}": 100.0 * float(np.mean(d < r)) for r in REACH_THRESHOLDS})
+        if "speed" in m:
+            out.update(final_speed=float(np.mean(_final(m, "speed"))),
+                       goal_nearest_pct=100.0 * float(np.mean(_final(m, "goal_nearest"))))
     elif scenario == "simple_spread":
         out.update(avg_dist=float(np.mean(m["min_dist"].sum(-1))),
                    collisions_per_episode=float(np.mean(m["collisions"].sum(-1).sum(0) / 2)),
@@ -85,8 +100,12 @@ def make_rollout(tr, episodes: int, deterministic: bool):
     return rollout
 
 
-def evaluate(run_dir, episodes: int = 1000, actions: str = "stochastic", seed: int = 12345) -> dict:
-    """Evaluate the last checkpoint of `run_dir`; writes and returns the eval.json contents."""
+def evaluate(run_dir, episodes: int = 1000, actions: str = "stochastic", seed: int = 12345,
+             out: str = "eval.json") -> dict:
+    """Evaluate the last checkpoint of `run_dir`; writes `<run_dir>/<out>` and returns its contents.
+
+    Evaluation keys are fold_in(key(seed), s) for training seed s: a stream apart from training's key(s).
+    """
     from jaxmarl_pe.checkpoint import Checkpointer
     from jaxmarl_pe.config import from_dict
     from jaxmarl_pe.train import _checkpoint_state, make_train, seed_keys
@@ -95,6 +114,8 @@ def evaluate(run_dir, episodes: int = 1000, actions: str = "stochastic", seed: i
         raise ValueError(f"actions={actions!r} is not one of ['stochastic', 'deterministic']")
     if episodes < 1:
         raise ValueError(f"episodes={episodes} must be >= 1")
+    if not out.endswith(".json") or "/" in out:
+        raise ValueError(f"out={out!r} must be a file name ending in .json (written inside the run directory)")
     run_dir = pathlib.Path(run_dir)
     cfg_path = run_dir / "config.json"
     if not cfg_path.exists():
@@ -120,14 +141,17 @@ def evaluate(run_dir, episodes: int = 1000, actions: str = "stochastic", seed: i
     result = {"scenario": config.scenario, "variant": config.variant, "good": config.good,
               "adversary": config.adversary, "episodes": episodes, "actions": actions,
               "checkpoint_episode": meta["episode"], "per_seed": per_seed, "mean": mean}
-    (run_dir / "eval.json").write_text(json.dumps(result, indent=2))
+    result["eval_seed"] = seed
+    tmp = run_dir / (out + ".tmp")
+    tmp.write_text(json.dumps(result, indent=2))
+    tmp.replace(run_dir / out)
     return result
 
 
 def main(argv=None) -> int:
     """CLI entry point; returns the exit status (2 on bad arguments)."""
     argv = sys.argv[1:] if argv is None else argv
-    opts = {"run": None, "episodes": "1000", "actions": "stochastic", "seed": "12345"}
+    opts = {"run": None, "episodes": "1000", "actions": "stochastic", "seed": "12345", "out": "eval.json"}
     for arg in argv:
         key, sep, value = arg.partition("=")
         if not sep or key not in opts:
@@ -138,7 +162,7 @@ def main(argv=None) -> int:
         print("error: run=<run directory> is required", file=sys.stderr)
         return 2
     try:
-        result = evaluate(opts["run"], int(opts["episodes"]), opts["actions"], int(opts["seed"]))
+        result = evaluate(opts["run"], int(opts["episodes"]), opts["actions"], int(opts["seed"]), opts["out"])
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -25,6 +25,17 @@ class MLP(nn.Module):
         return nn.Dense(self.out, kernel_init=init)(x)
 
 
+class Ensemble(nn.Module):
+    """`num` independent MLPs with one output each (MATD3's twin critics). x: [..., in] -> [..., num]."""
+
+    hidden: Sequence[int]
+    num: int
+
+    @nn.compact
+    def __call__(self, x):
+        return jax.numpy.concatenate([MLP(self.hidden, 1, name=f"q{k}")(x) for k in range(self.num)], -1)
+
+
 def init_mlp(key, hidden: Sequence[int], in_dim: int, out_dim: int):
     """Parameters of an MLP for inputs of size in_dim. Returns (module, params)."""
     module = MLP(tuple(hidden), out_dim)

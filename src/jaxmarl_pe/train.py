@@ -82,10 +82,15 @@ def update_schedule(config: TrainConfig, t0: int, steps: int) -> np.ndarray:
     return np.diff(due).astype(np.int32)
 
 
+def total_update_rounds(config: TrainConfig) -> int:
+    """Update rounds of a whole run: the multiples of update_every in [warmup, episodes * 25]."""
+    return int(update_schedule(config, 0, config.num_iterations * config.iteration_steps).sum())
+
+
 def make_train(config: TrainConfig) -> Train:
     """Build the env and learner for `config` and return its jittable pure functions."""
     env = make(config.scenario, variant=config.variant, **config.env)
-    learner = MADDPG(agent_specs(env, config), config.learner)
+    learner = MADDPG(agent_specs(env, config), config.learner, total_rounds=total_update_rounds(config))
     num_envs, steps = config.num_envs, config.iteration_steps
     float_dtype = jax.dtypes.canonicalize_dtype(jnp.float64)  # float32 unless jax_enable_x64
     reset_batch = jax.vmap(env.reset_arrays)
@@ -105,11 +110,15 @@ def make_train(config: TrainConfig) -> Train:
                            env_state=env_state, obs=obs, key=k_run, t=jnp.zeros((), jnp.int32),
                            updates=jnp.zeros((), jnp.int32))
 
-    def learn(key, learners, buf, n_updates):
+    def learn(key, learners, buf, n_updates, rounds_before):
         def one_round(i, carry):
             learners, loss_sum = carry
-            sample = lambda k: buffer.sample(buf, k, config.batch_size)  # noqa: E731
-            learners, m = learner.update(jax.random.fold_in(key, i), learners, sample)
+            if config.learner.reward_norm == "buffer":  # the replay's reward statistics, once per round
+                stats = buffer.moments(buf, lambda data: data["rew"])
+                sample = lambda k: dict(buffer.sample(buf, k, config.batch_size), rew_stats=stats)  # noqa: E731
+            else:
+                sample = lambda k: buffer.sample(buf, k, config.batch_size)  # noqa: E731
+            learners, m = learner.update(jax.random.fold_in(key, i), learners, sample, rounds_before + i)
             return learners, jax.tree.map(jnp.add, loss_sum, m)
 
         zeros = {k: jnp.zeros((len(learner.specs),)) for k in ("critic_loss", "actor_loss", "q")}
@@ -128,7 +137,7 @@ def make_train(config: TrainConfig) -> Train:
         item = {"obs": runner.obs, "act": actions, "rew": rewards, "next_obs": next_obs,
                 "terminated": jnp.zeros((num_envs,), bool)}  # MPE never terminates: truncation bootstraps
         buf = buffer.add(runner.buffer, item)
-        learners, loss_sum = learn(k_learn, runner.learners, buf, n_updates)
+        learners, loss_sum = learn(k_learn, runner.learners, buf, n_updates, runner.updates)
         runner = runner.replace(learners=learners, buffer=buf, env_state=env_state, obs=obs, key=key,
                                 t=runner.t + num_envs, updates=runner.updates + n_updates)
         stats = {"reward": jnp.concatenate([r.sum(0) for r in rewards]),

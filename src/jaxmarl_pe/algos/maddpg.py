@@ -19,6 +19,12 @@ Faithful defaults and the documented switches (`MADDPGConfig`):
   see earlier agents' new target actors, as openai) or all from the same snapshot ("simultaneous").
 * soft Gumbel-softmax at temperature 1 (`hard_gumbel=False`) or straight-through one-hot (True).
 * `action_mode="continuous"`: deterministic sigmoid actions in the Box plus Gaussian exploration.
+* targets initialised separately from the online networks, as openai's TF variables
+  (`target_init="independent"`), or copied from them ("copy": the pre-release trainer, maddpg-pytorch).
+The levers of the Table 1 study, each off by default (see `MADDPGConfig` and the README):
+`target_actions="argmax"`, `actor_other_actions="argmax"`, `target_update="after_round"` (maddpg-pytorch),
+`reward_scale`, `reward_norm` ("batch" | "buffer" z-score), `q_reg` (the pre-release 1e-3 mean(Q^2)),
+`num_critics=2` + `policy_delay=2` (MATD3), `gumbel_temp`, `lr_decay="linear"` to `lr_end_frac`.
 One knowing deviation: optax's Adam puts epsilon on the bias-corrected second moment, TF1's on the
 uncorrected one (a difference only while the moments are tiny).
 """
@@ -33,7 +39,7 @@ import optax
 from flax import struct
 
 from jaxmarl_pe import distributions
-from jaxmarl_pe.networks import MLP
+from jaxmarl_pe.networks import MLP, Ensemble
 
 ALGOS = ("maddpg", "ddpg")
 
@@ -65,19 +71,42 @@ class MADDPGConfig:
     grad_clip: float = 0.5  # gradient norm bound
     clip_mode: str = "per_tensor"  # "per_tensor" (openai) | "global"
     logit_reg: float = 1e-3  # weight of mean(logits^2) in the actor loss
-    actor_other_actions: str = "replay"  # "replay" (openai) | "current"
+    actor_other_actions: str = "replay"  # "replay" (openai) | "current" (sampled) | "argmax" (maddpg-pytorch)
     update_order: str = "sequential"  # "sequential" (openai) | "simultaneous"
-    hard_gumbel: bool = False  # straight-through Gumbel-softmax
+    hard_gumbel: bool = False  # straight-through Gumbel-softmax: one-hot executed, stored and in the actor loss
     action_mode: str = "discrete"  # "discrete" (Gumbel-softmax) | "continuous" (sigmoid + Gaussian noise)
     explore_std: float = 0.1  # Gaussian exploration std of the continuous mode
+    target_init: str = "independent"  # "independent" (openai: own random init) | "copy" (of the online nets)
+    target_actions: str = "sample"  # a'_j in y: "sample" (openai: Gumbel sample of target actor j) | "argmax"
+    target_update: str = "per_agent"  # Polyak "per_agent" right after its step (openai) | "after_round"
+    reward_scale: float = 1.0  # the critic learns reward_scale * r (after any normalisation)
+    reward_norm: str = "none"  # "none" | "batch" (minibatch z-score) | "buffer" (z-score over the replay)
+    q_reg: float = 0.0  # critic loss + q_reg * mean(Q^2) (openai: commented out; pre-release trainer: 1e-3)
+    num_critics: int = 1  # 2: MATD3's twin critics, y from the minimum of the two target critics
+    policy_delay: int = 1  # actor and target updates every policy_delay rounds (MATD3: 2)
+    gumbel_temp: float = 1.0  # Gumbel-softmax temperature (openai: 1)
+    lr_decay: str = "constant"  # "constant" (openai) | "linear" from lr to lr * lr_end_frac over the run
+    lr_end_frac: float = 0.1  # final learning rate of lr_decay="linear", as a fraction of lr
 
-    CHOICES = {"clip_mode": ("per_tensor", "global"), "actor_other_actions": ("replay", "current"),
-               "update_order": ("sequential", "simultaneous"), "action_mode": ("discrete", "continuous")}
+    CHOICES = {"clip_mode": ("per_tensor", "global"), "actor_other_actions": ("replay", "current", "argmax"),
+               "update_order": ("sequential", "simultaneous"), "action_mode": ("discrete", "continuous"),
+               "target_init": ("independent", "copy"), "target_actions": ("sample", "argmax"),
+               "target_update": ("per_agent", "after_round"), "reward_norm": ("none", "batch", "buffer"),
+               "lr_decay": ("constant", "linear")}
 
     def __post_init__(self):
         for name, valid in self.CHOICES.items():
             if getattr(self, name) not in valid:
                 raise ValueError(f"{name}={getattr(self, name)!r} is not one of {valid}")
+        for name in ("num_critics", "policy_delay"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1 or (name == "num_critics" and value > 2):
+                raise ValueError(f"{name}={value!r} must be an int in {[1, 2] if name == 'num_critics' else '[1, ...)'}")
+        for name in ("lr", "gumbel_temp", "reward_scale", "lr_end_frac"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name}={getattr(self, name)!r} must be > 0")
+        if not 0 <= self.gamma <= 1 or not 0 < self.tau <= 1:
+            raise ValueError(f"gamma={self.gamma!r} must be in [0, 1] and tau={self.tau!r} in (0, 1]")
 
 
 @struct.dataclass
@@ -129,10 +158,45 @@ def critic_input(spec: AgentSpec, obs: tuple, act: tuple):
     return jnp.concatenate(flat(obs) + flat(act), -1)
 
 
+def polyak(target, online, tau: float):
+    """Soft target update: (1 - tau) * target + tau * online, leaf by leaf."""
+    return jax.tree.map(lambda t, p: (1.0 - tau) * t + tau * p, target, online)
+
+
+def td_target(reward, not_done, q_next, gamma: float):
+    """y = r + gamma (1 - done) min_k Q'_k. reward, not_done: [B]; q_next: [B, K] -> [B] (no gradient)."""
+    return jax.lax.stop_gradient(reward + gamma * not_done * jnp.min(q_next, axis=-1))
+
+
+def critic_loss_fn(q, target, q_reg: float = 0.0):
+    """sum_k mean((Q_k - y)^2) + q_reg mean(Q^2). q: [B, K]; target: [B] -> []."""
+    return jnp.sum(jnp.mean(jnp.square(q - target[:, None]), axis=0)) + q_reg * jnp.mean(jnp.square(q))
+
+
+def actor_loss_fn(q, logits, logit_reg: float):
+    """-mean(Q) + logit_reg mean(logits^2) (openai's p_reg on the raw logits). q: [B]; logits: [B, act]."""
+    return -jnp.mean(q) + logit_reg * jnp.mean(jnp.square(logits))
+
+
+def normalize_rewards(reward, mode: str, scale: float, stats=None):
+    """The reward the critic learns. reward: [B]; stats: (mean, std) scalars for mode "buffer".
+
+    "none": scale * r; "batch": scale * (r - mean_B) / (std_B + 1e-8); "buffer": the same with the
+    replay's statistics (maddpg-pytorch normalises with the whole buffer at sample time).
+    """
+    if mode == "batch":
+        reward = (reward - reward.mean()) / (reward.std() + 1e-8)
+    elif mode == "buffer":
+        mean, std = stats
+        reward = (reward - mean) / (std + 1e-8)
+    return scale * reward
+
+
 class MADDPG:
     """Learner for a set of agents. `init(key)`, `act(key, learners, obs)`, `update(key, learners, sample_batch)`."""
 
-    def __init__(self, specs: tuple[AgentSpec, ...], config: MADDPGConfig):
+    def __init__(self, specs: tuple[AgentSpec, ...], config: MADDPGConfig, total_rounds: int = 1):
+        """total_rounds: update rounds of the whole run (the horizon of `lr_decay="linear"`)."""
         for s in specs:
             if s.algo not in ALGOS:
                 raise ValueError(f"algorithm {s.algo!r} is not one of {ALGOS}")
@@ -141,34 +205,49 @@ class MADDPG:
         self.num_groups = max(s.group for s in specs) + 1
         self.group_specs = tuple(tuple(s for s in specs if s.group == g) for g in range(self.num_groups))
         self.actors = tuple(MLP(config.hidden, gs[0].act_dim) for gs in self.group_specs)
-        self.critics = tuple(MLP(config.hidden, 1) for _ in self.group_specs)
+        self.critics = tuple((MLP(config.hidden, 1) if config.num_critics == 1
+                              else Ensemble(config.hidden, config.num_critics)) for _ in self.group_specs)
         joint = sum(s.obs_dim + s.act_dim for s in specs)
         self.critic_dims = tuple((gs[0].obs_dim + gs[0].act_dim) if gs[0].algo == "ddpg" else joint
                                  for gs in self.group_specs)
         clip = clip_per_tensor(config.grad_clip) if config.clip_mode == "per_tensor" \
             else optax.clip_by_global_norm(config.grad_clip)
-        self.tx = optax.chain(clip, optax.adam(config.lr))
+
+        def lr(steps):
+            if config.lr_decay == "constant":
+                return config.lr
+            return optax.linear_schedule(config.lr, config.lr * config.lr_end_frac, max(1, steps))
+
+        self.critic_tx = optax.chain(clip, optax.adam(lr(total_rounds)))
+        self.actor_tx = optax.chain(clip, optax.adam(lr(total_rounds // config.policy_delay)))
 
     # --- construction --------------------------------------------------------------------------
     def init(self, key) -> tuple[GroupLearner, ...]:
-        """Fresh learners, one per group, with targets equal to the online networks."""
+        """Fresh learners, one per group; targets initialised by `target_init`."""
         learners = []
         for g, gs in enumerate(self.group_specs):
             key, k_actor, k_critic = jax.random.split(key, 3)
             n = len(gs)
-            actor = jax.vmap(lambda k: self.actors[g].init(k, jnp.zeros((gs[0].obs_dim,))))(
-                jax.random.split(k_actor, n))
-            critic = jax.vmap(lambda k: self.critics[g].init(k, jnp.zeros((self.critic_dims[g],))))(
-                jax.random.split(k_critic, n))
-            learners.append(GroupLearner(actor=actor, critic=critic, target_actor=actor, target_critic=critic,
-                                         actor_opt=jax.vmap(self.tx.init)(actor),
-                                         critic_opt=jax.vmap(self.tx.init)(critic)))
+            init_actor = jax.vmap(lambda k: self.actors[g].init(k, jnp.zeros((gs[0].obs_dim,))))
+            init_critic = jax.vmap(lambda k: self.critics[g].init(k, jnp.zeros((self.critic_dims[g],))))
+            actor, critic = init_actor(jax.random.split(k_actor, n)), init_critic(jax.random.split(k_critic, n))
+            if self.config.target_init == "copy":
+                target_actor, target_critic = actor, critic
+            else:
+                target_actor = init_actor(jax.random.split(jax.random.fold_in(k_actor, 1), n))
+                target_critic = init_critic(jax.random.split(jax.random.fold_in(k_critic, 1), n))
+            learners.append(GroupLearner(actor=actor, critic=critic, target_actor=target_actor,
+                                         target_critic=target_critic, actor_opt=jax.vmap(self.actor_tx.init)(actor),
+                                         critic_opt=jax.vmap(self.critic_tx.init)(critic)))
         return tuple(learners)
 
     # --- acting -----------------------------------------------------------------------------------
     def logits(self, g: int, params, obs_g):
         """Group g's actor logits. params stacked [n_g, ...]; obs_g [..., n_g, obs_dim] -> [..., n_g, act_dim]."""
         return jax.vmap(self.actors[g].apply, in_axes=(0, -2), out_axes=-2)(params, obs_g)
+
+    def _gumbel(self, key, logits, chunks):
+        return distributions.gumbel_softmax(key, logits, chunks, self.config.gumbel_temp, hard=self.config.hard_gumbel)
 
     def sample(self, key, g: int, params, obs_g, explore: bool = True):
         """Executed/stored actions of group g: Gumbel-softmax samples (discrete) or sigmoid (+ noise).
@@ -182,61 +261,68 @@ class MADDPG:
             if explore:
                 action = distributions.gaussian_explore(key, action, self.config.explore_std)
             return action, logits
-        return distributions.gumbel_softmax(key, logits, chunks, hard=self.config.hard_gumbel), logits
+        return self._gumbel(key, logits, chunks), logits
 
-    def act(self, key, learners, obs: tuple, deterministic: bool = False) -> tuple:
+    def act(self, key, learners, obs: tuple, deterministic: bool = False, which: str = "actor") -> tuple:
         """Actions of every group. obs: tuple of [..., n_g, obs_dim] -> tuple of [..., n_g, act_dim].
 
         deterministic: one-hot argmax per chunk (discrete) or the noiseless sigmoid (continuous).
+        which: "actor" or "target_actor", the networks that act.
         """
         keys = jax.random.split(key, self.num_groups)
         out = []
         for g in range(self.num_groups):
+            params = getattr(learners[g], which)
             if deterministic:
-                logits = self.logits(g, learners[g].actor, obs[g])
+                logits = self.logits(g, params, obs[g])
                 out.append(distributions.squashed(logits) if self.config.action_mode == "continuous"
                            else distributions.mode(logits, self.group_specs[g][0].chunks))
             else:
-                out.append(self.sample(keys[g], g, learners[g].actor, obs[g])[0])
+                out.append(self.sample(keys[g], g, params, obs[g])[0])
         return tuple(out)
 
     def _target_actions(self, key, learners, next_obs):
-        keys = jax.random.split(key, self.num_groups)
-        deterministic = self.config.action_mode == "continuous"
-        return tuple(self.sample(keys[g], g, learners[g].target_actor, next_obs[g], explore=not deterministic)[0]
-                     for g in range(self.num_groups))
+        deterministic = self.config.action_mode == "continuous" or self.config.target_actions == "argmax"
+        return self.act(key, learners, next_obs, deterministic=deterministic, which="target_actor")
 
     # --- learning ---------------------------------------------------------------------------------
-    def q_value(self, spec: AgentSpec, critic_params, obs, act):
-        """Q_i for a batch: [B]."""
-        return self.critics[spec.group].apply(critic_params, critic_input(spec, obs, act))[:, 0]
+    def q_values(self, spec: AgentSpec, critic_params, obs, act):
+        """Q_i for a batch from each of the num_critics critics: [B, K]."""
+        return self.critics[spec.group].apply(critic_params, critic_input(spec, obs, act))
 
-    def update_agent(self, key, spec: AgentSpec, learners, batch):
+    def q_value(self, spec: AgentSpec, critic_params, obs, act):
+        """Q_i for a batch (the first critic): [B]."""
+        return self.q_values(spec, critic_params, obs, act)[:, 0]
+
+    def update_agent(self, key, spec: AgentSpec, learners, batch, actor_step=True):
         """One critic step, one actor step and the target updates of agent `spec` (openai order).
 
+        actor_step: [] bool, False skips the actor and target updates (policy_delay).
         Returns (the agent's new GroupLearner slice, metrics dict of scalars).
         """
         cfg = self.config
         k_next, k_act, k_other = jax.random.split(key, 3)
         me = take(learners[spec.group], spec.slot)
         next_act = self._target_actions(k_next, learners, batch["next_obs"])
-        q_next = self.q_value(spec, me.target_critic, batch["next_obs"], next_act)
-        reward = batch["rew"][spec.group][:, spec.slot]
+        q_next = self.q_values(spec, me.target_critic, batch["next_obs"], next_act)
+        stats = None if cfg.reward_norm != "buffer" else \
+            tuple(x[spec.group][spec.slot] for x in batch["rew_stats"])
+        reward = normalize_rewards(batch["rew"][spec.group][:, spec.slot], cfg.reward_norm, cfg.reward_scale, stats)
         not_done = 1.0 - batch["terminated"].astype(reward.dtype)
-        target = jax.lax.stop_gradient(reward + cfg.gamma * not_done * q_next)
+        target = td_target(reward, not_done, q_next, cfg.gamma)
 
         def critic_loss(params):
-            q = self.q_value(spec, params, batch["obs"], batch["act"])
-            return jnp.mean(jnp.square(q - target)), q
+            q = self.q_values(spec, params, batch["obs"], batch["act"])
+            return critic_loss_fn(q, target, cfg.q_reg), q
 
         (c_loss, q), c_grad = jax.value_and_grad(critic_loss, has_aux=True)(me.critic)
-        c_upd, critic_opt = self.tx.update(c_grad, me.critic_opt, me.critic)
+        c_upd, critic_opt = self.critic_tx.update(c_grad, me.critic_opt, me.critic)
         critic = optax.apply_updates(me.critic, c_upd)
 
-        if cfg.actor_other_actions == "current":
-            others = self.act(k_other, learners, batch["obs"])
-        else:
+        if cfg.actor_other_actions == "replay":
             others = batch["act"]
+        else:
+            others = self.act(k_other, learners, batch["obs"], deterministic=cfg.actor_other_actions == "argmax")
 
         def actor_loss(params):
             obs_g = batch["obs"][spec.group][:, spec.slot]
@@ -244,35 +330,47 @@ class MADDPG:
             if cfg.action_mode == "continuous":
                 mine = distributions.squashed(logits)
             else:
-                mine = distributions.gumbel_softmax(k_act, logits, spec.chunks, hard=cfg.hard_gumbel)
+                mine = self._gumbel(k_act, logits, spec.chunks)
             acts = list(others)
             acts[spec.group] = acts[spec.group].at[:, spec.slot].set(mine)
-            pg = -jnp.mean(self.q_value(spec, critic, batch["obs"], tuple(acts)))
-            return pg + cfg.logit_reg * jnp.mean(jnp.square(logits))
+            return actor_loss_fn(self.q_value(spec, critic, batch["obs"], tuple(acts)), logits, cfg.logit_reg)
 
         a_loss, a_grad = jax.value_and_grad(actor_loss)(me.actor)
-        a_upd, actor_opt = self.tx.update(a_grad, me.actor_opt, me.actor)
+        a_upd, actor_opt = self.actor_tx.update(a_grad, me.actor_opt, me.actor)
         actor = optax.apply_updates(me.actor, a_upd)
-        polyak = lambda t, p: (1.0 - cfg.tau) * t + cfg.tau * p  # noqa: E731
-        new = GroupLearner(actor=actor, critic=critic,
-                           target_actor=jax.tree.map(polyak, me.target_actor, actor),
-                           target_critic=jax.tree.map(polyak, me.target_critic, critic),
-                           actor_opt=actor_opt, critic_opt=critic_opt)
-        return new, {"critic_loss": c_loss, "actor_loss": a_loss, "q": jnp.mean(q)}
+        if cfg.policy_delay > 1:
+            keep = lambda new, old: jax.tree.map(lambda a, b: jnp.where(actor_step, a, b), new, old)  # noqa: E731
+            actor, actor_opt = keep(actor, me.actor), keep(actor_opt, me.actor_opt)
+        new = me.replace(actor=actor, critic=critic, actor_opt=actor_opt, critic_opt=critic_opt)
+        if cfg.target_update == "per_agent":
+            new = self.soft_update(new, actor_step)
+        return new, {"critic_loss": c_loss, "actor_loss": a_loss, "q": jnp.mean(q[:, 0])}
 
-    def update(self, key, learners, sample_batch: Callable):
+    def soft_update(self, learner: GroupLearner, actor_step=True) -> GroupLearner:
+        """Polyak-average the targets of one agent (or a stacked group) towards its online networks."""
+        new = learner.replace(target_actor=polyak(learner.target_actor, learner.actor, self.config.tau),
+                              target_critic=polyak(learner.target_critic, learner.critic, self.config.tau))
+        if self.config.policy_delay > 1:
+            new = jax.tree.map(lambda a, b: jnp.where(actor_step, a, b), new, learner)
+        return new
+
+    def update(self, key, learners, sample_batch: Callable, round_index=0):
         """One update round: every agent once, each on its own minibatch (openai samples per agent).
 
-        sample_batch(key) -> batch (see module docstring). Returns (learners, metrics) with metrics
-        dict of [num_agents] arrays in env.agents order.
+        sample_batch(key) -> batch (see module docstring). round_index: [] int, the rounds done
+        before this one (for policy_delay). Returns (learners, metrics) with metrics dict of
+        [num_agents] arrays in env.agents order.
         """
         snapshot = learners
+        actor_step = (round_index % self.config.policy_delay) == 0
         metrics = []
         for i, spec in enumerate(self.specs):
             k_batch, k_upd = jax.random.split(jax.random.fold_in(key, i))
             batch = sample_batch(k_batch)
             source = learners if self.config.update_order == "sequential" else snapshot
-            new, m = self.update_agent(k_upd, spec, source, batch)
+            new, m = self.update_agent(k_upd, spec, source, batch, actor_step)
             learners = tuple(put(lg, spec.slot, new) if g == spec.group else lg for g, lg in enumerate(learners))
             metrics.append(m)
+        if self.config.target_update == "after_round":
+            learners = tuple(self.soft_update(lg, actor_step) for lg in learners)
         return learners, {k: jnp.stack([m[k] for m in metrics]) for k in metrics[0]}

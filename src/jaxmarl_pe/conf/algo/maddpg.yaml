@@ -10,3 +10,14 @@ update_order: sequential        # sequential (openai) | simultaneous
 hard_gumbel: false              # straight-through Gumbel-softmax
 action_mode: discrete           # discrete (Gumbel-softmax) | continuous (sigmoid + Gaussian noise)
 explore_std: 0.1
+target_init: independent        # independent (openai: targets own random init) | copy
+target_actions: sample          # sample (openai: Gumbel sample of the target actors) | argmax
+target_update: per_agent        # per_agent (openai: right after each agent's step) | after_round
+reward_scale: 1.0               # the critic learns reward_scale * r
+reward_norm: none               # none | batch (minibatch z-score) | buffer (z-score over the replay)
+q_reg: 0.0                      # critic loss + q_reg * mean(Q^2) (pre-release trainer: 1e-3)
+num_critics: 1                  # 2: MATD3 twin critics (min target)
+policy_delay: 1                 # actor + target updates every k rounds (MATD3: 2)
+gumbel_temp: 1.0                # Gumbel-softmax temperature
+lr_decay: constant              # constant | linear (to lr * lr_end_frac at the last round)
+lr_end_frac: 0.1

@@ -7,10 +7,15 @@ colours 0.15 + 0.5 * one_hot(l); `State.goal` [] is the goal landmark (the speak
 Observations: speaker (3) = [goal landmark colour]; listener (11) = [vel(2), rel(landmarks)(6),
 speaker's c(3)].
 With d = d(listener, goal), the scenario reward of both agents is -d^2:
-* paper: openai's world is collaborative, so each agent gets the sum over the two agents, -2 d^2.
+* paper: openai's world is collaborative, so each agent gets the sum over the two agents, -2 d^2
+  (openai MPE since 6ed7cac, July 2018, which 83ba4d1 follows).
 * mpe2: each agent gets -d^2.
-Metrics: `dist` [] = d, the paper's "average distance" (target reach, d under a threshold, is formed
-at evaluation time).
+`shared_reward` overrides the variant's choice: `shared_reward=False` under `variant="paper"` is the
+2017 environment the paper ran (the compiled scenario of MPE e4d8133 has no `collaborative` flag, so
+each agent got its own -d^2); `True` under mpe2 gives the shared sum.
+Metrics: `dist` [] = d (target reach, d under a threshold, is formed at evaluation time; the paper's
+"average distance" is most likely d^2, see `jaxmarl_pe.evaluate`); `speed` [] = the listener's speed;
+`goal_nearest` [] = the goal is the landmark nearest the listener (the message was understood).
 """
 from __future__ import annotations
 
@@ -26,7 +31,9 @@ DIM_C = 3
 class SimpleSpeakerListener(MPEEnv):
     name = "simple_speaker_listener"
 
-    def __init__(self, variant: str = "paper", continuous_actions: bool = False):
+    def __init__(self, variant: str = "paper", continuous_actions: bool = False, shared_reward: bool | None = None):
+        if shared_reward is not None and not isinstance(shared_reward, bool):
+            raise ValueError(f"shared_reward={shared_reward!r} must be true, false or null (the variant's choice)")
         speaker = Group("speaker", "good", ("speaker_0",), 0, obs_dim=3, move=False, msg=DIM_C)
         listener = Group("listener", "good", ("listener_0",), 1, obs_dim=2 + 2 * NUM_LANDMARKS + DIM_C,
                          move=True, msg=0)
@@ -35,6 +42,7 @@ class SimpleSpeakerListener(MPEEnv):
                     size=[0.075, 0.075] + [0.04] * NUM_LANDMARKS, movable=[False, True] + [False] * NUM_LANDMARKS,
                     collide=[False] * e, max_speed=[None] * e, accel=[5.0, 5.0],
                     continuous_actions=continuous_actions)
+        self.shared_reward = (variant == "paper") if shared_reward is None else shared_reward
 
     def reset_state(self, key) -> State:
         key_goal, key_pos = jax.random.split(key)
@@ -55,9 +63,11 @@ class SimpleSpeakerListener(MPEEnv):
 
     def rewards(self, state: State) -> jax.Array:
         r = -self._dist_sq(state)
-        if self.variant == "paper":
+        if self.shared_reward:
             r = r + r  # the collaborative sum of the two agents' identical rewards
         return jnp.full((2,), r)
 
     def metrics(self, state: State) -> dict:
-        return {"dist": jnp.sqrt(self._dist_sq(state))}
+        to_landmarks = jnp.sum(jnp.square(state.p_pos[2:] - state.p_pos[1]), -1)  # [L]
+        return {"dist": jnp.sqrt(self._dist_sq(state)), "speed": jnp.sqrt(jnp.sum(jnp.square(state.p_vel[1]))),
+                "goal_nearest": jnp.argmin(to_landmarks) == state.goal}

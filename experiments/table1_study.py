@@ -1,0 +1,248 @@
+"""The Table 1 study (cooperative communication): every lever of issue 6, 10 vmapped seeds each.
+
+    python experiments/table1_study.py run [--only a,b] [--runs runs/table1_study]   # train + evaluate
+    python experiments/table1_study.py report [--runs runs/table1_study]             # tables + figures
+    python experiments/table1_study.py list                                          # the levers
+
+`run` trains each lever with `python -m jaxmarl_pe.train scenario=simple_speaker_listener num_seeds=10`
+(training seeds 0..9, the paper protocol of 25,000 episodes) and evaluates its last checkpoint over
+1000 episodes per seed with stochastic and with deterministic actions (evaluation seed 12345, whose
+keys fold_in(key(12345), s) are a different stream from training's key(s)). A lever whose two
+evaluations exist is skipped, so the study resumes where it stopped; an unfinished run directory is
+deleted and retrained. Each lever is a separate process, so nothing leaks between them.
+
+`report` writes experiments/results/table1_study.{json,md} (every lever: every seed's value, the
+mean and a 95% bootstrap interval over seeds, beside the paper) and the figures
+experiments/results/table1_{curves,reach_threshold,success}.png, with the command, the resolved
+configs and the commit of the code that trained each lever.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pathlib
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "experiments" / "results"
+SEEDS, EPISODES, EVAL_EPISODES, EVAL_SEED = 10, 25000, 1000, 12345
+PAPER = {"maddpg": {"target_reach_pct": 84.0, "avg_dist": 0.133}, "ddpg": {"target_reach_pct": 32.0, "avg_dist": 0.456}}
+BASE = ["scenario=simple_speaker_listener", f"num_seeds={SEEDS}", "seed=0", f"episodes={EPISODES}", "progress=false",
+        "tensorboard=false", "save_buffer=false", f"checkpoint_every={EPISODES}"]
+LR3 = ["algo.lr=0.001"]
+HARD = ["algo.hard_gumbel=true", "algo.target_actions=argmax"]
+
+# name -> (overrides, what it tests). Every lever is on MADDPG unless it says DDPG.
+LEVERS = {
+    "faithful": ([], "openai/maddpg's released defaults (lr 1e-2)"),
+    "ddpg_faithful": (["good=ddpg"], "DDPG, openai defaults"),
+    "lr1e-3": (LR3, "Adam lr 1e-3"),
+    "lr5e-4": (["algo.lr=0.0005"], "Adam lr 5e-4"),
+    "lr1e-3_updates2x": (LR3 + ["update_every=50"], "lr 1e-3, a round every 50 transitions"),
+    "lr1e-3_hard": (LR3 + HARD, "lr 1e-3, straight-through one-hot executed and stored, argmax target actions"),
+    "lr1e-3_argmax_targets": (LR3 + ["algo.target_actions=argmax"], "lr 1e-3, argmax (one-hot) target actions in y"),
+    "lr1e-3_unshared": (LR3 + ["scenario.env.shared_reward=false"], "lr 1e-3, the 2017 reward: -d^2 each, unshared"),
+    "lr1e-3_znorm_buffer": (LR3 + ["algo.reward_norm=buffer"], "lr 1e-3, rewards z-scored over the replay"),
+    "lr1e-3_znorm_batch": (LR3 + ["algo.reward_norm=batch"], "lr 1e-3, rewards z-scored over the minibatch"),
+    "lr1e-3_rscale10": (LR3 + ["algo.reward_scale=10.0"], "lr 1e-3, rewards x10"),
+    "lr1e-3_original": (LR3 + ["algo.q_reg=0.001", "algo.target_init=copy", "scenario.hidden=128"],
+                        "lr 1e-3, the pre-release trainer: 1e-3 mean(Q^2), hard-synced targets, 128 units"),
+    "lr1e-3_qreg": (LR3 + ["algo.q_reg=0.001"], "lr 1e-3, critic regulariser 1e-3 mean(Q^2)"),
+    "lr1e-3_h128": (LR3 + ["scenario.hidden=128"], "lr 1e-3, 2x128 MLPs"),
+    "lr1e-3_h256": (LR3 + ["scenario.hidden=256"], "lr 1e-3, 2x256 MLPs"),
+    "lr1e-3_pytorch": (LR3 + HARD + ["algo.actor_other_actions=argmax", "warmup=1024", "algo.target_update=after_round",
+                                     "algo.target_init=copy", "algo.clip_mode=global"],
+                       "lr 1e-3, maddpg-pytorch's choices (no BatchNorm): hard Gumbel, argmax targets and other "
+                       "actions, start at 1,024, targets after the round, copied at init, global clip"),
+    "lr1e-3_matd3": (LR3 + ["algo.num_critics=2", "algo.policy_delay=2"],
+                     "lr 1e-3, MATD3: twin critics (min target), actor and targets every 2nd round"),
+    "lr1e-3_decay": (LR3 + ["algo.lr_decay=linear", "algo.lr_end_frac=0.1"], "lr 1e-3 decayed linearly to 1e-4"),
+    "lr1e-3_gamma0.9": (LR3 + ["algo.gamma=0.9"], "lr 1e-3, discount 0.9"),
+    "lr1e-3_gamma0.99": (LR3 + ["algo.gamma=0.99"], "lr 1e-3, discount 0.99"),
+    "lr1e-3_tau0.05": (LR3 + ["algo.tau=0.05"], "lr 1e-3, Polyak rate 0.05"),
+    "lr1e-3_batch4096": (LR3 + ["batch_size=4096"], "lr 1e-3, minibatch 4096"),
+    "lr1e-3_temp2": (LR3 + ["algo.gumbel_temp=2.0"], "lr 1e-3, Gumbel temperature 2"),
+    "lr1e-3_noreg": (LR3 + ["algo.logit_reg=0.0"], "lr 1e-3, no logit regulariser"),
+}
+
+
+def lever_dir(runs: pathlib.Path, name: str) -> pathlib.Path:
+    return runs / name
+
+
+def is_done(runs, name) -> bool:
+    d = lever_dir(runs, name)
+    return (d / "eval_stochastic.json").exists() and (d / "eval_deterministic.json").exists()
+
+
+def run_lever(runs: pathlib.Path, name: str) -> None:
+    """Train and evaluate one lever in fresh processes (the code of this checkout)."""
+    overrides, _ = LEVERS[name]
+    d = lever_dir(runs, name)
+    if is_done(runs, name):
+        print(f"[{name}] done already", flush=True)
+        return
+    if d.exists():
+        shutil.rmtree(d)  # an unfinished run of this study: start it again
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
+    py = [sys.executable, "-m"]
+    subprocess.run(py + ["jaxmarl_pe.train"] + BASE + overrides + [f"run_dir={d}"], check=True, env=env, cwd=ROOT)
+    for actions in ("stochastic", "deterministic"):
+        subprocess.run(py + ["jaxmarl_pe.evaluate", f"run={d}", f"episodes={EVAL_EPISODES}", f"actions={actions}",
+                             f"seed={EVAL_SEED}", f"out=eval_{actions}.json"], check=True, env=env, cwd=ROOT,
+                       stdout=subprocess.DEVNULL)
+    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=ROOT).stdout.strip()
+    dirty = bool(subprocess.run(["git", "status", "--porcelain", "src"], capture_output=True, text=True,
+                                cwd=ROOT).stdout.strip())
+    (d / "provenance.json").write_text(json.dumps({"commit": commit, "dirty_src": dirty, "overrides": overrides,
+                                                   "command": " ".join(["python -m jaxmarl_pe.train"] + BASE + overrides)},
+                                                  indent=2))
+    print(f"[{name}] finished", flush=True)
+
+
+# ------------------------------------------------------------------------------------------------
+# Report
+# ------------------------------------------------------------------------------------------------
+def bootstrap_ci(values, n: int = 10000, seed: int = 0) -> tuple[float, float]:
+    """95% percentile bootstrap interval of the mean over seeds. values: [S]."""
+    values = np.asarray(values, float)
+    rng = np.random.default_rng(seed)
+    means = values[rng.integers(0, len(values), (n, len(values)))].mean(1)
+    return float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
+
+
+METRICS = ("target_reach_pct", "avg_dist", "avg_dist_sq", "episode_dist_sq", "final_speed", "goal_nearest_pct")
+
+
+def lever_summary(runs, name) -> dict:
+    d = lever_dir(runs, name)
+    out = {"name": name, "overrides": LEVERS[name][0], "description": LEVERS[name][1],
+           "config": json.loads((d / "config.json").read_text()),
+           "provenance": json.loads((d / "provenance.json").read_text()) if (d / "provenance.json").exists() else None}
+    for actions in ("stochastic", "deterministic"):
+        ev = json.loads((d / f"eval_{actions}.json").read_text())
+        seeds = sorted(ev["per_seed"], key=int)
+        block = {"seeds": [int(s) for s in seeds]}
+        keys = [k for k in ev["per_seed"][seeds[0]] if k in METRICS or k.startswith("reach_pct@")]
+        for k in keys:
+            vals = [ev["per_seed"][s][k] for s in seeds]
+            block[k] = {"per_seed": vals, "mean": float(np.mean(vals)), "ci95": bootstrap_ci(vals)}
+        out[actions] = block
+    det = out["deterministic"]["target_reach_pct"]["per_seed"]
+    out["success_rate_pct"] = 100.0 * float(np.mean(np.asarray(det) > 50.0))  # seeds reaching in most episodes
+    return out
+
+
+def learning_curve(runs, name):
+    """(episodes [T], mean final-step-free episode distance per seed [S, T]) from the training logs."""
+    from jaxmarl_pe.logger import read_metrics
+
+    rows = read_metrics(lever_dir(runs, name))
+    seeds = sorted(rows)
+    episodes = np.asarray([r["episode"] for r in rows[seeds[0]]])
+    dist = np.asarray([[r["episode/dist"] for r in rows[s]] for s in seeds])
+    reward = np.asarray([[r["episode/reward/listener_0"] for r in rows[s]] for s in seeds])
+    return episodes, dist, reward
+
+
+def fmt(block, key, scale=1.0, digits=1):
+    b = block[key]
+    lo, hi = b["ci95"]
+    return f"{b['mean'] * scale:.{digits}f} [{lo * scale:.{digits}f}, {hi * scale:.{digits}f}]"
+
+
+def report(runs: pathlib.Path, command: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    done = [n for n in LEVERS if is_done(runs, n)]
+    summaries = {n: lever_summary(runs, n) for n in done}
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    payload = {"command": command, "protocol": {"scenario": "simple_speaker_listener", "episodes": EPISODES,
+                                                "training_seeds": list(range(SEEDS)), "eval_episodes": EVAL_EPISODES,
+                                                "eval_seed": EVAL_SEED, "reach_radius": 0.115},
+               "paper": PAPER, "levers": summaries}
+    (RESULTS / "table1_study.json").write_text(json.dumps(payload, indent=2))
+
+    lines = ["# Table 1 study: cooperative communication (simple_speaker_listener)", "",
+             f"Command: `{command}`. 10 training seeds (0..9) per row, vmapped in one program, 25,000 episodes; "
+             f"{EVAL_EPISODES} evaluation episodes per seed (evaluation seed {EVAL_SEED}). Values are the mean over "
+             "seeds with a 95% bootstrap interval; every seed's value is in `table1_study.json`. Reach = the listener "
+             "ends within 0.115 (the touching radius) of the goal; d = final listener-goal distance; success = the "
+             "share of seeds whose deterministic listener reaches the goal in more than half of the episodes.", "",
+             "Paper (Table 1): MADDPG 84.0% reach, average distance 0.133; DDPG 32.0%, 0.456.", "",
+             "| lever | reach % (stoch.) | reach % (det.) | reach@0.3 % | final d^2 | final d | ep. mean d^2 | "
+             "final speed | goal nearest % | success % | reach per seed (stoch.) |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
+    for n, s in summaries.items():
+        st, de = s["stochastic"], s["deterministic"]
+        per_seed = " ".join(f"{v:.0f}" for v in st["target_reach_pct"]["per_seed"])
+        lines.append(f"| `{n}` | {fmt(st, 'target_reach_pct')} | {fmt(de, 'target_reach_pct')} | "
+                     f"{st['reach_pct@0.3']['mean']:.1f} | {fmt(st, 'avg_dist_sq', digits=3)} | "
+                     f"{st['avg_dist']['mean']:.3f} | {st['episode_dist_sq']['mean']:.3f} | "
+                     f"{st['final_speed']['mean']:.2f} | {st['goal_nearest_pct']['mean']:.1f} | "
+                     f"{s['success_rate_pct']:.0f} | {per_seed} |")
+    lines += ["", "Levers:", ""] + [f"- `{n}`: {LEVERS[n][1]}. Overrides: `{' '.join(LEVERS[n][0]) or '(none)'}`."
+                                    for n in summaries]
+    (RESULTS / "table1_study.md").write_text("\n".join(lines) + "\n")
+
+    # Figures: learning curves, reach against the threshold, success rate.
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for n in summaries:
+        ep, dist, _ = learning_curve(runs, n)
+        m = dist.mean(0)
+        ax.plot(ep, m, label=n)
+        ax.fill_between(ep, dist.min(0), dist.max(0), alpha=0.1)
+    ax.set_xlabel("episode"), ax.set_ylabel("mean listener-goal distance (training episodes)")
+    ax.legend(fontsize=6, ncol=2), fig.tight_layout(), fig.savefig(RESULTS / "table1_curves.png", dpi=120)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for n, s in summaries.items():
+        keys = sorted((k for k in s["stochastic"] if k.startswith("reach_pct@")), key=lambda k: float(k.split("@")[1]))
+        ax.plot([float(k.split("@")[1]) for k in keys], [s["stochastic"][k]["mean"] for k in keys], label=n)
+    ax.axvline(0.115, color="k", lw=0.5, ls=":")
+    ax.set_xlabel("reach threshold r"), ax.set_ylabel("% episodes ending within r of the goal (stochastic)")
+    ax.legend(fontsize=6, ncol=2), fig.tight_layout(), fig.savefig(RESULTS / "table1_reach_threshold.png", dpi=120)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    names = list(summaries)
+    ax.bar(range(len(names)), [summaries[n]["success_rate_pct"] for n in names])
+    ax.set_xticks(range(len(names)), names, rotation=70, fontsize=6)
+    ax.set_ylabel("policy learning success rate % (of 10 seeds)"), fig.tight_layout()
+    fig.savefig(RESULTS / "table1_success.png", dpi=120)
+    plt.close(fig)
+    print(f"wrote {RESULTS}/table1_study.{{json,md}} and figures ({len(summaries)} levers)")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("action", choices=["run", "report", "list"])
+    parser.add_argument("--only", default="", help="comma-separated lever names (default: all)")
+    parser.add_argument("--runs", default=str(ROOT / "runs" / "table1_study"))
+    args = parser.parse_args(argv)
+    names = [n for n in args.only.split(",") if n] or list(LEVERS)
+    bad = [n for n in names if n not in LEVERS]
+    if bad:
+        print(f"error: unknown lever(s) {bad}; valid: {list(LEVERS)}", file=sys.stderr)
+        return 2
+    runs = pathlib.Path(args.runs)
+    if args.action == "list":
+        for n in names:
+            print(f"{n}: {LEVERS[n][1]} :: {' '.join(LEVERS[n][0])}")
+    elif args.action == "run":
+        for n in names:
+            run_lever(runs, n)
+    else:
+        report(runs, "python experiments/table1_study.py " + " ".join(argv or sys.argv[1:]))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
