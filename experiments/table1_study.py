@@ -89,6 +89,9 @@ def run_lever(runs: pathlib.Path, name: str) -> None:
         return
     if d.exists():
         shutil.rmtree(d)  # an unfinished run of this study: start it again
+    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=ROOT).stdout.strip()
+    dirty = bool(subprocess.run(["git", "status", "--porcelain", "src"], capture_output=True, text=True,
+                                cwd=ROOT).stdout.strip())
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
     py = [sys.executable, "-m"]
     subprocess.run(py + ["jaxmarl_pe.train"] + BASE + overrides + [f"run_dir={d}"], check=True, env=env, cwd=ROOT)
@@ -96,9 +99,6 @@ def run_lever(runs: pathlib.Path, name: str) -> None:
         subprocess.run(py + ["jaxmarl_pe.evaluate", f"run={d}", f"episodes={EVAL_EPISODES}", f"actions={actions}",
                              f"seed={EVAL_SEED}", f"out=eval_{actions}.json"], check=True, env=env, cwd=ROOT,
                        stdout=subprocess.DEVNULL)
-    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=ROOT).stdout.strip()
-    dirty = bool(subprocess.run(["git", "status", "--porcelain", "src"], capture_output=True, text=True,
-                                cwd=ROOT).stdout.strip())
     (d / "provenance.json").write_text(json.dumps({"commit": commit, "dirty_src": dirty, "overrides": overrides,
                                                    "command": " ".join(["python -m jaxmarl_pe.train"] + BASE + overrides)},
                                                   indent=2))
@@ -237,8 +237,16 @@ def main(argv=None) -> int:
         for n in names:
             print(f"{n}: {LEVERS[n][1]} :: {' '.join(LEVERS[n][0])}")
     elif args.action == "run":
+        failed = []
         for n in names:
-            run_lever(runs, n)
+            try:
+                run_lever(runs, n)
+            except subprocess.CalledProcessError as err:  # keep going; the lever stays unfinished
+                print(f"[{n}] FAILED: {err}", flush=True)
+                failed.append(n)
+        if failed:
+            print(f"failed levers: {failed}", file=sys.stderr)
+            return 1
     else:
         report(runs, "python experiments/table1_study.py " + " ".join(argv or sys.argv[1:]))
     return 0

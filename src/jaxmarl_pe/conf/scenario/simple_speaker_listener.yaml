@@ -1,3 +1,4 @@
 name: simple_speaker_listener
 hidden: 64          # MLP width (2 layers)
-env: {}
+env:
+  shared_reward: null   # null: the variant's (paper: shared sum -2d^2); false: the 2017 reward, -d^2 each
