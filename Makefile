@@ -39,5 +39,19 @@ peer-venv:
 	.venv-peer/bin/python -m pip install -q torch==2.13.0 benchmarl==1.5.2 vmas==1.5.2 torchrl==0.11.1 \
 		tensordict==0.11.0 torchvision==0.28.0 av==13.1.0
 
+# Optional: AgileRL (PyTorch) MADDPG on mpe2 simple_speaker_listener_v4 (benchmarks/peer_agilerl.py).
+# Its own venv: agilerl 2.58.0 pins tensordict==0.13.0, while benchmarl 1.5.2's torchrl 0.11.1 needs
+# tensordict 0.11, so the two cannot share .venv-peer. Same CPU torch as .venv-peer, installed first, alone.
+# peft/transformers: agilerl 2.58.0 imports peft at `import agilerl.algorithms` but declares it only in
+# its [llm] extras; these are the versions those extras pin.
+.PHONY: peer-venv-agilerl
+peer-venv-agilerl:
+	test -x .venv-agilerl/bin/python || $(PYTHON) -m venv .venv-agilerl
+	echo '*' > .venv-agilerl/.gitignore
+	.venv-agilerl/bin/python -m pip install -q --upgrade pip
+	.venv-agilerl/bin/python -m pip install -q torch==2.13.0
+	.venv-agilerl/bin/python -m pip install -q torch==2.13.0 agilerl==2.58.0 mpe2==1.1.1 \
+		peft==0.21.0 transformers==5.14.1
+
 clean:
 	rm -rf $(VENV) .pytest_cache

@@ -67,6 +67,8 @@ LEVERS = {
     "lr1e-3_tau0.05": (LR3 + ["algo.tau=0.05"], "lr 1e-3, Polyak rate 0.05"),
     "lr1e-3_batch4096": (LR3 + ["batch_size=4096"], "lr 1e-3, minibatch 4096"),
     "lr1e-3_temp2": (LR3 + ["algo.gumbel_temp=2.0"], "lr 1e-3, Gumbel temperature 2"),
+    "TASK_lr1e-3_reward_-d": (LR3 + ["scenario.env.distance_reward=linear"],
+                              "NOT the paper's task: lr 1e-3 with the reward -d instead of -d^2 (a labelled probe)"),
     "lr1e-3_noreg": (LR3 + ["algo.logit_reg=0.0"], "lr 1e-3, no logit regulariser"),
 }
 

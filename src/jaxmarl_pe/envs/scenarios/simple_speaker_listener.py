@@ -13,6 +13,8 @@ With d = d(listener, goal), the scenario reward of both agents is -d^2:
 `shared_reward` overrides the variant's choice: `shared_reward=False` under `variant="paper"` is the
 2017 environment the paper ran (the compiled scenario of MPE e4d8133 has no `collaborative` flag, so
 each agent got its own -d^2); `True` under mpe2 gives the shared sum.
+`distance_reward="linear"` replaces d^2 by d (-d, or -2d shared): NOT the paper's task, a probe of
+how much the flat slope of d^2 near the goal costs (the default "squared" is every reference's).
 Metrics: `dist` [] = d (target reach, d under a threshold, is formed at evaluation time; the paper's
 "average distance" is most likely d^2, see `jaxmarl_pe.evaluate`); `speed` [] = the listener's speed;
 `goal_nearest` [] = the goal is the landmark nearest the listener (the message was understood).
@@ -31,9 +33,13 @@ DIM_C = 3
 class SimpleSpeakerListener(MPEEnv):
     name = "simple_speaker_listener"
 
-    def __init__(self, variant: str = "paper", continuous_actions: bool = False, shared_reward: bool | None = None):
+    def __init__(self, variant: str = "paper", continuous_actions: bool = False, shared_reward: bool | None = None,
+                 distance_reward: str = "squared"):
         if shared_reward is not None and not isinstance(shared_reward, bool):
             raise ValueError(f"shared_reward={shared_reward!r} must be true, false or null (the variant's choice)")
+        if distance_reward not in ("squared", "linear"):
+            raise ValueError(f"distance_reward={distance_reward!r} is not one of ['squared', 'linear']")
+        self.distance_reward = distance_reward
         speaker = Group("speaker", "good", ("speaker_0",), 0, obs_dim=3, move=False, msg=DIM_C)
         listener = Group("listener", "good", ("listener_0",), 1, obs_dim=2 + 2 * NUM_LANDMARKS + DIM_C,
                          move=True, msg=0)
@@ -62,7 +68,7 @@ class SimpleSpeakerListener(MPEEnv):
         return jnp.sum(jnp.square(state.p_pos[1] - state.p_pos[2 + state.goal]))
 
     def rewards(self, state: State) -> jax.Array:
-        r = -self._dist_sq(state)
+        r = -self._dist_sq(state) if self.distance_reward == "squared" else -jnp.sqrt(self._dist_sq(state))
         if self.shared_reward:
             r = r + r  # the collaborative sum of the two agents' identical rewards
         return jnp.full((2,), r)

@@ -1,0 +1,202 @@
+"""The Table 1 study's switches: the small loss functions against hand numbers, and what each switch changes."""
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxmarl_pe
+from jaxmarl_pe import buffer, distributions
+from jaxmarl_pe.algos.maddpg import (MADDPG, AgentSpec, MADDPGConfig, actor_loss_fn, critic_loss_fn,
+                                     normalize_rewards, polyak, td_target)
+from jaxmarl_pe.config import compose
+
+SPECS = (AgentSpec(0, 0, 3, (3,), "maddpg"), AgentSpec(1, 0, 11, (5,), "maddpg"))
+
+
+def batch(b=32, seed=1):
+    k = jax.random.split(jax.random.key(seed), 6)
+    return {"obs": (jax.random.normal(k[0], (b, 1, 3)), jax.random.normal(k[1], (b, 1, 11))),
+            "next_obs": (jax.random.normal(k[2], (b, 1, 3)), jax.random.normal(k[3], (b, 1, 11))),
+            "act": (jax.nn.softmax(jax.random.normal(k[4], (b, 1, 3))), jax.nn.softmax(jax.random.normal(k[5], (b, 1, 5)))),
+            "rew": (-jnp.arange(b, dtype=jnp.float32)[:, None] / b, -jnp.arange(b, dtype=jnp.float32)[:, None] / b),
+            "terminated": jnp.zeros((b,), bool)}
+
+
+def leaves_equal(a, b):
+    return all(np.array_equal(x, y) for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)))
+
+
+# --- small pure functions, hand numbers ---------------------------------------------------------------------
+def test_td_target_hand_numbers():
+    y = td_target(jnp.array([1.0, -2.0]), jnp.array([1.0, 0.0]), jnp.array([[10.0], [7.0]]), 0.9)
+    np.testing.assert_allclose(y, [1.0 + 9.0, -2.0])  # a terminated row does not bootstrap
+    twin = td_target(jnp.array([0.0]), jnp.array([1.0]), jnp.array([[4.0, 3.0]]), 0.5)
+    np.testing.assert_allclose(twin, [1.5])  # MATD3: the smaller of the two target critics
+
+
+def test_critic_loss_hand_numbers():
+    q, y = jnp.array([[1.0], [3.0]]), jnp.array([0.0, 1.0])
+    np.testing.assert_allclose(critic_loss_fn(q, y), (1 + 4) / 2)
+    np.testing.assert_allclose(critic_loss_fn(q, y, q_reg=0.1), 2.5 + 0.1 * (1 + 9) / 2)
+    twin = jnp.array([[1.0, 2.0], [3.0, 1.0]])
+    np.testing.assert_allclose(critic_loss_fn(twin, y), (1 + 4) / 2 + (4 + 0) / 2)  # each critic regresses y
+
+
+def test_actor_loss_and_polyak_hand_numbers():
+    np.testing.assert_allclose(actor_loss_fn(jnp.array([2.0, 4.0]), jnp.array([[1.0, -3.0]]), 1e-3),
+                               -3.0 + 1e-3 * 5.0)
+    out = polyak({"w": jnp.array([1.0, 0.0])}, {"w": jnp.array([3.0, 10.0])}, 0.25)
+    np.testing.assert_allclose(out["w"], [1.5, 2.5])
+
+
+def test_reward_normalisation_hand_numbers():
+    r = jnp.array([1.0, 3.0])
+    np.testing.assert_allclose(normalize_rewards(r, "none", 10.0), [10.0, 30.0])
+    np.testing.assert_allclose(normalize_rewards(r, "batch", 1.0), [-1.0, 1.0], atol=1e-6)
+    np.testing.assert_allclose(normalize_rewards(r, "buffer", 2.0, (jnp.array(2.0), jnp.array(0.5))), [-4.0, 4.0],
+                               rtol=1e-6)
+
+
+def test_buffer_moments_use_only_valid_items():
+    state = buffer.init({"rew": jnp.zeros((2,)), "x": jnp.zeros(())}, 8)
+    state = buffer.add(state, {"rew": jnp.array([[1.0, 0.0], [3.0, 0.0], [5.0, 2.0]]), "x": jnp.zeros((3,))})
+    mean, std = buffer.moments(state, lambda data: data["rew"])
+    np.testing.assert_allclose(mean, [3.0, 2.0 / 3])  # the 5 zeroed empty slots do not count
+    np.testing.assert_allclose(std, [np.std([1.0, 3.0, 5.0]), np.std([0.0, 0.0, 2.0])], rtol=1e-6)
+
+
+def test_gumbel_temperature_flattens_samples():
+    logits = jnp.array([3.0, 0.0, 0.0])
+    keys = jax.random.split(jax.random.key(0), 4000)
+    cold = jax.vmap(lambda k: distributions.gumbel_softmax(k, logits, (3,), 0.5))(keys)
+    warm = jax.vmap(lambda k: distributions.gumbel_softmax(k, logits, (3,), 4.0))(keys)
+    assert float(cold.max(-1).mean()) > float(warm.max(-1).mean()) + 0.3
+
+
+# --- what each learner switch changes -----------------------------------------------------------------------
+def test_target_init_independent_or_copied():
+    own = MADDPG(SPECS, MADDPGConfig()).init(jax.random.key(0))
+    copy = MADDPG(SPECS, MADDPGConfig(target_init="copy")).init(jax.random.key(0))
+    assert leaves_equal(own[1].actor, copy[1].actor)  # the online networks do not depend on the switch
+    assert leaves_equal(copy[1].target_actor, copy[1].actor) and leaves_equal(copy[0].target_critic, copy[0].critic)
+    assert not leaves_equal(own[1].target_actor, own[1].actor)  # openai: the targets' own random init
+    assert not leaves_equal(own[0].target_critic, own[0].critic)
+
+
+def test_hard_gumbel_executes_one_hot_and_argmax_targets_are_the_mode():
+    learner = MADDPG(SPECS, MADDPGConfig(hard_gumbel=True, target_actions="argmax"))
+    learners = learner.init(jax.random.key(0))
+    b = batch()
+    acts = learner.act(jax.random.key(2), learners, b["obs"])
+    for a in acts:  # what the trainer executes and stores
+        np.testing.assert_allclose(np.sort(np.asarray(a), -1)[..., -1], 1.0, atol=1e-6)
+        np.testing.assert_allclose(np.asarray(a).sum(-1), 1.0, atol=1e-6)
+    target = learner._target_actions(jax.random.key(3), learners, b["next_obs"])
+    expect = [distributions.mode(learner.logits(g, learners[g].target_actor, b["next_obs"][g]), SPECS[g].chunks)
+              for g in range(2)]
+    for t, e in zip(target, expect):
+        np.testing.assert_array_equal(t, e)
+    sampled = MADDPG(SPECS, MADDPGConfig())._target_actions(jax.random.key(3), learners, b["next_obs"])
+    assert not np.array_equal(sampled[1], expect[1])  # openai: a soft sample of the target actor
+
+
+def test_argmax_other_actions_feed_the_current_policies_mode(monkeypatch):
+    learner = MADDPG(SPECS, MADDPGConfig(actor_other_actions="argmax"))
+    learners = learner.init(jax.random.key(0))
+    seen = []
+    original = learner.q_value
+    monkeypatch.setattr(learner, "q_value", lambda spec, p, obs, act: seen.append(act) or original(spec, p, obs, act))
+    b = batch()
+    learner.update_agent(jax.random.key(1), SPECS[1], learners, b)
+    speaker = distributions.mode(learner.logits(0, learners[0].actor, b["obs"][0]), (3,))
+    np.testing.assert_array_equal(seen[-1][0], speaker)  # the speaker's slot in the listener's actor loss
+
+
+def test_after_round_targets_make_sequential_equal_simultaneous():
+    b = batch()
+    out = {}
+    for update in ("per_agent", "after_round"):
+        for order in ("sequential", "simultaneous"):
+            learner = MADDPG(SPECS, MADDPGConfig(target_update=update, update_order=order))
+            out[update, order] = learner.update(jax.random.key(5), learner.init(jax.random.key(0)), lambda k: b)[0]
+    # with the replay's other actions, an agent reads only the others' target actors, and after_round keeps them
+    assert leaves_equal(out["after_round", "sequential"], out["after_round", "simultaneous"])
+    assert not leaves_equal(out["per_agent", "sequential"][1].critic, out["per_agent", "simultaneous"][1].critic)
+    for g in range(2):  # an agent's own targets get the same Polyak step either way
+        assert leaves_equal(out["after_round", "sequential"][g].target_actor, out["per_agent", "simultaneous"][g].target_actor)
+
+
+def test_policy_delay_skips_actor_and_targets_on_odd_rounds():
+    learner = MADDPG(SPECS, MADDPGConfig(policy_delay=2, num_critics=2))
+    learners = learner.init(jax.random.key(0))
+    b = batch()
+    even, _ = learner.update(jax.random.key(1), learners, lambda k: b, round_index=2)
+    odd, _ = learner.update(jax.random.key(1), learners, lambda k: b, round_index=3)
+    for g in range(2):
+        assert not leaves_equal(even[g].actor, learners[g].actor) and not leaves_equal(even[g].target_critic,
+                                                                                      learners[g].target_critic)
+        assert leaves_equal(odd[g].actor, learners[g].actor) and leaves_equal(odd[g].actor_opt, learners[g].actor_opt)
+        assert leaves_equal(odd[g].target_actor, learners[g].target_actor)
+        assert leaves_equal(odd[g].target_critic, learners[g].target_critic)
+        assert not leaves_equal(odd[g].critic, learners[g].critic)  # the critics learn every round
+    q = learner.q_values(SPECS[0], jax.tree.map(lambda x: x[0], learners[0].critic), b["obs"], b["act"])
+    assert q.shape == (32, 2) and not np.allclose(q[:, 0], q[:, 1])  # two independent critics
+
+
+def test_linear_lr_decay_reaches_the_end_fraction():
+    cfg = MADDPGConfig(lr=1e-3, lr_decay="linear", lr_end_frac=0.1)
+    learner = MADDPG(SPECS[:1], cfg, total_rounds=4)
+    params = {"w": jnp.zeros(())}
+    state = learner.critic_tx.init(params)
+    steps = []
+    for _ in range(6):  # Adam's first steps move by about lr whatever the gradient's size
+        upd, state = learner.critic_tx.update({"w": jnp.array(0.3)}, state, params)
+        steps.append(-float(upd["w"]))
+    np.testing.assert_allclose(steps[0], 1e-3, rtol=1e-3)
+    np.testing.assert_allclose(steps[4:], 1e-4, rtol=1e-3)  # held at lr * lr_end_frac after the last round
+
+
+def test_reward_scale_and_buffer_norm_change_the_critic_target():
+    b = batch()
+    stats = (tuple(jnp.full((1,), -0.5) for _ in range(2)), tuple(jnp.full((1,), 0.25) for _ in range(2)))
+    b_stats = dict(b, rew_stats=stats)
+    losses = {}
+    for name, cfg, data in (("plain", MADDPGConfig(), b), ("scaled", MADDPGConfig(reward_scale=10.0), b),
+                            ("buffer", MADDPGConfig(reward_norm="buffer"), b_stats)):
+        learner = MADDPG(SPECS, cfg)
+        losses[name] = float(learner.update(jax.random.key(1), learner.init(jax.random.key(0)), lambda k: data)[1]
+                             ["critic_loss"][1])
+    assert losses["scaled"] > 10 * losses["plain"]  # targets 10x larger, an untrained critic near 0
+    assert losses["buffer"] != losses["plain"]
+
+
+# --- the environment switch and the config --------------------------------------------------------------------
+@pytest.mark.parametrize("variant,shared,expected", [("paper", None, -0.5), ("paper", False, -0.25),
+                                                     ("mpe2", None, -0.25), ("mpe2", True, -0.5)])
+def test_speaker_listener_shared_reward_switch(variant, shared, expected):
+    from tests.test_scenarios_cooperative import listener_state
+
+    env = jaxmarl_pe.make("simple_speaker_listener", variant=variant, shared_reward=shared)
+    np.testing.assert_allclose(env.rewards(listener_state()), [expected, expected], rtol=1e-6)
+    m = env.metrics(listener_state())
+    assert set(m) == {"dist", "speed", "goal_nearest"}
+    linear = jaxmarl_pe.make("simple_speaker_listener", variant=variant, shared_reward=shared, distance_reward="linear")
+    np.testing.assert_allclose(linear.rewards(listener_state()), [2 * expected] * 2, rtol=1e-6)  # -d = -0.5 per agent
+
+
+@pytest.mark.parametrize("override,needle", [("algo.lr=-0.01", "lr=-0.01 must be > 0"),
+                                             ("algo.gamma=1.5", "gamma=1.5"),
+                                             ("algo.num_critics=3", "num_critics=3"),
+                                             ("algo.target_actions=mode", "target_actions='mode'"),
+                                             ("algo.reward_norm=running", "reward_norm='running'"),
+                                             ("algo.policy_delay=0", "policy_delay=0")])
+def test_bad_lever_values_rejected(override, needle):
+    with pytest.raises(ValueError, match=needle.replace("(", r"\(").replace(".", r"\.")):
+        compose([override])
+
+
+def test_tuned_preset_composes():
+    cfg = compose(["algo=tuned"])
+    assert cfg.learner != compose([]).learner
