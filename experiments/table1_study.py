@@ -3,6 +3,7 @@
     python experiments/table1_study.py run [--only a,b] [--runs runs/table1_study]   # train + evaluate
     python experiments/table1_study.py report [--runs runs/table1_study]             # tables + figures
     python experiments/table1_study.py list                                          # the levers
+    python experiments/table1_study.py queue --only FILE   # run the levers named in FILE, re-read after each
 
 `run` trains each lever with `python -m jaxmarl_pe.train scenario=simple_speaker_listener num_seeds=10`
 (training seeds 0..9, the paper protocol of 25,000 episodes) and evaluates its last checkpoint over
@@ -41,6 +42,9 @@ HARD = ["algo.hard_gumbel=true", "algo.target_actions=argmax"]
 LEVERS = {
     "faithful": ([], "openai/maddpg's released defaults (lr 1e-2)"),
     "ddpg_faithful": (["good=ddpg"], "DDPG, openai defaults"),
+    "original": (["algo.q_reg=0.001", "algo.target_init=copy", "scenario.hidden=128"],
+                 "the pre-release trainer at lr 1e-2: 1e-3 mean(Q^2), hard-synced targets, 128 units"),
+    "lr3e-3": (["algo.lr=0.003"], "Adam lr 3e-3"),
     "lr1e-3": (LR3, "Adam lr 1e-3"),
     "lr5e-4": (["algo.lr=0.0005"], "Adam lr 5e-4"),
     "lr1e-3_updates2x": (LR3 + ["update_every=50"], "lr 1e-3, a round every 50 transitions"),
@@ -225,11 +229,11 @@ def report(runs: pathlib.Path, command: str) -> None:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("action", choices=["run", "report", "list"])
+    parser.add_argument("action", choices=["run", "queue", "report", "list"])
     parser.add_argument("--only", default="", help="comma-separated lever names (default: all)")
     parser.add_argument("--runs", default=str(ROOT / "runs" / "table1_study"))
     args = parser.parse_args(argv)
-    names = [n for n in args.only.split(",") if n] or list(LEVERS)
+    names = [] if args.action == "queue" else [n for n in args.only.split(",") if n] or list(LEVERS)
     bad = [n for n in names if n not in LEVERS]
     if bad:
         print(f"error: unknown lever(s) {bad}; valid: {list(LEVERS)}", file=sys.stderr)
@@ -238,6 +242,15 @@ def main(argv=None) -> int:
     if args.action == "list":
         for n in names:
             print(f"{n}: {LEVERS[n][1]} :: {' '.join(LEVERS[n][0])}")
+    elif args.action == "queue":  # run the first unfinished lever named in a file, re-read after each lever
+        queue = pathlib.Path(args.only)
+        tried = set()
+        while True:
+            todo = [n for n in queue.read_text().split() if n not in tried and not is_done(runs, n)]
+            if not todo:
+                return 0
+            tried.add(todo[0])
+            subprocess.run([sys.executable, __file__, "run", "--only", todo[0], "--runs", str(runs)])
     elif args.action == "run":
         failed = []
         for n in names:

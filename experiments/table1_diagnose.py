@@ -1,0 +1,128 @@
+"""Why a trained listener does not settle on the goal: behaviour near the goal, per seed.
+
+    python experiments/table1_diagnose.py runs/table1_study/lr1e-3 [more run dirs...]
+
+For each run's last checkpoint and each seed, 500 fresh episodes (evaluation key 777, apart from the
+training keys) with stochastic and with deterministic actions. It measures:
+* the median listener-goal distance at steps 1, 5, 9, ..., 25 (does it plateau, and where);
+* near the goal (d < 0.25): the listener policy's probability of the no-op, its largest action
+  probability, and its speed;
+* at the last step: the offset from the goal, split into the part pointing at the mean of the
+  other two landmarks (a hedge between landmarks) and the rest, and the radial and tangential speed
+  (orbiting or jittering in place);
+* the share of final steps with a deterministic two-action limit cycle (the argmax alternating
+  between two moves over the last 6 steps).
+Writes experiments/results/table1_diagnosis.{json,md}.
+"""
+from __future__ import annotations
+
+import json
+import pathlib
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "experiments" / "results"
+EPISODES, KEY = 500, 777
+
+
+def load(run_dir):
+    from jaxmarl_pe.checkpoint import Checkpointer
+    from jaxmarl_pe.config import from_dict
+    from jaxmarl_pe.train import _checkpoint_state, make_train, seed_keys
+
+    config = from_dict(json.loads((run_dir / "config.json").read_text()))
+    tr = make_train(config)
+    ckpt = Checkpointer(run_dir / "checkpoints")
+    runner, _ = ckpt.restore(_checkpoint_state(jax.eval_shape(jax.vmap(tr.init), seed_keys(config)), config))
+    ckpt.close()
+    return config, tr, runner.learners
+
+
+def rollout(tr, deterministic):
+    env, learner = tr.env, tr.learner
+
+    def run(learners, key):
+        k0, k1 = jax.random.split(key)
+        obs, state = jax.vmap(env.reset_arrays)(jax.random.split(k0, EPISODES))
+
+        def body(carry, k):
+            obs, state = carry
+            acts = learner.act(k, learners, obs, deterministic=deterministic)
+            probs = jax.nn.softmax(learner.logits(1, learners[1].actor, obs[1])[:, 0])
+            obs, state, _, m = jax.vmap(env.step_env)(state, acts)
+            offset = state.p_pos[:, 1] - state.p_pos[jnp.arange(EPISODES), 2 + state.goal]
+            return (obs, state), {"dist": m["dist"], "speed": m["speed"], "probs": probs, "offset": offset,
+                                  "vel": state.p_vel[:, 1], "move": jnp.argmax(acts[1][:, 0], -1),
+                                  "landmarks": state.p_pos[:, 2:], "goal": state.goal}
+
+        return jax.lax.scan(body, (obs, state), jax.random.split(k1, 25))[1]
+
+    return jax.jit(jax.vmap(run))
+
+
+def seed_stats(o) -> dict:
+    """o: one seed's per-step arrays [25, E, ...] -> scalar statistics."""
+    near = o["dist"] < 0.25
+    off, vel = o["offset"][-1], o["vel"][-1]
+    r = np.linalg.norm(off, axis=-1)
+    lm, goal = o["landmarks"][-1], o["goal"][-1]
+    goal_pos = lm[np.arange(len(goal)), goal]
+    toward = (lm.sum(1) - goal_pos) / 2 - goal_pos
+    toward /= np.linalg.norm(toward, axis=-1, keepdims=True)
+    unit = off / np.maximum(r, 1e-9)[:, None]
+    last = o["move"][-6:]  # [6, E]
+    alternating = (last[0::2] == last[0]).all(0) & (last[1::2] == last[1]).all(0) & (last[0] != last[1])
+    return {"median_dist_by_step": [float(np.median(o["dist"][t])) for t in range(0, 25, 4)],
+            "near_goal_p_noop": float(o["probs"][near][:, 0].mean()) if near.any() else None,
+            "near_goal_p_max": float(o["probs"][near].max(-1).mean()) if near.any() else None,
+            "near_goal_speed": float(o["speed"][near].mean()) if near.any() else None,
+            "final_offset_median": float(np.median(r)),
+            "final_offset_toward_other_landmarks_median": float(np.median((off * toward).sum(-1))),
+            "final_radial_speed_median": float(np.median((vel * unit).sum(-1))),
+            "final_tangential_speed_median": float(np.median(np.abs(unit[:, 0] * vel[:, 1] - unit[:, 1] * vel[:, 0]))),
+            "final_two_move_cycle_pct": 100.0 * float(alternating.mean())}
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if not argv:
+        print("error: give one or more run directories", file=sys.stderr)
+        return 2
+    out = {"command": "python experiments/table1_diagnose.py " + " ".join(argv), "episodes_per_seed": EPISODES,
+           "eval_key": KEY, "runs": {}}
+    lines = ["# Listener behaviour near the goal", "", f"Command: `{out['command']}`. {EPISODES} episodes per seed; "
+             "medians over episodes, then the mean over seeds (every seed in `table1_diagnosis.json`).", "",
+             "| run | actions | median d at steps 1,5,..,25 | P(no-op) near goal | max prob near goal | speed near goal "
+             "| final offset | of it toward other landmarks | tangential / radial speed | 2-move cycle % |",
+             "|---|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for arg in argv:
+        run_dir = pathlib.Path(arg)
+        config, tr, learners = load(run_dir)
+        keys = jax.random.split(jax.random.key(KEY), config.num_seeds)
+        entry = {}
+        for actions in ("stochastic", "deterministic"):
+            o = jax.device_get(rollout(tr, actions == "deterministic")(learners, keys))
+            per_seed = [seed_stats({k: np.asarray(v[s]) for k, v in o.items()}) for s in range(config.num_seeds)]
+            mean = {k: (np.mean([p[k] for p in per_seed], 0).tolist() if per_seed[0][k] is not None else None)
+                    for k in per_seed[0]}
+            entry[actions] = {"per_seed": per_seed, "mean": mean}
+            f = lambda k, d=2: "–" if mean[k] is None else f"{mean[k]:.{d}f}"  # noqa: E731
+            lines.append(f"| `{run_dir.name}` | {actions} | {' '.join(f'{x:.2f}' for x in mean['median_dist_by_step'])} | "
+                         f"{f('near_goal_p_noop')} | {f('near_goal_p_max')} | {f('near_goal_speed')} | "
+                         f"{f('final_offset_median', 3)} | {f('final_offset_toward_other_landmarks_median', 3)} | "
+                         f"{f('final_tangential_speed_median')} / {f('final_radial_speed_median')} | "
+                         f"{f('final_two_move_cycle_pct', 0)} |")
+        out["runs"][run_dir.name] = entry
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "table1_diagnosis.json").write_text(json.dumps(out, indent=2))
+    (RESULTS / "table1_diagnosis.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
