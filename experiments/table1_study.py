@@ -73,6 +73,9 @@ LEVERS = {
     "lr1e-3_temp2": (LR3 + ["algo.gumbel_temp=2.0"], "lr 1e-3, Gumbel temperature 2"),
     "TASK_lr1e-3_reward_-d": (LR3 + ["scenario.env.distance_reward=linear"],
                               "NOT the paper's task: lr 1e-3 with the reward -d instead of -d^2 (a labelled probe)"),
+    "lr1e-3_hsqrt": (LR3 + ["algo.value_transform=sqrt"], "lr 1e-3, the critic learns h(Q) (Pohlen et al. 2018)"),
+    "lr1e-3_hsqrt_rscale10": (LR3 + ["algo.value_transform=sqrt", "algo.reward_scale=10.0"],
+                              "lr 1e-3, h(Q) on rewards x10 (a stronger spread near the goal)"),
     "lr1e-3_noreg": (LR3 + ["algo.logit_reg=0.0"], "lr 1e-3, no logit regulariser"),
 }
 
@@ -81,33 +84,38 @@ def lever_dir(runs: pathlib.Path, name: str) -> pathlib.Path:
     return runs / name
 
 
+EVAL_ACTIONS = ("stochastic", "deterministic", "softmax")
+
+
+def is_trained(runs, name) -> bool:
+    return (lever_dir(runs, name) / "provenance.json").exists()
+
+
 def is_done(runs, name) -> bool:
-    d = lever_dir(runs, name)
-    return (d / "eval_stochastic.json").exists() and (d / "eval_deterministic.json").exists()
+    return all((lever_dir(runs, name) / f"eval_{a}.json").exists() for a in EVAL_ACTIONS)
 
 
 def run_lever(runs: pathlib.Path, name: str) -> None:
-    """Train and evaluate one lever in fresh processes (the code of this checkout)."""
+    """Train (unless trained) and evaluate (what is missing) one lever in fresh processes, with this checkout's code."""
     overrides, _ = LEVERS[name]
     d = lever_dir(runs, name)
-    if is_done(runs, name):
-        print(f"[{name}] done already", flush=True)
-        return
-    if d.exists():
-        shutil.rmtree(d)  # an unfinished run of this study: start it again
-    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=ROOT).stdout.strip()
-    dirty = bool(subprocess.run(["git", "status", "--porcelain", "src"], capture_output=True, text=True,
-                                cwd=ROOT).stdout.strip())
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
     py = [sys.executable, "-m"]
-    subprocess.run(py + ["jaxmarl_pe.train"] + BASE + overrides + [f"run_dir={d}"], check=True, env=env, cwd=ROOT)
-    for actions in ("stochastic", "deterministic"):
-        subprocess.run(py + ["jaxmarl_pe.evaluate", f"run={d}", f"episodes={EVAL_EPISODES}", f"actions={actions}",
-                             f"seed={EVAL_SEED}", f"out=eval_{actions}.json"], check=True, env=env, cwd=ROOT,
-                       stdout=subprocess.DEVNULL)
-    (d / "provenance.json").write_text(json.dumps({"commit": commit, "dirty_src": dirty, "overrides": overrides,
-                                                   "command": " ".join(["python -m jaxmarl_pe.train"] + BASE + overrides)},
-                                                  indent=2))
+    if not is_trained(runs, name):
+        if d.exists():
+            shutil.rmtree(d)  # an unfinished run of this study: start it again
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=ROOT).stdout.strip()
+        dirty = bool(subprocess.run(["git", "status", "--porcelain", "src"], capture_output=True, text=True,
+                                    cwd=ROOT).stdout.strip())
+        subprocess.run(py + ["jaxmarl_pe.train"] + BASE + overrides + [f"run_dir={d}"], check=True, env=env, cwd=ROOT)
+        (d / "provenance.json").write_text(json.dumps(
+            {"commit": commit, "dirty_src": dirty, "overrides": overrides,
+             "command": " ".join(["python -m jaxmarl_pe.train"] + BASE + overrides)}, indent=2))
+    for actions in EVAL_ACTIONS:
+        if not (d / f"eval_{actions}.json").exists():
+            subprocess.run(py + ["jaxmarl_pe.evaluate", f"run={d}", f"episodes={EVAL_EPISODES}", f"actions={actions}",
+                                 f"seed={EVAL_SEED}", f"out=eval_{actions}.json"], check=True, env=env, cwd=ROOT,
+                           stdout=subprocess.DEVNULL)
     print(f"[{name}] finished", flush=True)
 
 
@@ -130,7 +138,7 @@ def lever_summary(runs, name) -> dict:
     out = {"name": name, "overrides": LEVERS[name][0], "description": LEVERS[name][1],
            "config": json.loads((d / "config.json").read_text()),
            "provenance": json.loads((d / "provenance.json").read_text()) if (d / "provenance.json").exists() else None}
-    for actions in ("stochastic", "deterministic"):
+    for actions in EVAL_ACTIONS:
         ev = json.loads((d / f"eval_{actions}.json").read_text())
         seeds = sorted(ev["per_seed"], key=int)
         block = {"seeds": [int(s) for s in seeds]}

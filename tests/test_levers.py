@@ -9,7 +9,7 @@ import pytest
 import jaxmarl_pe
 from jaxmarl_pe import buffer, distributions
 from jaxmarl_pe.algos.maddpg import (MADDPG, AgentSpec, MADDPGConfig, actor_loss_fn, critic_loss_fn,
-                                     normalize_rewards, polyak, td_target)
+                                     normalize_rewards, polyak, td_target, value_h, value_h_inv)
 from jaxmarl_pe.config import compose
 
 SPECS = (AgentSpec(0, 0, 3, (3,), "maddpg"), AgentSpec(1, 0, 11, (5,), "maddpg"))
@@ -57,6 +57,23 @@ def test_reward_normalisation_hand_numbers():
     np.testing.assert_allclose(normalize_rewards(r, "batch", 1.0), [-1.0, 1.0], atol=1e-6)
     np.testing.assert_allclose(normalize_rewards(r, "buffer", 2.0, (jnp.array(2.0), jnp.array(0.5))), [-4.0, 4.0],
                                rtol=1e-6)
+
+
+def test_value_rescaling_hand_numbers_and_inverse():
+    np.testing.assert_allclose(value_h(jnp.array([3.0, -8.0, 0.0])), [1.0 + 3e-3, -2.0 - 8e-3, 0.0], rtol=1e-6)
+    x = jnp.array([-150.0, -16.0, -0.3, 0.0, 0.01, 42.0])
+    np.testing.assert_allclose(value_h_inv(value_h(x)), x, rtol=1e-4, atol=5e-5)  # float32 cancellation near 0
+
+
+def test_sqrt_value_transform_regresses_h_of_the_target():
+    b = batch()
+    learners = MADDPG(SPECS, MADDPGConfig()).init(jax.random.key(0))
+    out = {}
+    for vt in ("none", "sqrt"):
+        learner = MADDPG(SPECS, MADDPGConfig(value_transform=vt))
+        out[vt] = learner.update_agent(jax.random.key(1), SPECS[1], learners, b)[1]["critic_loss"]
+    # an untrained critic is near 0; the raw targets are near r (in [-1, 0]) and h shrinks them toward 0
+    assert 0 < float(out["sqrt"]) < float(out["none"])
 
 
 def test_buffer_moments_use_only_valid_items():

@@ -38,6 +38,11 @@ def mode(logits, chunks: tuple[int, ...]):
     return jnp.concatenate(parts, axis=-1)
 
 
+def soft_mode(logits, chunks: tuple[int, ...]):
+    """openai's `SoftCategoricalPd.mode()`: softmax(logits) per chunk. logits: [..., sum(chunks)]."""
+    return jnp.concatenate([jax.nn.softmax(p, axis=-1) for p in _split(logits, chunks)], axis=-1)
+
+
 def squashed(logits):
     """Continuous mode: deterministic action in the Box [0, 1]. logits: [..., d] -> [..., d]."""
     return jax.nn.sigmoid(logits)

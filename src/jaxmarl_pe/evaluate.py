@@ -4,7 +4,8 @@ Loads the run's last checkpoint, plays `episodes` fresh episodes per seed (all i
 jitted scan of 25 steps), and prints and saves `<dir>/eval.json` with the scenario's paper metrics
 per seed and their mean over seeds. Actions are stochastic by default, as openai/maddpg's
 `--benchmark` evaluates its policies (Gumbel-softmax samples); `actions=deterministic` executes
-the one-hot argmax of each chunk instead.
+the one-hot argmax of each chunk instead, and `actions=softmax` softmax(logits) per chunk (openai's
+`mode()` of its soft categorical: a smooth, noiseless action).
 
 Definitions (the paper does not give its thresholds; ours are the entities' touching radii):
 * speaker_listener: `target_reach_pct` = % of episodes whose listener ends (last step) within
@@ -39,6 +40,7 @@ import numpy as np
 from jaxmarl_pe.envs import MAX_STEPS
 
 
+ACTIONS = {"stochastic": False, "deterministic": True, "softmax": "softmax"}  # name -> MADDPG.act(deterministic=)
 REACH_THRESHOLDS = tuple(round(0.05 * k, 2) for k in range(1, 11)) + (0.115,)  # speaker_listener reach radii
 
 
@@ -80,8 +82,11 @@ def summarize(scenario: str, m: dict) -> dict:
     return out
 
 
-def make_rollout(tr, episodes: int, deterministic: bool):
-    """(learners, key) -> ({metric: [25, episodes, ...]}, rewards [25, episodes, A]) for one seed."""
+def make_rollout(tr, episodes: int, deterministic):
+    """(learners, key) -> ({metric: [25, episodes, ...]}, rewards [25, episodes, A]) for one seed.
+
+    deterministic: False (Gumbel-softmax samples), True (argmax) or "softmax" (see MADDPG.act).
+    """
     env, learner = tr.env, tr.learner
 
     def rollout(learners, key):
@@ -110,8 +115,8 @@ def evaluate(run_dir, episodes: int = 1000, actions: str = "stochastic", seed: i
     from jaxmarl_pe.config import from_dict
     from jaxmarl_pe.train import _checkpoint_state, make_train, seed_keys
 
-    if actions not in ("stochastic", "deterministic"):
-        raise ValueError(f"actions={actions!r} is not one of ['stochastic', 'deterministic']")
+    if actions not in ACTIONS:
+        raise ValueError(f"actions={actions!r} is not one of {list(ACTIONS)}")
     if episodes < 1:
         raise ValueError(f"episodes={episodes} must be >= 1")
     if not out.endswith(".json") or "/" in out:
@@ -128,7 +133,7 @@ def evaluate(run_dir, episodes: int = 1000, actions: str = "stochastic", seed: i
     target = _checkpoint_state(jax.eval_shape(jax.vmap(tr.init), seed_keys(config)), config)
     runner, meta = ckpt.restore(target)
     ckpt.close()
-    rollout = jax.jit(jax.vmap(make_rollout(tr, episodes, actions == "deterministic")))
+    rollout = jax.jit(jax.vmap(make_rollout(tr, episodes, ACTIONS[actions])))
     keys = jax.vmap(lambda s: jax.random.fold_in(jax.random.key(seed), s))(jnp.arange(config.num_seeds))
     metrics, rewards = jax.device_get(rollout(runner.learners, keys))
     per_seed = {}

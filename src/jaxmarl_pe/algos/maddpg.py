@@ -24,7 +24,9 @@ Faithful defaults and the documented switches (`MADDPGConfig`):
 The levers of the Table 1 study, each off by default (see `MADDPGConfig` and the README):
 `target_actions="argmax"`, `actor_other_actions="argmax"`, `target_update="after_round"` (maddpg-pytorch),
 `reward_scale`, `reward_norm` ("batch" | "buffer" z-score), `q_reg` (the pre-release 1e-3 mean(Q^2)),
-`num_critics=2` + `policy_delay=2` (MATD3), `gumbel_temp`, `lr_decay="linear"` to `lr_end_frac`.
+`num_critics=2` + `policy_delay=2` (MATD3), `gumbel_temp`, `lr_decay="linear"` to `lr_end_frac`,
+`value_transform="sqrt"` (the critic learns h(Q) of Pohlen et al. 2018, which spreads the values near 0, i.e. near
+the goal, and the actor ascends h(Q), the same argmax since h is increasing).
 One knowing deviation: optax's Adam puts epsilon on the bias-corrected second moment, TF1's on the
 uncorrected one (a difference only while the moments are tiny).
 """
@@ -87,12 +89,13 @@ class MADDPGConfig:
     gumbel_temp: float = 1.0  # Gumbel-softmax temperature (openai: 1)
     lr_decay: str = "constant"  # "constant" (openai) | "linear" from lr to lr * lr_end_frac over the run
     lr_end_frac: float = 0.1  # final learning rate of lr_decay="linear", as a fraction of lr
+    value_transform: str = "none"  # "none" | "sqrt": the critic learns h(Q), h(x) = sign(x)(sqrt(|x|+1)-1)+1e-3 x
 
     CHOICES = {"clip_mode": ("per_tensor", "global"), "actor_other_actions": ("replay", "current", "argmax"),
                "update_order": ("sequential", "simultaneous"), "action_mode": ("discrete", "continuous"),
                "target_init": ("independent", "copy"), "target_actions": ("sample", "argmax"),
                "target_update": ("per_agent", "after_round"), "reward_norm": ("none", "batch", "buffer"),
-               "lr_decay": ("constant", "linear")}
+               "lr_decay": ("constant", "linear"), "value_transform": ("none", "sqrt")}
 
     def __post_init__(self):
         for name, valid in self.CHOICES.items():
@@ -166,6 +169,19 @@ def polyak(target, online, tau: float):
 def td_target(reward, not_done, q_next, gamma: float):
     """y = r + gamma (1 - done) min_k Q'_k. reward, not_done: [B]; q_next: [B, K] -> [B] (no gradient)."""
     return jax.lax.stop_gradient(reward + gamma * not_done * jnp.min(q_next, axis=-1))
+
+
+VALUE_EPS = 1e-3
+
+
+def value_h(x, eps: float = VALUE_EPS):
+    """Pohlen et al. (2018)'s invertible value rescaling h(x) = sign(x)(sqrt(|x| + 1) - 1) + eps x."""
+    return jnp.sign(x) * (jnp.sqrt(jnp.abs(x) + 1.0) - 1.0) + eps * x
+
+
+def value_h_inv(y, eps: float = VALUE_EPS):
+    """The inverse of `value_h`: sign(y)(((sqrt(1 + 4 eps (|y| + 1 + eps)) - 1) / (2 eps))^2 - 1)."""
+    return jnp.sign(y) * (jnp.square((jnp.sqrt(1.0 + 4.0 * eps * (jnp.abs(y) + 1.0 + eps)) - 1.0) / (2.0 * eps)) - 1.0)
 
 
 def critic_loss_fn(q, target, q_reg: float = 0.0):
@@ -266,7 +282,9 @@ class MADDPG:
     def act(self, key, learners, obs: tuple, deterministic: bool = False, which: str = "actor") -> tuple:
         """Actions of every group. obs: tuple of [..., n_g, obs_dim] -> tuple of [..., n_g, act_dim].
 
-        deterministic: one-hot argmax per chunk (discrete) or the noiseless sigmoid (continuous).
+        deterministic: True (or "argmax") for the one-hot argmax per chunk (discrete) or the noiseless
+        sigmoid (continuous); "softmax" for softmax(logits) per chunk, openai's `mode()` of its soft
+        categorical (discrete only).
         which: "actor" or "target_actor", the networks that act.
         """
         keys = jax.random.split(key, self.num_groups)
@@ -275,8 +293,13 @@ class MADDPG:
             params = getattr(learners[g], which)
             if deterministic:
                 logits = self.logits(g, params, obs[g])
-                out.append(distributions.squashed(logits) if self.config.action_mode == "continuous"
-                           else distributions.mode(logits, self.group_specs[g][0].chunks))
+                chunks = self.group_specs[g][0].chunks
+                if self.config.action_mode == "continuous":
+                    out.append(distributions.squashed(logits))
+                elif deterministic == "softmax":
+                    out.append(distributions.soft_mode(logits, chunks))
+                else:
+                    out.append(distributions.mode(logits, chunks))
             else:
                 out.append(self.sample(keys[g], g, params, obs[g])[0])
         return tuple(out)
@@ -309,7 +332,10 @@ class MADDPG:
             tuple(x[spec.group][spec.slot] for x in batch["rew_stats"])
         reward = normalize_rewards(batch["rew"][spec.group][:, spec.slot], cfg.reward_norm, cfg.reward_scale, stats)
         not_done = 1.0 - batch["terminated"].astype(reward.dtype)
-        target = td_target(reward, not_done, q_next, cfg.gamma)
+        if cfg.value_transform == "sqrt":  # the critics hold h(Q): y_h = h(r + gamma h^-1(min_k Q'_h,k))
+            target = value_h(td_target(reward, not_done, value_h_inv(q_next), cfg.gamma))
+        else:
+            target = td_target(reward, not_done, q_next, cfg.gamma)
 
         def critic_loss(params):
             q = self.q_values(spec, params, batch["obs"], batch["act"])

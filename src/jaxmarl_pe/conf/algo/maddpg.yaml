@@ -21,3 +21,4 @@ policy_delay: 1                 # actor + target updates every k rounds (MATD3: 
 gumbel_temp: 1.0                # Gumbel-softmax temperature
 lr_decay: constant              # constant | linear (to lr * lr_end_frac at the last round)
 lr_end_frac: 0.1
+value_transform: none            # none | sqrt (the critic learns h(Q), Pohlen et al. 2018)
