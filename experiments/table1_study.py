@@ -76,6 +76,17 @@ LEVERS = {
     "lr1e-3_hsqrt": (LR3 + ["algo.value_transform=sqrt"], "lr 1e-3, the critic learns h(Q) (Pohlen et al. 2018)"),
     "lr1e-3_hsqrt_rscale10": (LR3 + ["algo.value_transform=sqrt", "algo.reward_scale=10.0"],
                               "lr 1e-3, h(Q) on rewards x10 (a stronger spread near the goal)"),
+    "lr3e-3_hsqrt": (["algo.lr=0.003", "algo.value_transform=sqrt"], "lr 3e-3, h(Q)"),
+    "lr1e-3_hsqrt_h128": (LR3 + ["algo.value_transform=sqrt", "scenario.hidden=128"], "lr 1e-3, h(Q), 2x128 MLPs"),
+    "lr1e-3_hsqrt_unshared": (LR3 + ["algo.value_transform=sqrt", "scenario.env.shared_reward=false"],
+                              "lr 1e-3, h(Q), the 2017 unshared reward"),
+    "lr1e-3_hsqrt_rscale100": (LR3 + ["algo.value_transform=sqrt", "algo.reward_scale=100.0"],
+                               "lr 1e-3, h(Q) on rewards x100"),
+    "lr1e-3_hsqrt_tau0.05": (LR3 + ["algo.value_transform=sqrt", "algo.tau=0.05"], "lr 1e-3, h(Q), tau 0.05"),
+    "lr1e-3_hsqrt_znorm": (LR3 + ["algo.value_transform=sqrt", "algo.reward_norm=buffer"],
+                           "lr 1e-3, h(Q) of replay-z-scored rewards"),
+    "tuned": (["algo=tuned"], "the preset `algo=tuned` (conf/algo/tuned.yaml)"),
+    "ddpg_tuned": (["algo=tuned", "good=ddpg"], "DDPG under the preset `algo=tuned`"),
     "lr1e-3_noreg": (LR3 + ["algo.logit_reg=0.0"], "lr 1e-3, no logit regulariser"),
 }
 
@@ -192,30 +203,53 @@ def report(runs: pathlib.Path, command: str) -> None:
              "ends within 0.115 (the touching radius) of the goal; d = final listener-goal distance; success = the "
              "share of seeds whose deterministic listener reaches the goal in more than half of the episodes.", "",
              "Paper (Table 1): MADDPG 84.0% reach, average distance 0.133; DDPG 32.0%, 0.456.", "",
-             "| lever | reach % (stoch.) | reach % (det.) | reach@0.3 % | final d^2 | final d | ep. mean d^2 | "
-             "final speed | goal nearest % | success % | reach per seed (stoch.) |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
+             "Columns: reach with stochastic (Gumbel-softmax, the headline), deterministic (argmax) and softmax "
+             "(openai's `mode()`) actions; the rest from stochastic evaluation.", "",
+             "| lever | reach % (stoch.) | reach % (det.) | reach % (softmax) | reach@0.3 % | final d^2 | final d | "
+             "ep. mean d^2 | final speed | goal nearest % | success % | reach per seed (stoch.) |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
     for n, s in summaries.items():
         st, de = s["stochastic"], s["deterministic"]
         per_seed = " ".join(f"{v:.0f}" for v in st["target_reach_pct"]["per_seed"])
         lines.append(f"| `{n}` | {fmt(st, 'target_reach_pct')} | {fmt(de, 'target_reach_pct')} | "
-                     f"{st['reach_pct@0.3']['mean']:.1f} | {fmt(st, 'avg_dist_sq', digits=3)} | "
+                     f"{s['softmax']['target_reach_pct']['mean']:.1f} | {st['reach_pct@0.3']['mean']:.1f} | {fmt(st, 'avg_dist_sq', digits=3)} | "
                      f"{st['avg_dist']['mean']:.3f} | {st['episode_dist_sq']['mean']:.3f} | "
                      f"{st['final_speed']['mean']:.2f} | {st['goal_nearest_pct']['mean']:.1f} | "
                      f"{s['success_rate_pct']:.0f} | {per_seed} |")
+    table1 = [(n, a) for n, a in (("faithful", "MADDPG"), ("ddpg_faithful", "DDPG"), ("tuned", "MADDPG"),
+                                   ("ddpg_tuned", "DDPG")) if n in summaries]
+    if table1:
+        lines += ["", "## Table 1 beside the paper", "",
+                  "| row | algorithm | target reach % (stoch.) | reach % (det.) | final d^2 | final d | "
+                  "paper reach % | paper avg. distance |", "|---|---|---:|---:|---:|---:|---:|---:|"]
+        for n, algo in table1:
+            st, de = summaries[n]["stochastic"], summaries[n]["deterministic"]
+            paper = PAPER[algo.lower()]
+            lines.append(f"| `{n}` | {algo} | {fmt(st, 'target_reach_pct')} | {fmt(de, 'target_reach_pct')} | "
+                         f"{fmt(st, 'avg_dist_sq', digits=3)} | {fmt(st, 'avg_dist', digits=3)} | "
+                         f"{paper['target_reach_pct']} | {paper['avg_dist']} |")
     lines += ["", "Levers:", ""] + [f"- `{n}`: {LEVERS[n][1]}. Overrides: `{' '.join(LEVERS[n][0]) or '(none)'}`."
                                     for n in summaries]
     (RESULTS / "table1_study.md").write_text("\n".join(lines) + "\n")
 
     # Figures: learning curves, reach against the threshold, success rate.
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
     for n in summaries:
-        ep, dist, _ = learning_curve(runs, n)
-        m = dist.mean(0)
-        ax.plot(ep, m, label=n)
-        ax.fill_between(ep, dist.min(0), dist.max(0), alpha=0.1)
-    ax.set_xlabel("episode"), ax.set_ylabel("mean listener-goal distance (training episodes)")
-    ax.legend(fontsize=6, ncol=2), fig.tight_layout(), fig.savefig(RESULTS / "table1_curves.png", dpi=120)
+        ep, dist, reward = learning_curve(runs, n)
+        cfg_env = summaries[n]["config"]["env"]
+        shared = cfg_env.get("shared_reward") is not False and summaries[n]["config"]["variant"] == "paper"
+        linear = cfg_env.get("distance_reward") == "linear"
+        for ax, y in ((axes[0], dist), (axes[1], None if linear else reward / (2 if shared else 1))):
+            if y is None:
+                continue
+            line, = ax.plot(ep, y.mean(0), label=n, lw=1)
+            ax.fill_between(ep, y.mean(0) - y.std(0), y.mean(0) + y.std(0), alpha=0.08, color=line.get_color())
+    axes[0].set_ylabel("listener-goal distance, mean over training steps")
+    axes[1].set_ylabel("episode return -sum d^2 (unshared units; mean ± sd over seeds)")
+    for ax in axes:
+        ax.set_xlabel("episode")
+    axes[1].axhline(-25 * 4 / 9, color="k", lw=0.5, ls=":")  # a listener parked at the landmarks' centroid
+    axes[0].legend(fontsize=6, ncol=2), fig.tight_layout(), fig.savefig(RESULTS / "table1_curves.png", dpi=120)
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(6, 4))
     for n, s in summaries.items():
