@@ -384,6 +384,14 @@ def main(argv=None) -> None:
                      "nice": os.nice(0)},
         "seeds": seeds, "per_seed": {},
     }
+    prev_path = out.with_suffix(".json")
+    if prev_path.exists():  # keep the seeds an earlier invocation of the same protocol finished
+        prev = json.loads(prev_path.read_text())
+        if prev.get("protocol", {}).get("episodes_trained") == rounds * n and \
+                prev.get("protocol", {}).get("eval_episodes") == args.eval_episodes:
+            result["per_seed"].update(prev["per_seed"])
+            result["seeds"] = sorted({*map(int, prev["per_seed"]), *seeds})
+            seeds = [s for s in seeds if str(s) not in prev["per_seed"]]
     log(f"AgileRL MADDPG peer: seeds {seeds}, {rounds * n} episodes each, out {out}.json; "
         f"{result['versions']}")
     for seed in seeds:
