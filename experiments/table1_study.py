@@ -37,6 +37,7 @@ BASE = ["scenario=simple_speaker_listener", f"num_seeds={SEEDS}", "seed=0", f"ep
         "tensorboard=false", "save_buffer=false", f"checkpoint_every={EPISODES}"]
 LR3 = ["algo.lr=0.001"]
 HARD = ["algo.hard_gumbel=true", "algo.target_actions=argmax"]
+H10 = ["algo.value_transform=sqrt", "algo.reward_scale=10.0"]
 
 # name -> (overrides, what it tests). Every lever is on MADDPG unless it says DDPG.
 LEVERS = {
@@ -85,6 +86,13 @@ LEVERS = {
     "lr1e-3_hsqrt_tau0.05": (LR3 + ["algo.value_transform=sqrt", "algo.tau=0.05"], "lr 1e-3, h(Q), tau 0.05"),
     "lr1e-3_hsqrt_znorm": (LR3 + ["algo.value_transform=sqrt", "algo.reward_norm=buffer"],
                            "lr 1e-3, h(Q) of replay-z-scored rewards"),
+    "hsqrt10_lr2e-3": (H10 + ["algo.lr=0.002"], "h(Q) on rewards x10, lr 2e-3"),
+    "hsqrt10_unshared": (LR3 + H10 + ["scenario.env.shared_reward=false"],
+                         "lr 1e-3, h(Q) on rewards x10, the 2017 unshared reward (-d^2 each)"),
+    "hsqrt10_h128": (LR3 + H10 + ["scenario.hidden=128"], "lr 1e-3, h(Q) on rewards x10, 2x128 MLPs"),
+    "hsqrt10_updates2x": (LR3 + H10 + ["update_every=50"], "lr 1e-3, h(Q) on rewards x10, a round every 50 transitions"),
+    "hsqrt10_tau0.03": (LR3 + H10 + ["algo.tau=0.03"], "lr 1e-3, h(Q) on rewards x10, tau 0.03"),
+    "hsqrt10_rscale3": (LR3 + ["algo.value_transform=sqrt", "algo.reward_scale=3.0"], "lr 1e-3, h(Q) on rewards x3"),
     "tuned": (["algo=tuned"], "the preset `algo=tuned` (conf/algo/tuned.yaml)"),
     "ddpg_tuned": (["algo=tuned", "good=ddpg"], "DDPG under the preset `algo=tuned`"),
     "lr1e-3_noreg": (LR3 + ["algo.logit_reg=0.0"], "lr 1e-3, no logit regulariser"),
