@@ -1,5 +1,6 @@
 """The Table 1 study (cooperative communication): every lever of issue 6, 10 vmapped seeds each.
 
+    python experiments/table1_study.py all                                           # everything, from scratch
     python experiments/table1_study.py run [--only a,b] [--runs runs/table1_study]   # train + evaluate
     python experiments/table1_study.py report [--runs runs/table1_study]             # tables + figures
     python experiments/table1_study.py list                                          # the levers
@@ -26,6 +27,7 @@ import pathlib
 import shutil
 import subprocess
 import sys
+import time
 
 import numpy as np
 
@@ -99,6 +101,9 @@ LEVERS = {
 }
 
 
+DIAGNOSED = ("faithful", "lr1e-3", "lr1e-3_hsqrt", "tuned")  # rows table1_diagnose.py explains
+
+
 def lever_dir(runs: pathlib.Path, name: str) -> pathlib.Path:
     return runs / name
 
@@ -126,9 +131,10 @@ def run_lever(runs: pathlib.Path, name: str) -> None:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=ROOT).stdout.strip()
         dirty = bool(subprocess.run(["git", "status", "--porcelain", "src"], capture_output=True, text=True,
                                     cwd=ROOT).stdout.strip())
+        tic = time.time()
         subprocess.run(py + ["jaxmarl_pe.train"] + BASE + overrides + [f"run_dir={d}"], check=True, env=env, cwd=ROOT)
         (d / "provenance.json").write_text(json.dumps(
-            {"commit": commit, "dirty_src": dirty, "overrides": overrides,
+            {"commit": commit, "dirty_src": dirty, "overrides": overrides, "train_wall_s": time.time() - tic,
              "command": " ".join(["python -m jaxmarl_pe.train"] + BASE + overrides)}, indent=2))
     for actions in EVAL_ACTIONS:
         if not (d / f"eval_{actions}.json").exists():
@@ -166,9 +172,19 @@ def lever_summary(runs, name) -> dict:
             vals = [ev["per_seed"][s][k] for s in seeds]
             block[k] = {"per_seed": vals, "mean": float(np.mean(vals)), "ci95": bootstrap_ci(vals)}
         out[actions] = block
+    out["train_loop_s"] = loop_seconds(runs, name)
     det = out["deterministic"]["target_reach_pct"]["per_seed"]
     out["success_rate_pct"] = 100.0 * float(np.mean(np.asarray(det) > 50.0))  # seeds reaching in most episodes
     return out
+
+
+def loop_seconds(runs, name) -> float:
+    """Seconds the training iterations took (all seeds together), from the logged env-steps/s."""
+    from jaxmarl_pe.logger import read_metrics
+
+    rows = next(iter(read_metrics(lever_dir(runs, name)).values()))
+    per_iteration = SEEDS * 25 * (EPISODES // len(rows))  # env steps of all seeds in one iteration
+    return float(sum(per_iteration / r["sps"] for r in rows))
 
 
 def learning_curve(runs, name):
@@ -236,6 +252,26 @@ def report(runs: pathlib.Path, command: str) -> None:
             lines.append(f"| `{n}` | {algo} | {fmt(st, 'target_reach_pct')} | {fmt(de, 'target_reach_pct')} | "
                          f"{fmt(st, 'avg_dist_sq', digits=3)} | {fmt(st, 'avg_dist', digits=3)} | "
                          f"{paper['target_reach_pct']} | {paper['avg_dist']} |")
+    peer_path = RESULTS / "peer_agilerl.json"
+    if peer_path.exists():
+        peer = json.loads(peer_path.read_text())
+        ours = [n for n in ("faithful", "tuned") if n in summaries]
+        lines += ["", "## Peer: AgileRL MADDPG (PyTorch) on mpe2 simple_speaker_listener_v4, side by side", "",
+                  f"`{peer['command'].split('/')[-1]}` (AgileRL's documented MADDPG config; details in "
+                  "`peer_agilerl.md`). Same metric: final-step listener-goal distance under 0.115, 1000 episodes "
+                  "per seed. Wall time: the peer trains one seed at a time; ours trains 10 seeds in one program "
+                  "(training-iteration time, from the logged throughput), both on this 2-core machine while other "
+                  "jobs ran.", "",
+                  "| trainer | seeds | reach % (stoch.) per seed | mean | training wall time |", "|---|---:|---|---:|---|"]
+        ps = peer["per_seed"]
+        reach = [ps[k]["eval"]["stochastic"]["reach_pct"] for k in sorted(ps, key=int)]
+        walls = [ps[k]["train"]["train_s"] for k in sorted(ps, key=int)]
+        lines.append(f"| AgileRL 2.58 MADDPG | {len(reach)} | {' '.join(f'{v:.1f}' for v in reach)} | "
+                     f"{np.mean(reach):.1f} | {np.mean(walls):.0f} s per seed |")
+        for n in ours:
+            st = summaries[n]["stochastic"]["target_reach_pct"]
+            lines.append(f"| jaxmarl_pe `{n}` | {SEEDS} | {' '.join(f'{v:.1f}' for v in st['per_seed'])} | "
+                         f"{st['mean']:.1f} | {summaries[n]['train_loop_s']:.0f} s for all {SEEDS} seeds |")
     lines += ["", "Levers:", ""] + [f"- `{n}`: {LEVERS[n][1]}. Overrides: `{' '.join(LEVERS[n][0]) or '(none)'}`."
                                     for n in summaries]
     (RESULTS / "table1_study.md").write_text("\n".join(lines) + "\n")
@@ -279,7 +315,7 @@ def report(runs: pathlib.Path, command: str) -> None:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("action", choices=["run", "queue", "report", "list"])
+    parser.add_argument("action", choices=["all", "run", "queue", "report", "list"])
     parser.add_argument("--only", default="", help="comma-separated lever names (default: all)")
     parser.add_argument("--runs", default=str(ROOT / "runs" / "table1_study"))
     args = parser.parse_args(argv)
@@ -301,6 +337,13 @@ def main(argv=None) -> int:
                 return 0
             tried.add(todo[0])
             subprocess.run([sys.executable, __file__, "run", "--only", todo[0], "--runs", str(runs)])
+    elif args.action == "all":  # every lever, the report, and the near-goal diagnosis of the key rows
+        for n in names:
+            run_lever(runs, n)
+        report(runs, "python experiments/table1_study.py " + " ".join(argv or sys.argv[1:]))
+        subprocess.run([sys.executable, str(ROOT / "experiments" / "table1_diagnose.py")] +
+                       [str(lever_dir(runs, n)) for n in DIAGNOSED if is_done(runs, n)], check=True,
+                       env=dict(os.environ, PYTHONPATH=str(ROOT / "src")))
     elif args.action == "run":
         failed = []
         for n in names:
