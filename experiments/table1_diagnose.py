@@ -30,15 +30,9 @@ EPISODES, KEY = 500, 777
 
 
 def load(run_dir):
-    from jaxmarl_pe.checkpoint import Checkpointer
-    from jaxmarl_pe.config import from_dict
-    from jaxmarl_pe.train import _checkpoint_state, make_train, seed_keys
+    from jaxmarl_pe.evaluate import load_run
 
-    config = from_dict(json.loads((run_dir / "config.json").read_text()))
-    tr = make_train(config)
-    ckpt = Checkpointer(run_dir / "checkpoints")
-    runner, _ = ckpt.restore(_checkpoint_state(jax.eval_shape(jax.vmap(tr.init), seed_keys(config)), config))
-    ckpt.close()
+    config, tr, runner, _ = load_run(run_dir)
     return config, tr, runner.learners
 
 

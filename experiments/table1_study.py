@@ -289,7 +289,7 @@ def report(runs: pathlib.Path, command: str) -> None:
             line, = ax.plot(ep, y.mean(0), label=n, lw=1)
             ax.fill_between(ep, y.mean(0) - y.std(0), y.mean(0) + y.std(0), alpha=0.08, color=line.get_color())
     axes[0].set_ylabel("listener-goal distance, mean over training steps")
-    axes[1].set_ylabel("episode return -sum d^2 (unshared units; mean ± sd over seeds)")
+    axes[1].set_ylabel("episode return, unshared units (-sum d^2)")
     for ax in axes:
         ax.set_xlabel("episode")
     axes[1].axhline(-25 * 4 / 9, color="k", lw=0.5, ls=":")  # a listener parked at the landmarks' centroid

@@ -105,22 +105,15 @@ def make_rollout(tr, episodes: int, deterministic):
     return rollout
 
 
-def evaluate(run_dir, episodes: int = 1000, actions: str = "stochastic", seed: int = 12345,
-             out: str = "eval.json") -> dict:
-    """Evaluate the last checkpoint of `run_dir`; writes `<run_dir>/<out>` and returns its contents.
+def load_run(run_dir):
+    """(config, Train, runner state with leading [num_seeds] axis, checkpoint meta) of a run's last checkpoint.
 
-    Evaluation keys are fold_in(key(seed), s) for training seed s: a stream apart from training's key(s).
+    The replay buffer is not restored when the run saved none. ValueError when run_dir is not a run.
     """
     from jaxmarl_pe.checkpoint import Checkpointer
     from jaxmarl_pe.config import from_dict
     from jaxmarl_pe.train import _checkpoint_state, make_train, seed_keys
 
-    if actions not in ACTIONS:
-        raise ValueError(f"actions={actions!r} is not one of {list(ACTIONS)}")
-    if episodes < 1:
-        raise ValueError(f"episodes={episodes} must be >= 1")
-    if not out.endswith(".json") or "/" in out:
-        raise ValueError(f"out={out!r} must be a file name ending in .json (written inside the run directory)")
     run_dir = pathlib.Path(run_dir)
     cfg_path = run_dir / "config.json"
     if not cfg_path.exists():
@@ -128,11 +121,29 @@ def evaluate(run_dir, episodes: int = 1000, actions: str = "stochastic", seed: i
     config = from_dict(json.loads(cfg_path.read_text()))
     tr = make_train(config)
     ckpt = Checkpointer(run_dir / "checkpoints")
-    if ckpt.latest_step() is None:
-        raise ValueError(f"run={str(run_dir)!r} has no checkpoint")
-    target = _checkpoint_state(jax.eval_shape(jax.vmap(tr.init), seed_keys(config)), config)
-    runner, meta = ckpt.restore(target)
-    ckpt.close()
+    try:
+        if ckpt.latest_step() is None:
+            raise ValueError(f"run={str(run_dir)!r} has no checkpoint")
+        runner, meta = ckpt.restore(_checkpoint_state(jax.eval_shape(jax.vmap(tr.init), seed_keys(config)), config))
+    finally:
+        ckpt.close()
+    return config, tr, runner, meta
+
+
+def evaluate(run_dir, episodes: int = 1000, actions: str = "stochastic", seed: int = 12345,
+             out: str = "eval.json") -> dict:
+    """Evaluate the last checkpoint of `run_dir`; writes `<run_dir>/<out>` and returns its contents.
+
+    Evaluation keys are fold_in(key(seed), s) for training seed s: a stream apart from training's key(s).
+    """
+    if actions not in ACTIONS:
+        raise ValueError(f"actions={actions!r} is not one of {list(ACTIONS)}")
+    if episodes < 1:
+        raise ValueError(f"episodes={episodes} must be >= 1")
+    if not out.endswith(".json") or "/" in out:
+        raise ValueError(f"out={out!r} must be a file name ending in .json (written inside the run directory)")
+    run_dir = pathlib.Path(run_dir)
+    config, tr, runner, meta = load_run(run_dir)
     rollout = jax.jit(jax.vmap(make_rollout(tr, episodes, ACTIONS[actions])))
     keys = jax.vmap(lambda s: jax.random.fold_in(jax.random.key(seed), s))(jnp.arange(config.num_seeds))
     metrics, rewards = jax.device_get(rollout(runner.learners, keys))
