@@ -12,6 +12,9 @@ training keys) with stochastic and with deterministic actions. It measures:
   (orbiting or jittering in place);
 * the share of final steps with a deterministic two-action limit cycle (the argmax alternating
   between two moves over the last 6 steps).
+* the critic's preference: with the listener placed at distance r from the goal (r = 0 to 0.5, random
+  direction, at rest, the speaker's argmax message), the share of states whose highest-Q one-hot
+  move is the one pointing most toward the goal, and the same for the actor's most likely move.
 Writes experiments/results/table1_diagnosis.{json,md}.
 """
 from __future__ import annotations
@@ -58,6 +61,33 @@ def rollout(tr, deterministic):
     return jax.jit(jax.vmap(run))
 
 
+MOVES = np.array([[0, 0], [-1, 0], [1, 0], [0, -1], [0, 1]], np.float32)  # mpe2's Discrete move directions
+RADII = (0.05, 0.1, 0.2, 0.3, 0.5)
+
+
+def critic_probe(tr, learners, radius, n=400):
+    """[S] shares of states whose critic argmax / actor argmax move points most toward the goal, at `radius`."""
+    env, learner = tr.env, tr.learner
+    _, state = jax.vmap(env.reset_arrays)(jax.random.split(jax.random.key(KEY + 1), n))
+    theta = jax.random.uniform(jax.random.key(KEY + 2), (n,)) * 2 * np.pi
+    unit = jnp.stack([jnp.cos(theta), jnp.sin(theta)], -1)
+    goal = state.p_pos[jnp.arange(n), 2 + state.goal]
+    state = state.replace(p_pos=state.p_pos.at[:, 1].set(goal + radius * unit), p_vel=jnp.zeros_like(state.p_pos))
+    best = jnp.argmax(jnp.asarray(MOVES) @ (-unit).T, 0)  # [n] the move most toward the goal
+
+    def one_seed(lrn):
+        obs = jax.vmap(env.observations)(state)
+        msg = learner.act(jax.random.key(0), lrn, obs, deterministic=True)[0]
+        obs = jax.vmap(env.observations)(state.replace(c=state.c.at[:, 0].set(msg[:, 0])))
+        critic = jax.tree.map(lambda x: x[0], lrn[1].critic)
+        q = jnp.stack([learner.q_value(learner.specs[1], critic, obs,
+                                       (msg, jnp.broadcast_to(jax.nn.one_hot(k, 5), (n, 1, 5)))) for k in range(5)], -1)
+        actor = jnp.argmax(learner.logits(1, lrn[1].actor, obs[1])[:, 0], -1)
+        return jnp.mean(jnp.argmax(q, -1) == best), jnp.mean(actor == best)
+
+    return jax.device_get(jax.jit(jax.vmap(one_seed))(learners))
+
+
 def seed_stats(o) -> dict:
     """o: one seed's per-step arrays [25, E, ...] -> scalar statistics."""
     near = o["dist"] < 0.25
@@ -93,6 +123,10 @@ def main(argv=None) -> int:
              "| run | actions | median d at steps 1,5,..,25 | P(no-op) near goal | max prob near goal | speed near goal "
              "| final offset | of it toward other landmarks | tangential / radial speed | 2-move cycle % |",
              "|---|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+    probe_lines = ["", "Share of states (%) whose best one-hot move points toward the goal, critic / actor, with the "
+                   "listener at rest at distance r from the goal (400 states per seed, mean over seeds; a preference unrelated to the goal "
+                   "scores 20%, one of the five moves):", "",
+                   "| run | " + " | ".join(f"r = {r:g}" for r in RADII) + " |", "|---|" + "---:|" * len(RADII)]
     for arg in argv:
         run_dir = pathlib.Path(arg)
         config, tr, learners = load(run_dir)
@@ -110,9 +144,16 @@ def main(argv=None) -> int:
                          f"{f('final_offset_median', 3)} | {f('final_offset_toward_other_landmarks_median', 3)} | "
                          f"{f('final_tangential_speed_median')} / {f('final_radial_speed_median')} | "
                          f"{f('final_two_move_cycle_pct', 0)} |")
+        probes = {r: critic_probe(tr, learners, r) for r in RADII}
+        entry["toward_goal_pct"] = {f"{r:g}": {"critic_per_seed": (100 * np.asarray(c)).tolist(),
+                                               "actor_per_seed": (100 * np.asarray(a)).tolist()}
+                                    for r, (c, a) in probes.items()}
+        probe_lines.append(f"| `{run_dir.name}` | " + " | ".join(
+            f"{100 * np.mean(c):.0f} / {100 * np.mean(a):.0f}" for c, a in probes.values()) + " |")
         out["runs"][run_dir.name] = entry
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "table1_diagnosis.json").write_text(json.dumps(out, indent=2))
+    lines += probe_lines
     (RESULTS / "table1_diagnosis.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0
