@@ -25,17 +25,24 @@ def test_summaries_follow_their_definitions():
     dist = np.array([[1.0, 1.0, 1.0, 1.0], [0.5, 0.5, 0.5, 0.5], [0.1, 0.2, 0.05, 0.3]])
     s = evaluate.summarize("simple_speaker_listener", {"dist": dist})
     assert s["target_reach_pct"] == 50.0 and s["avg_dist"] == pytest.approx(0.1625)
+    assert s["avg_dist_sq"] == pytest.approx((0.01 + 0.04 + 0.0025 + 0.09) / 4)
+    assert s["episode_dist_sq"] == pytest.approx((4 * 1.0 + 4 * 0.25 + 0.1425) / 12)
+    assert s["reach_pct@0.05"] == 0.0 and s["reach_pct@0.25"] == 75.0 and s["reach_pct@0.5"] == 100.0
+    speed = np.array([[0.0] * 4, [0.0] * 4, [0.2, 0.4, 0.0, 0.2]])
+    nearest = np.array([[False] * 4, [False] * 4, [True, True, False, True]])
+    s = evaluate.summarize("simple_speaker_listener", {"dist": dist, "speed": speed, "goal_nearest": nearest})
+    assert s["final_speed"] == pytest.approx(0.2) and s["goal_nearest_pct"] == 75.0
     touches = np.zeros((25, 2, 3), int)
     touches[3, 0] = [1, 1, 0]
     touches[7, 1] = [0, 0, 1]
     assert evaluate.summarize("simple_tag", {"touches": touches})["touches_per_episode"] == 1.5
 
 
-@pytest.mark.parametrize("actions", ["stochastic", "deterministic"])
+@pytest.mark.parametrize("actions", ["stochastic", "deterministic", "softmax"])
 def test_evaluate_writes_per_seed_and_mean(run_dir, actions, capsys):
-    assert evaluate.main([f"run={run_dir}", "episodes=64", f"actions={actions}"]) == 0
+    assert evaluate.main([f"run={run_dir}", "episodes=64", f"actions={actions}", f"out=eval_{actions}.json"]) == 0
     printed = json.loads(capsys.readouterr().out)
-    saved = json.loads((run_dir / "eval.json").read_text())
+    saved = json.loads((run_dir / f"eval_{actions}.json").read_text())
     assert saved["actions"] == actions and saved["episodes"] == 64 and saved["checkpoint_episode"] == 40
     assert sorted(saved["per_seed"]) == ["3", "4"]
     for seed in saved["per_seed"].values():
@@ -48,6 +55,7 @@ def test_evaluate_writes_per_seed_and_mean(run_dir, actions, capsys):
                                          (["run=/nonexistent"], "not a run directory"),
                                          (["run=RUN", "actions=greedy"], "actions='greedy'"),
                                          (["run=RUN", "episodes=0"], "episodes=0"),
+                                         (["run=RUN", "out=../x.json"], "out='../x.json'"),
                                          (["runs=RUN"], "bad argument")])
 def test_evaluate_errors(args, needle, capsys, run_dir):
     assert evaluate.main([a.replace("RUN", str(run_dir)) for a in args]) == 2

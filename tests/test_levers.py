@@ -217,3 +217,14 @@ def test_bad_lever_values_rejected(override, needle):
 def test_tuned_preset_composes():
     cfg = compose(["algo=tuned"])
     assert cfg.learner != compose([]).learner
+
+
+def test_action_modes_of_the_evaluation_differ_as_documented():
+    learner = MADDPG(SPECS, MADDPGConfig())
+    learners = learner.init(jax.random.key(0))
+    obs = batch()["obs"]
+    logits = learner.logits(1, learners[1].actor, obs[1])
+    soft = learner.act(jax.random.key(1), learners, obs, deterministic="softmax")[1]
+    np.testing.assert_allclose(soft, jax.nn.softmax(logits), rtol=1e-6)  # openai's mode(): no noise
+    hard = learner.act(jax.random.key(1), learners, obs, deterministic=True)[1]
+    np.testing.assert_array_equal(hard, jax.nn.one_hot(jnp.argmax(logits, -1), 5))
