@@ -90,6 +90,8 @@ LEVERS = {
                            "lr 1e-3, h(Q) of replay-z-scored rewards"),
     "hsqrt10_lr2e-3": (H10 + ["algo.lr=0.002"], "h(Q) on rewards x10, lr 2e-3"),
     "hsqrt10_lr3e-3": (H10 + ["algo.lr=0.003"], "h(Q) on rewards x10, lr 3e-3"),
+    "hsqrt10_lr5e-3": (H10 + ["algo.lr=0.005"], "h(Q) on rewards x10, lr 5e-3"),
+    "hsqrt10_lr1e-2": (H10, "h(Q) on rewards x10 at openai's lr 1e-2"),
     "hsqrt10_unshared": (LR3 + H10 + ["scenario.env.shared_reward=false"],
                          "lr 1e-3, h(Q) on rewards x10, the 2017 unshared reward (-d^2 each)"),
     "hsqrt10_h128": (LR3 + H10 + ["scenario.hidden=128"], "lr 1e-3, h(Q) on rewards x10, 2x128 MLPs"),

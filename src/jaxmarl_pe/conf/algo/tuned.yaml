@@ -5,6 +5,6 @@
 defaults:
   - maddpg
   - _self_
-lr: 0.001                 # Adam 1e-3 instead of 1e-2: the faithful lr rarely gets past the landmarks' centroid
+lr: 0.003                 # Adam 3e-3 instead of 1e-2
 value_transform: sqrt     # the critic learns h(Q): resolves Q near the goal, where -d^2 is flat
 reward_scale: 10.0        # moves h's linear region (|Q| < 1) closer to the goal
