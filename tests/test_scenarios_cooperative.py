@@ -167,7 +167,10 @@ def test_zero_goal_distance_is_finite(name, variant):
     state = state.replace(p_pos=state.p_pos.at[: env.num_agents].set(goal_pos))
     values = [env.rewards(state), *env.observations(state), *jax.tree.leaves(env.metrics(state))]
     assert all(np.all(np.isfinite(v)) for v in values)
-    assert all(np.all(np.asarray(v) == 0) for v in jax.tree.leaves(env.metrics(state)))
+    metrics = dict(env.metrics(state))
+    if name == "simple_speaker_listener":  # not distances: on the goal it is the nearest landmark, and at rest
+        assert float(metrics.pop("goal_nearest")) == 1.0 and float(metrics.pop("speed")) == 0.0
+    assert all(np.all(np.asarray(v) == 0) for v in jax.tree.leaves(metrics))
 
 
 @pytest.mark.parametrize("name", ["simple_speaker_listener", "simple_push", "simple_adversary"])

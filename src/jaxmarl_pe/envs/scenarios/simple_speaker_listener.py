@@ -17,7 +17,8 @@ each agent got its own -d^2); `True` under mpe2 gives the shared sum.
 how much the flat slope of d^2 near the goal costs (the default "squared" is every reference's).
 Metrics: `dist` [] = d (target reach, d under a threshold, is formed at evaluation time; the paper's
 "average distance" is most likely d^2, see `jaxmarl_pe.evaluate`); `speed` [] = the listener's speed;
-`goal_nearest` [] = the goal is the landmark nearest the listener (the message was understood).
+`goal_nearest` [] = 1.0 when the goal is the landmark nearest the listener (the message was
+understood), else 0.0.
 """
 from __future__ import annotations
 
@@ -76,4 +77,4 @@ class SimpleSpeakerListener(MPEEnv):
     def metrics(self, state: State) -> dict:
         to_landmarks = jnp.sum(jnp.square(state.p_pos[2:] - state.p_pos[1]), -1)  # [L]
         return {"dist": jnp.sqrt(self._dist_sq(state)), "speed": jnp.sqrt(jnp.sum(jnp.square(state.p_vel[1]))),
-                "goal_nearest": jnp.argmin(to_landmarks) == state.goal}
+                "goal_nearest": (jnp.argmin(to_landmarks) == state.goal).astype(state.p_pos.dtype)}
