@@ -5,6 +5,6 @@
 defaults:
   - maddpg
   - _self_
-lr: 0.003                 # Adam 3e-3 instead of 1e-2
+lr: 0.005                 # Adam 5e-3 instead of 1e-2 (with h(Q), 1e-2 leaves 3 of 10 seeds at the centroid)
 value_transform: sqrt     # the critic learns h(Q): resolves Q near the goal, where -d^2 is flat
 reward_scale: 10.0        # moves h's linear region (|Q| < 1) closer to the goal
