@@ -104,7 +104,7 @@ LEVERS = {
 }
 
 
-DIAGNOSED = ("faithful", "lr1e-3", "lr1e-3_hsqrt", "tuned")  # rows table1_diagnose.py explains
+DIAGNOSED = ("faithful", "lr1e-3", "lr1e-3_hsqrt", "lr1e-3_hsqrt_rscale10", "tuned")  # rows table1_diagnose.py explains
 
 
 def lever_dir(runs: pathlib.Path, name: str) -> pathlib.Path:

@@ -214,9 +214,15 @@ def test_bad_lever_values_rejected(override, needle):
         compose([override])
 
 
-def test_tuned_preset_composes():
-    cfg = compose(["algo=tuned"])
-    assert cfg.learner != compose([]).learner
+def test_tuned_preset_changes_three_learner_switches_and_not_the_task():
+    import dataclasses
+
+    tuned, faithful = compose(["algo=tuned"]), compose([])
+    changed = {f.name: getattr(tuned.learner, f.name) for f in dataclasses.fields(MADDPGConfig)
+               if getattr(tuned.learner, f.name) != getattr(faithful.learner, f.name)}
+    assert changed == {"lr": 0.005, "value_transform": "sqrt", "reward_scale": 10.0}
+    # the task and the protocol stay the paper's: env, variant, cadence, batch, buffer, episodes
+    assert dataclasses.replace(tuned, learner=faithful.learner) == faithful
 
 
 def test_action_modes_of_the_evaluation_differ_as_documented():
