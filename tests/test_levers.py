@@ -234,3 +234,12 @@ def test_action_modes_of_the_evaluation_differ_as_documented():
     np.testing.assert_allclose(soft, jax.nn.softmax(logits), rtol=1e-6)  # openai's mode(): no noise
     hard = learner.act(jax.random.key(1), learners, obs, deterministic=True)[1]
     np.testing.assert_array_equal(hard, jax.nn.one_hot(jnp.argmax(logits, -1), 5))
+
+
+@pytest.mark.parametrize("override,needle", [("scenario.env.distance_reward=cubic", "distance_reward='cubic'"),
+                                             ("scenario.env.shared_reward=maybe", "shared_reward='maybe'")])
+def test_bad_env_switch_stops_before_anything_is_written(override, needle, tmp_path, capsys):
+    from jaxmarl_pe.train import main
+
+    assert main([override, f"run_dir={tmp_path / 'run'}"]) == 2
+    assert needle in capsys.readouterr().err and not (tmp_path / "run").exists()

@@ -6,7 +6,7 @@ import dataclasses
 import pathlib
 
 from jaxmarl_pe.algos.maddpg import ALGOS, MADDPGConfig
-from jaxmarl_pe.envs import MAX_STEPS, SCENARIOS, VARIANTS
+from jaxmarl_pe.envs import MAX_STEPS, SCENARIOS, VARIANTS, make
 from jaxmarl_pe.envs.registry import scenario_arguments
 
 CONF_DIR = pathlib.Path(__file__).parent / "conf"
@@ -93,6 +93,7 @@ def from_dict(raw: dict) -> TrainConfig:
     unknown = sorted(set(raw["env"]) - set(valid_env))
     if unknown:
         raise ValueError(f"unknown env argument(s) {unknown} for {raw['scenario']}; valid: {sorted(valid_env)}")
+    make(raw["scenario"], variant=raw["variant"], **raw["env"])  # bad values raise here, before anything is written
     for name in ("episodes", "num_envs", "num_seeds", "batch_size", "buffer_size", "update_every", "log_every",
                  "checkpoint_every"):
         if raw[name] < 1:
