@@ -202,6 +202,19 @@ def learning_curve(runs, name):
     return episodes, dist, reward
 
 
+TABLE1_ROWS = ("faithful", "ddpg_faithful", "tuned", "ddpg_tuned")
+
+
+def style(name, names) -> dict:
+    """Line style of a lever in the figures: the four Table 1 rows bold, the others thin, 20 colours."""
+    import matplotlib
+
+    colour = matplotlib.colormaps["tab20"](names.index(name) % 20)
+    if name in TABLE1_ROWS:
+        return {"color": colour, "lw": 2.5, "ls": "--" if name.startswith("ddpg") else "-"}
+    return {"color": colour, "lw": 0.9, "ls": ":" if names.index(name) >= 20 else "-"}
+
+
 def fmt(block, key, scale=1.0, digits=1):
     b = block[key]
     lo, hi = b["ci95"]
@@ -289,7 +302,7 @@ def report(runs: pathlib.Path, command: str) -> None:
         for ax, y in ((axes[0], dist), (axes[1], None if linear else reward / (2 if shared else 1))):
             if y is None:
                 continue
-            line, = ax.plot(ep, y.mean(0), label=n, lw=1)
+            line, = ax.plot(ep, y.mean(0), label=n, **style(n, list(summaries)))
             ax.fill_between(ep, y.mean(0) - y.std(0), y.mean(0) + y.std(0), alpha=0.08, color=line.get_color())
     axes[0].set_ylabel("listener-goal distance, mean over training steps")
     axes[1].set_ylabel("episode return, unshared units (-sum d^2)")
@@ -298,10 +311,11 @@ def report(runs: pathlib.Path, command: str) -> None:
     axes[1].axhline(-25 * 4 / 9, color="k", lw=0.5, ls=":")  # a listener parked at the landmarks' centroid
     axes[0].legend(fontsize=6, ncol=2), fig.tight_layout(), fig.savefig(RESULTS / "table1_curves.png", dpi=120)
     plt.close(fig)
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, ax = plt.subplots(figsize=(7, 4.5))
     for n, s in summaries.items():
         keys = sorted((k for k in s["stochastic"] if k.startswith("reach_pct@")), key=lambda k: float(k.split("@")[1]))
-        ax.plot([float(k.split("@")[1]) for k in keys], [s["stochastic"][k]["mean"] for k in keys], label=n)
+        ax.plot([float(k.split("@")[1]) for k in keys], [s["stochastic"][k]["mean"] for k in keys], label=n,
+                **style(n, list(summaries)))
     ax.axvline(0.115, color="k", lw=0.5, ls=":")
     ax.set_xlabel("reach threshold r"), ax.set_ylabel("% episodes ending within r of the goal (stochastic)")
     ax.legend(fontsize=6, ncol=2), fig.tight_layout(), fig.savefig(RESULTS / "table1_reach_threshold.png", dpi=120)
