@@ -111,19 +111,17 @@ def make_train(config: TrainConfig) -> Train:
                            updates=jnp.zeros((), jnp.int32))
 
     def learn(key, learners, buf, n_updates, rounds_before):
+        extra = {}
         if config.learner.reward_norm == "buffer":
             # The replay's reward statistics, behind a real cond on the (unbatched) round count: inside the
             # loop XLA hoists the loop-invariant pass over the whole buffer and runs it at every env step.
             zeros = jax.tree.map(lambda x: jnp.zeros(x.shape[1:], x.dtype), buf.data["rew"])
-            stats = jax.lax.cond(n_updates > 0, lambda: buffer.moments(buf, lambda data: data["rew"]),
-                                 lambda: (zeros, zeros))
+            extra["rew_stats"] = jax.lax.cond(n_updates > 0, lambda: buffer.moments(buf, lambda data: data["rew"]),
+                                              lambda: (zeros, zeros))
 
         def one_round(i, carry):
             learners, loss_sum = carry
-            if config.learner.reward_norm == "buffer":
-                sample = lambda k: dict(buffer.sample(buf, k, config.batch_size), rew_stats=stats)  # noqa: E731
-            else:
-                sample = lambda k: buffer.sample(buf, k, config.batch_size)  # noqa: E731
+            sample = lambda k: dict(buffer.sample(buf, k, config.batch_size), **extra)  # noqa: E731
             learners, m = learner.update(jax.random.fold_in(key, i), learners, sample, rounds_before + i)
             return learners, jax.tree.map(jnp.add, loss_sum, m)
 

@@ -166,6 +166,11 @@ def polyak(target, online, tau: float):
     return jax.tree.map(lambda t, p: (1.0 - tau) * t + tau * p, target, online)
 
 
+def select(pred, new, old):
+    """Leaf by leaf `new` where the [] bool `pred` holds, else `old` (policy_delay's skipped rounds)."""
+    return jax.tree.map(lambda a, b: jnp.where(pred, a, b), new, old)
+
+
 def td_target(reward, not_done, q_next, gamma: float):
     """y = r + gamma (1 - done) min_k Q'_k. reward, not_done: [B]; q_next: [B, K] -> [B] (no gradient)."""
     return jax.lax.stop_gradient(reward + gamma * not_done * jnp.min(q_next, axis=-1))
@@ -365,8 +370,7 @@ class MADDPG:
         a_upd, actor_opt = self.actor_tx.update(a_grad, me.actor_opt, me.actor)
         actor = optax.apply_updates(me.actor, a_upd)
         if cfg.policy_delay > 1:
-            keep = lambda new, old: jax.tree.map(lambda a, b: jnp.where(actor_step, a, b), new, old)  # noqa: E731
-            actor, actor_opt = keep(actor, me.actor), keep(actor_opt, me.actor_opt)
+            actor, actor_opt = select(actor_step, (actor, actor_opt), (me.actor, me.actor_opt))
         new = me.replace(actor=actor, critic=critic, actor_opt=actor_opt, critic_opt=critic_opt)
         if cfg.target_update == "per_agent":
             new = self.soft_update(new, actor_step)
@@ -376,9 +380,7 @@ class MADDPG:
         """Polyak-average the targets of one agent (or a stacked group) towards its online networks."""
         new = learner.replace(target_actor=polyak(learner.target_actor, learner.actor, self.config.tau),
                               target_critic=polyak(learner.target_critic, learner.critic, self.config.tau))
-        if self.config.policy_delay > 1:
-            new = jax.tree.map(lambda a, b: jnp.where(actor_step, a, b), new, learner)
-        return new
+        return select(actor_step, new, learner) if self.config.policy_delay > 1 else new
 
     def update(self, key, learners, sample_batch: Callable, round_index=0):
         """One update round: every agent once, each on its own minibatch (openai samples per agent).
