@@ -25,6 +25,7 @@ class TrainConfig:
     num_envs: int
     num_seeds: int
     seed: int
+    devices: int | str
     batch_size: int
     buffer_size: int
     update_every: int
@@ -82,6 +83,10 @@ def from_dict(raw: dict) -> TrainConfig:
         _check_type(name, raw[name], int)
     for name in _BOOL:
         _check_type(name, raw[name], bool)
+    raw.setdefault("devices", "auto")  # config.json of runs made before the key existed
+    devices = raw["devices"]
+    if devices != "auto" and (isinstance(devices, bool) or not isinstance(devices, int) or devices < 1):
+        raise ValueError(f"config devices={devices!r} must be 'auto' or an int >= 1")
     if raw["scenario"] not in SCENARIOS:
         raise ValueError(f"unknown scenario {raw['scenario']!r}; valid scenarios: {sorted(SCENARIOS)}")
     if raw["variant"] not in VARIANTS:

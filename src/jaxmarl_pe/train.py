@@ -29,6 +29,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from flax import struct
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from jaxmarl_pe import buffer
 from jaxmarl_pe.algos.maddpg import MADDPG, AgentSpec
@@ -181,6 +182,84 @@ def seed_keys(config: TrainConfig):
     return jax.vmap(jax.random.key)(jnp.arange(config.seed, config.seed + config.num_seeds))
 
 
+# --- placement: the seed axis over devices and processes ---------------------------------------------
+def device_count(config: TrainConfig, available: int | None = None, processes: int | None = None) -> int:
+    """Devices the seed axis is split over: `config.devices`, or for "auto" the most that divide num_seeds.
+
+    available: devices in the run (default: jax.device_count(), all processes); processes: jax.process_count().
+    Each device gets num_seeds / count seeds, and under jax.distributed every process the same number of
+    devices. Raises ValueError naming the bad value and the valid counts.
+    """
+    available = jax.device_count() if available is None else available
+    processes = jax.process_count() if processes is None else processes
+    seeds = config.num_seeds
+    valid = [d for d in range(1, available + 1) if seeds % d == 0 and d % processes == 0]
+    if config.devices == "auto":
+        if not valid:
+            raise ValueError(f"num_seeds={seeds} cannot be split evenly over {processes} processes; "
+                             f"use a multiple of {processes}")
+        return valid[-1]
+    if config.devices not in valid:
+        raise ValueError(f"devices={config.devices} is not valid for num_seeds={seeds} on {available} devices "
+                         f"and {processes} process(es); valid: 'auto' or one of {valid}")
+    return config.devices
+
+
+def seed_mesh(count: int) -> Mesh:
+    """A 1-D Mesh ("seed",) of `count` devices, the same number from every process (in process order)."""
+    per_process = count // jax.process_count()
+    devices = [d for p in range(jax.process_count())
+               for d in sorted((d for d in jax.devices() if d.process_index == p), key=lambda d: d.id)[:per_process]]
+    return Mesh(np.array(devices), ("seed",))
+
+
+@dataclasses.dataclass(frozen=True)
+class Placement:
+    """How a run's `num_seeds` runs sit on devices: the jitted init and iteration, and the host gathers.
+
+    init(seeds [S] int32) -> RunnerState [S, ...]; iteration(runner, update_counts [steps] numpy) ->
+    (runner, metrics); both vmap the seed axis, split over `mesh` by `shard_map` (every device runs the
+    one-seed program vmapped over its own seeds, with no collective) when the mesh has more than one device.
+    """
+
+    mesh: Mesh
+    init: Callable
+    iteration: Callable
+    seeds: jax.Array  # [S] int32 global array of the run's seeds, sharded over the mesh
+
+    @property
+    def single(self) -> bool:
+        """True for today's layout: one device, one process (plain jit of the vmap)."""
+        return self.mesh.size == 1 and jax.process_count() == 1
+
+    def gather(self, tree):
+        """Every seed's values as host numpy arrays, on every process."""
+        if jax.process_count() == 1:
+            return jax.device_get(tree)
+        from jax.experimental import multihost_utils
+
+        return multihost_utils.process_allgather(tree, tiled=True)
+
+
+def place(tr: Train, count: int | None = None) -> Placement:
+    """The Placement of `tr` over `count` devices (default: `device_count(tr.config)`)."""
+    config = tr.config
+    count = device_count(config) if count is None else count
+    mesh = seed_mesh(count)
+    init = jax.vmap(lambda s: tr.init(jax.random.key(s)))
+    iteration = jax.vmap(tr.iteration, in_axes=(0, None))
+    seeds = np.arange(config.seed, config.seed + config.num_seeds, dtype=np.int32)
+    if mesh.size == 1 and jax.process_count() == 1:
+        return Placement(mesh, jax.jit(init), jax.jit(iteration, donate_argnums=0), jnp.asarray(seeds))
+    spec = PartitionSpec("seed")
+    # check_vma=False: the per-device program has no collective, so nothing needs the varying-axis types
+    init = jax.shard_map(init, mesh=mesh, in_specs=spec, out_specs=spec, check_vma=False)
+    iteration = jax.shard_map(iteration, mesh=mesh, in_specs=(spec, PartitionSpec()), out_specs=spec,
+                              check_vma=False)
+    global_seeds = jax.make_array_from_callback(seeds.shape, NamedSharding(mesh, spec), lambda index: seeds[index])
+    return Placement(mesh, jax.jit(init), jax.jit(iteration, donate_argnums=0), global_seeds)
+
+
 def default_run_dir(config: TrainConfig) -> pathlib.Path:
     """runs/<scenario>-<variant>-<good>-<adversary>-s<seed>x<num_seeds>-<time>."""
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
@@ -229,17 +308,23 @@ def _checkpoint_state(runner, config: TrainConfig):
 
 
 def train(config: TrainConfig) -> pathlib.Path:
-    """Run the host loop for `config`; returns the run directory."""
+    """Run the host loop for `config`; returns the run directory.
+
+    Under jax.distributed every process runs this; process 0 alone writes the config, logs and plots, all of
+    them take part in the checkpoints (each saves and restores its own shard of the seeds).
+    """
     from jaxmarl_pe.checkpoint import Checkpointer
     from jaxmarl_pe.logger import RunLogger
 
+    count = device_count(config)  # bad device counts stop here, before anything is written or compiled
+    lead = jax.process_index() == 0
     run_dir = pathlib.Path(config.resume or config.run_dir or default_run_dir(config))
-    run_dir.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(run_dir / "config.json", config.to_dict())
+    if lead:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        write_json_atomic(run_dir / "config.json", config.to_dict())
     tr = make_train(config)
-    init = jax.jit(jax.vmap(tr.init))
-    iteration = jax.jit(jax.vmap(tr.iteration, in_axes=(0, None)), donate_argnums=0)
-    runner = init(seed_keys(config))
+    placed = place(tr, count)
+    runner = placed.init(placed.seeds)
     ckpt = Checkpointer(run_dir / "checkpoints", max_to_keep=2)
     start = 0
     if config.resume and ckpt.latest_step() is not None:
@@ -249,27 +334,30 @@ def train(config: TrainConfig) -> pathlib.Path:
         start = int(meta["iteration"])
     seeds = list(range(config.seed, config.seed + config.num_seeds))
     log = RunLogger(run_dir, config.num_seeds, seeds, config.episodes, tensorboard=config.tensorboard,
-                    progress=config.progress, resume_from_episode=start * config.iteration_episodes if start else None)
+                    progress=config.progress, resume_from_episode=start * config.iteration_episodes if start else None) \
+        if lead else None
     every = max(1, round(config.checkpoint_every / config.iteration_episodes))
     steps = config.iteration_steps
     try:
         for it in range(start, config.num_iterations):
-            counts = jnp.asarray(update_schedule(config, it * steps * config.num_envs, steps))
-            before = np.asarray(runner.updates)
+            counts = update_schedule(config, it * steps * config.num_envs, steps)
+            before = placed.gather(runner.updates)
             tic = time.perf_counter()
-            runner, out = iteration(runner, counts)
-            out = jax.device_get(out)
+            runner, out = placed.iteration(runner, counts)
+            out = placed.gather(out)
             sps = steps * config.num_envs * config.num_seeds / (time.perf_counter() - tic)
             check_finite(out)
             episode = (it + 1) * config.iteration_episodes
-            logs = iteration_log(tr, out, before)
-            logs["perf/env_steps_per_s"] = np.full((config.num_seeds,), sps)
-            log.log(episode, logs, sps)
+            if lead:
+                logs = iteration_log(tr, out, before)
+                logs["perf/env_steps_per_s"] = np.full((config.num_seeds,), sps)
+                log.log(episode, logs, sps)
             if (it + 1) % every == 0 or it + 1 == config.num_iterations:
                 meta = {"iteration": it + 1, "episode": episode, "config": json.loads(json.dumps(config.to_dict()))}
                 ckpt.save(it + 1, _checkpoint_state(runner, config), meta)
     finally:
-        log.close()
+        if log is not None:
+            log.close()
         ckpt.close()
     return run_dir
 
@@ -290,6 +378,7 @@ def config_from_argv(argv: list[str]) -> TrainConfig:
         if not path.exists():
             raise ValueError(f"resume={resume[0]!r}: no {path} (not a run directory)")
         raw = json.loads(path.read_text())
+        raw.setdefault("devices", "auto")  # runs saved before the key existed
         for arg in argv:
             key, _, value = arg.partition("=")
             if key not in raw:
@@ -299,11 +388,45 @@ def config_from_argv(argv: list[str]) -> TrainConfig:
     return compose(argv)
 
 
+RUNTIME_KEYS = ("coordinator", "num_processes", "process_id")  # jax.distributed; not part of the config
+
+
+def split_runtime(argv: list[str]) -> tuple[list[str], dict]:
+    """Separate the jax.distributed keys (`coordinator=host:port num_processes=N process_id=i`) from the
+    config overrides. Returns (overrides, {key: value}); raises ValueError for a bad or missing value."""
+    rest, runtime = [], {}
+    for arg in argv:
+        key, _, value = arg.partition("=")
+        if key in RUNTIME_KEYS:
+            runtime[key] = value
+        else:
+            rest.append(arg)
+    if runtime:
+        missing = [k for k in RUNTIME_KEYS if k not in runtime]
+        if missing:
+            raise ValueError(f"jax.distributed needs all of {list(RUNTIME_KEYS)}; missing {missing}")
+        for key in ("num_processes", "process_id"):
+            if not runtime[key].isdigit():
+                raise ValueError(f"{key}={runtime[key]!r} must be a non-negative int")
+            runtime[key] = int(runtime[key])
+        if runtime["num_processes"] < 1 or runtime["process_id"] >= runtime["num_processes"]:
+            raise ValueError(f"process_id={runtime['process_id']} must be in [0, num_processes="
+                             f"{runtime['num_processes']})")
+        if ":" not in runtime["coordinator"]:
+            raise ValueError(f"coordinator={runtime['coordinator']!r} must be host:port")
+    return rest, runtime
+
+
 def main(argv: list[str] | None = None) -> int:
     """CLI entry point; returns the exit status (2 bad config, 3 diverged)."""
     argv = sys.argv[1:] if argv is None else argv
     try:
+        argv, runtime = split_runtime(argv)
+        if runtime:  # before anything starts the backend
+            jax.distributed.initialize(coordinator_address=runtime["coordinator"],
+                                       num_processes=runtime["num_processes"], process_id=runtime["process_id"])
         config = config_from_argv(argv)
+        device_count(config)
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -312,7 +435,8 @@ def main(argv: list[str] | None = None) -> int:
     except TrainingDiverged as err:
         print(f"error: {err}", file=sys.stderr)
         return 3
-    print(f"run directory: {run_dir}")
+    if jax.process_index() == 0:
+        print(f"run directory: {run_dir}")
     return 0
 
 

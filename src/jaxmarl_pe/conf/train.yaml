@@ -11,6 +11,7 @@ episodes: 25000         # training episodes of 25 steps, over all envs of one se
 num_envs: 1             # parallel environments per seed
 num_seeds: 1            # independent runs vmapped in one program
 seed: 0                 # seed of the first run; run k uses seed + k
+devices: auto           # devices the seed axis is split over: auto (the most that divide num_seeds) | a count
 batch_size: 1024        # minibatch transitions per agent update
 buffer_size: 1000000    # replay capacity in transitions
 update_every: 100       # transitions between update rounds (openai: t % 100 == 0)
