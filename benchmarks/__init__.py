@@ -6,6 +6,13 @@ import importlib.metadata
 import os
 import platform
 import subprocess
+import sys
+
+# The environment as this process got it, before `import jaxmarl_pe` adds its XLA defaults to os.environ
+# (jaxmarl_pe.runtime): benchmarks that start other code (benchmarks.protocol's baseline runs) pass this on,
+# so each child applies its own code's defaults. None when jaxmarl_pe was imported before this package.
+LAUNCH_XLA_FLAGS = None if "jaxmarl_pe" in sys.modules else os.environ.get("XLA_FLAGS")
+LAUNCH_XLA_FLAGS_KNOWN = "jaxmarl_pe" not in sys.modules
 
 
 def package_version(name: str) -> str | None:

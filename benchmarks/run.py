@@ -24,6 +24,7 @@ from benchmarks import machine_info
 SECTIONS = {
     "env": "env_throughput",
     "train": "train_throughput",
+    "protocol": "protocol",  # the training CLI end to end, today's code against a baseline commit
 }
 DEFAULT_OUT = pathlib.Path(__file__).parent / "results"
 

@@ -1,7 +1,9 @@
 """Shared test helpers: fixture loading, state injection, tolerance per precision."""
 from __future__ import annotations
 
+import os
 import pathlib
+import socket
 
 import jax
 import jax.numpy as jnp
@@ -43,3 +45,17 @@ def to_action(a):
     """A fixture or oracle action as a JAX array: integers as int32, float vectors unchanged in dtype."""
     a = np.asarray(a)
     return jnp.asarray(a, jnp.int32) if np.issubdtype(a.dtype, np.integer) else jnp.asarray(a)
+
+
+def subprocess_env(devices: int) -> dict:
+    """Environment for a fresh python subprocess on the CPU with `devices` forced host devices."""
+    env = dict(os.environ, JAX_PLATFORMS="cpu", XLA_FLAGS=f"--xla_force_host_platform_device_count={devices}")
+    env.pop("JAX_NUM_CPU_DEVICES", None)
+    return env
+
+
+def free_port() -> int:
+    """A TCP port on localhost that is free now (for a jax.distributed coordinator)."""
+    with socket.socket() as s:
+        s.bind(("localhost", 0))
+        return s.getsockname()[1]

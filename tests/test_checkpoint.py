@@ -1,4 +1,8 @@
-"""Checkpointer: bit-identical round trips (typed keys included), metadata, retention, errors, SIGKILL mid-save."""
+"""Checkpointer: bit-identical round trips (typed keys included), metadata, retention, errors, SIGKILL mid-save,
+asynchronous saves (donation, errors, exit), chunking, the earlier StandardSave layout.
+
+Sharded and multi-process saves and restores: tests/test_checkpoint_multiprocess.py.
+"""
 from __future__ import annotations
 
 import inspect
@@ -148,11 +152,12 @@ import sys
 import jax.numpy as jnp
 from jaxmarl_pe.checkpoint import Checkpointer
 
-directory, megabytes = sys.argv[1], int(sys.argv[2])
+directory, megabytes, wait = sys.argv[1], int(sys.argv[2]), sys.argv[3] == "sync"
 ckpt = Checkpointer(directory)
 ckpt.save(1, _small_state(), {"step": 1})
 # 2**18 float32 zeros per MiB: big enough that the save takes a while, so the parent can kill it mid-write.
-ckpt.save(2, {"big": jnp.zeros(megabytes * 2**18, jnp.float32)}, {"step": 2})
+ckpt.save(2, {"big": jnp.zeros(megabytes * 2**18, jnp.float32)}, {"step": 2}, wait=wait)
+ckpt.wait_until_finished()
 print("step 2 saved")
 """
 
@@ -163,10 +168,11 @@ KILL_POINTS = {"tmp_folder_created": f"2{TMP_SUFFIX}*",
                "writing_arrays": f"2{TMP_SUFFIX}*/state*/ocdbt.process_*/d/*"}
 
 
-def _kill_during_save_of_step_2(directory, megabytes, kill_glob, log):
-    """Run the child, SIGKILL it once `kill_glob` matches; True if it died before committing step 2."""
+def _kill_during_save_of_step_2(directory, megabytes, kill_glob, log, mode="sync"):
+    """Run the child (step 2 saved with wait=True for mode "sync", wait=False then `wait_until_finished`
+    for "async"), SIGKILL it once `kill_glob` matches; True if it died before committing step 2."""
     env = dict(os.environ, JAX_PLATFORMS="cpu")  # keep the child off any accelerator the parent holds
-    proc = subprocess.Popen([sys.executable, "-c", _CHILD, str(directory), str(megabytes)],
+    proc = subprocess.Popen([sys.executable, "-c", _CHILD, str(directory), str(megabytes), mode],
                             stdout=log, stderr=subprocess.STDOUT, env=env)
     deadline = time.monotonic() + 60
     try:
@@ -185,13 +191,12 @@ def _kill_during_save_of_step_2(directory, megabytes, kill_glob, log):
     return not committed
 
 
-@pytest.mark.parametrize("kill_point", sorted(KILL_POINTS))
-def test_sigkill_mid_save_keeps_the_previous_checkpoint(tmp_path, kill_point):
+def _sigkill_mid_save_keeps_the_previous_checkpoint(tmp_path, kill_point, mode):
     directory = tmp_path / "ckpt"
     with open(tmp_path / "child.log", "w") as log:
         for megabytes in (256, 512, 1024):
             shutil.rmtree(directory, ignore_errors=True)  # a retry starts from an empty directory
-            if _kill_during_save_of_step_2(directory, megabytes, KILL_POINTS[kill_point], log):
+            if _kill_during_save_of_step_2(directory, megabytes, KILL_POINTS[kill_point], log, mode):
                 break
         else:
             pytest.fail("every save of step 2 finished before SIGKILL arrived, even at 1 GiB")
@@ -218,6 +223,17 @@ def test_sigkill_mid_save_keeps_the_previous_checkpoint(tmp_path, kill_point):
     assert not list(directory.glob(f"*{TMP_SUFFIX}*")), "the stale tmp folder should be gone"
 
 
+@pytest.mark.parametrize("kill_point", sorted(KILL_POINTS))
+def test_sigkill_mid_save_keeps_the_previous_checkpoint(tmp_path, kill_point):
+    _sigkill_mid_save_keeps_the_previous_checkpoint(tmp_path, kill_point, "sync")
+
+
+def test_sigkill_mid_async_save_keeps_the_previous_checkpoint(tmp_path):
+    """The same with step 2 saved by `save(..., wait=False)`: killed while its arrays are written in the
+    background, the previous step is kept."""
+    _sigkill_mid_save_keeps_the_previous_checkpoint(tmp_path, "writing_arrays", "async")
+
+
 def test_save_removes_tmp_folders_of_other_steps(tmp_path):
     with Checkpointer(tmp_path) as ckpt:
         ckpt.save(1, {"x": jnp.ones(3)}, {})
@@ -230,3 +246,111 @@ def test_save_removes_tmp_folders_of_other_steps(tmp_path):
         ckpt.save(2, {"x": jnp.ones(3)}, {})
         assert ckpt.all_steps() == [1, 2]
     assert not stale.exists()
+
+
+def test_async_save_lets_the_caller_donate_at_once(tmp_path):
+    """`save(wait=False)` returns with the arrays copied: a jitted step that donates the state right away
+    really reuses its buffers (jax would silently skip a donation of buffers still referenced), and the
+    checkpoint holds the values from before the step, bit for bit."""
+    def make():
+        return dict(_small_state(), big=jnp.arange(2**24, dtype=jnp.float32) * 0.5 - 3.0)  # 64 MiB
+
+    state, expected = make(), make()  # separate buffers: `state`'s are donated
+    step = jax.jit(lambda s: {**s, "big": s["big"] * 0 - 1, "params": jax.tree.map(lambda x: x + 1, s["params"])},
+                   donate_argnums=0)
+    with Checkpointer(tmp_path, max_to_keep=3) as ckpt:
+        ckpt.save(1, state, METADATA, wait=False)
+        big = state["big"]
+        state = step(state)
+        assert big.is_deleted(), "the donation was skipped: something still references the saved buffer"
+        ckpt.save(2, state, {"step": 2}, wait=False)  # waits for step 1 first
+        assert ckpt.latest_step() == 2  # waits for step 2
+        restored, metadata = ckpt.restore(expected, step=1)
+        _assert_identical(restored, expected)
+        assert metadata == METADATA
+        restored, _ = ckpt.restore(state, step=2)
+        _assert_identical(restored, state)
+        ckpt.save(3, state, {}, wait=False)
+    with Checkpointer(tmp_path) as ckpt:  # close() finished step 3
+        assert ckpt.all_steps() == [1, 2, 3]
+
+
+def test_async_save_error_is_raised_by_the_next_call(tmp_path, monkeypatch):
+    def broken(root):
+        raise OSError(f"disk gone while syncing {root}")
+
+    ckpt = Checkpointer(tmp_path)
+    monkeypatch.setattr(checkpoint, "_fsync_tree", broken)
+    ckpt.save(1, {"x": jnp.ones(3)}, {}, wait=False)
+    with pytest.raises(OSError, match="disk gone"):
+        ckpt.wait_until_finished()
+    ckpt.wait_until_finished()  # reported once; nothing pending now
+    ckpt.save(2, {"x": jnp.ones(3)}, {}, wait=False)
+    with pytest.raises(OSError, match="disk gone"):
+        ckpt.save(3, {"x": jnp.ones(3)}, {})
+    monkeypatch.undo()
+    ckpt.save(3, {"x": jnp.full(3, 3.0)}, {"step": 3})
+    restored, metadata = ckpt.restore({"x": jnp.zeros(3)})
+    np.testing.assert_array_equal(restored["x"], [3.0, 3.0, 3.0])
+    assert metadata == {"step": 3}
+    monkeypatch.setattr(checkpoint, "_fsync_tree", broken)
+    ckpt.save(4, {"x": jnp.ones(3)}, {}, wait=False)
+    with pytest.raises(OSError, match="disk gone"):
+        ckpt.close()
+
+
+def test_big_leaves_are_chunked(tmp_path):
+    """Leaves over `chunk_bytes` are split into chunks of at most that size, never mixing two entries of the
+    leading axis when its slices are big (per seed); small leaves are one chunk. Values are unchanged."""
+    state = {"replay": jnp.arange(4 * 100_000 * 3, dtype=jnp.float32).reshape(4, 100_000, 3),
+             "long": jnp.arange(300_000 * 2, dtype=jnp.int32).reshape(300_000, 2), "small": jnp.ones(3)}
+    with Checkpointer(tmp_path, chunk_bytes=2**20) as ckpt:
+        ckpt.save(1, state, {})
+        restored, _ = ckpt.restore(state)
+    _assert_identical(restored, state)
+    # orbax 0.12 records each array's chunk shape in state/array_metadatas/process_<i>.
+    (table,) = (tmp_path / "1" / "state" / "array_metadatas").iterdir()
+    chunks = {m["array_metadata"]["param_name"]: m["array_metadata"]["chunk_shape"]
+              for m in json.loads(table.read_text())["array_metadatas"]}
+    shapes = {"leaf_00000": [300_000, 2], "leaf_00001": [4, 100_000, 3], "leaf_00002": [3]}  # long, replay, small
+    assert chunks.keys() == shapes.keys(), chunks
+    for name, shape in shapes.items():
+        assert all(n % c == 0 for n, c in zip(shape, chunks[name])), chunks  # chunks tile the array
+    assert chunks["leaf_00002"] == [3], chunks
+    assert 4 * np.prod(chunks["leaf_00000"]) <= 2**20 and chunks["leaf_00000"] != shapes["leaf_00000"], chunks
+    assert chunks["leaf_00001"][0] == 1 and 4 * np.prod(chunks["leaf_00001"]) <= 2**20, chunks
+    with pytest.raises(ValueError, match="chunk_bytes"):
+        Checkpointer(tmp_path, chunk_bytes=1000)
+
+
+def test_reads_steps_of_the_standard_save_layout(tmp_path):
+    """Format-version-1 steps written by the earlier layout (`StandardSave` of the `state` item, no
+    chunking) restore unchanged."""
+    import orbax.checkpoint as ocp
+
+    state = _small_state()
+    leaves, stored = checkpoint._describe_state(state)
+    info = {"format_version": 1, "leaves": leaves, "metadata": METADATA}
+    with ocp.CheckpointManager(tmp_path) as manager:
+        manager.save(4, args=ocp.args.Composite(state=ocp.args.StandardSave(stored), info=ocp.args.JsonSave(info)))
+        manager.wait_until_finished()
+    with Checkpointer(tmp_path) as ckpt:
+        restored, metadata = ckpt.restore(jax.eval_shape(lambda: _small_state()))
+    _assert_identical(restored, state)
+    assert metadata == METADATA
+
+
+def test_async_save_pending_at_exit_is_completed(tmp_path):
+    """A process that exits with an asynchronous save pending (no `close`) still commits that step."""
+    child = ("import sys, jax.numpy as jnp\n"
+             "from jaxmarl_pe.checkpoint import Checkpointer\n"
+             "ckpt = Checkpointer(sys.argv[1])\n"
+             "ckpt.save(1, {'x': jnp.arange(2**22, dtype=jnp.float32)}, {'step': 1}, wait=False)\n")
+    env = dict(os.environ, JAX_PLATFORMS="cpu")
+    done = subprocess.run([sys.executable, "-c", child, str(tmp_path)], env=env, capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr[-4000:]
+    with Checkpointer(tmp_path) as ckpt:
+        restored, metadata = ckpt.restore({"x": jnp.zeros(2**22, jnp.float32)})
+    np.testing.assert_array_equal(restored["x"], np.arange(2**22, dtype=np.float32))
+    assert metadata == {"step": 1}

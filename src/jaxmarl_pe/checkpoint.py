@@ -1,8 +1,9 @@
 """Checkpoints that lose nothing: a training-state pytree plus a JSON metadata dict, saved with orbax.
 
 Built on orbax-checkpoint 0.12's `ocp.CheckpointManager` and `ocp.args` (one `Composite` per step with two
-items: `state`, a `StandardSave` of the arrays, and `info`, a `JsonSave` of the format version, a table of
-every leaf and the caller's metadata).
+items: `state`, a `PyTreeSave` of the arrays through a `PyTreeCheckpointHandler`, and `info`, a `JsonSave`
+of the format version, a table of every leaf and the caller's metadata). Steps written by the earlier
+`StandardSave` layout of format version 1 read back unchanged.
 
 Fidelity choices:
 - The state is stored as a flat dict of its leaves (`leaf_00000`, ...) and the `info` table records each
@@ -10,30 +11,71 @@ Fidelity choices:
   rebuilds the caller's tree from the target's treedef, so any pytree (flax dataclasses, optax NamedTuples,
   numpy scalars) comes back with the same structure, the same dtypes and the same container types, and a
   target that differs from the checkpoint is refused with a list of the differences instead of being cast.
-- Typed PRNG keys are stored as `jax.random.key_data` (uint32) and restored with `jax.random.wrap_key_data`
-  with the impl recorded at save time, so the restored keys are bit-identical keys of the same impl.
+- Typed PRNG keys are stored as `jax.random.key_data` (uint32, the key shape plus one trailing axis, e.g.
+  [S] threefry keys -> [S, 2]) and restored with `jax.random.wrap_key_data` with the impl recorded at save
+  time, so the restored keys are bit-identical keys of the same impl.
 - Zero-size leaves are not written (orbax refuses them; they hold no data) and come back as empty arrays of
   the recorded shape and dtype.
 - jax's weak-type flag is not kept: a weakly typed scalar comes back strongly typed with the same dtype.
 
+Storage and speed: arrays go to tensorstore (zarr v2 in one OCDBT database per item, zstd level 1:
+orbax's defaults; lossless, and the unfilled zero rows of a replay buffer cost almost nothing on disk). A
+stored array of more than `chunk_bytes` bytes (default 16 MiB) is split into chunks of at most that size
+(per written shard), so that tensorstore compresses and writes chunks in parallel and a sharded restore
+reads only the chunks its shards overlap; when each slice of the leading axis holds at least
+`chunk_bytes // 4` bytes, a chunk never spans two leading-axis entries (a [S, 1_000_000, 38] float32 replay
+leaf is chunked per seed, [1, rows, 38]). Chunking changes the file layout only, never the values; steps
+written without it (earlier versions) read back the same.
+
+Asynchronous saves: `save(..., wait=False)` returns once every stored array has been copied: jax leaves
+with `jnp.copy` onto their own devices and shardings (orbax then moves those copies to host memory before
+its `save` returns), numpy leaves with a host copy. The caller may at once donate the state to a jitted
+step (`donate_argnums`) or overwrite it; the donation really reuses the buffers. Compression, writes, the
+commit rename and the fsync run in the background; the next `save`, `restore`, `all_steps`,
+`latest_step`, `wait_until_finished` or `close` first waits for them and re-raises the first error they
+met. Until then the save holds one extra copy of the stored arrays (on their devices, and on accelerators
+also in host memory). A save still pending when the interpreter exits is completed by a `threading` exit
+hook (before Python shuts down the thread pools orbax writes with); errors there are printed.
+
+Sharding and several processes: jax leaves may be global arrays sharded over a `jax.sharding.Mesh`, also
+spanning the devices of several processes under `jax.distributed`. Every process then builds a
+`Checkpointer` on the same directory, on a filesystem all processes share, and makes the same calls in the
+same order with the same step, metadata and global state: orbax writes each process's shards (its own
+`ocdbt.process_<i>` database) and merges them when it commits; only process 0 deletes stale tmp folders,
+checks the committed folder and fsyncs it; barriers make every process's `save` (with `wait=True`, or its
+background part) end only after process 0 has done so. An error met on process 0 alone (a failed fsync)
+is raised on process 0 only. `restore` gives each jax leaf the sharding of the target leaf (a `jax.Array`,
+or a `jax.ShapeDtypeStruct` with `sharding`; for typed keys the key array's `NamedSharding` or
+`SingleDeviceSharding` serves for the key data, its trailing axis replicated) and reads the chunks that the
+addressable shards need, whatever the device and process count at save time (saved on 1 device, restored
+over 4, or saved by 2 processes, restored by 1, and so on). A jax leaf of the target without a sharding (a
+`ShapeDtypeStruct` from `jax.eval_shape`) is read whole and placed on the default device; numpy leaves are
+read whole on every process.
+
 Atomicity: orbax writes step `N` into `<directory>/N.orbax-checkpoint-tmp` (each item first into its own
 `<item>.orbax-checkpoint-tmp` inside it) and, once every file is written, adds `commit_success.txt` and
 renames the folder to `<directory>/N` (`AtomicRenameTemporaryPath`, orbax's default for local paths). Step
-listing skips names with the tmp suffix, so a process killed mid-save leaves only that tmp folder behind and
-`latest_step`/`restore` still see the previous complete step. Opening a `Checkpointer` deletes nothing, so
-a reader may open a directory that a trainer is writing; `save` deletes leftover tmp folders before it
-writes (orbax would only replace the one of the step being saved), which assumes one writer per directory.
-After orbax's `wait_until_finished`, `save` also fsyncs every file and folder of the new step and the
-directory itself: tensorstore fsyncs the array files, but orbax writes its small JSON files and does the
-commit rename without fsync. A power cut between orbax's rename and that fsync could still leave a
-committed step with unsynced JSON files; a killed process cannot.
+listing skips names with the tmp suffix, so a process killed mid-save (synchronous or asynchronous) leaves
+only that tmp folder behind and `latest_step`/`restore` still see the previous complete step. Opening a
+`Checkpointer` deletes nothing, so a reader may open a directory that a trainer is writing; `save` deletes
+leftover tmp folders before it writes (orbax would only replace the one of the step being saved), which
+assumes one writer (one group of processes) per directory. After orbax's `wait_until_finished`, process 0
+also fsyncs every file and folder of the new step and the directory itself: tensorstore fsyncs the array
+files, but orbax writes its small JSON files and does the commit rename without fsync. A power cut between
+orbax's rename and that fsync could still leave a committed step with unsynced JSON files; a killed process
+cannot.
 """
 from __future__ import annotations
 
+import hashlib
+import itertools
 import json
 import os
 import pathlib
 import shutil
+import sys
+import threading
+import weakref
 
 import jax
 import jax.numpy as jnp
@@ -41,9 +83,40 @@ import numpy as np
 import orbax.checkpoint as ocp
 
 FORMAT_VERSION = 1
+CHUNK_BYTES = 16 * 2**20
 
 _STATE_ITEM = "state"
 _INFO_ITEM = "info"
+
+# Barrier names must never repeat; every process makes the same sequence of `save` calls, so a process-wide
+# counter gives the same names on every process.
+_BARRIER_COUNT = itertools.count()
+
+# Checkpointers that may have an asynchronous save pending, finished when the interpreter exits.
+_LIVE: weakref.WeakSet = weakref.WeakSet()
+_EXIT_HOOK_REGISTERED = False
+
+
+def _finish_pending_saves_at_exit() -> None:
+    """Complete every pending asynchronous save before the interpreter shuts its thread pools down.
+
+    Runs as a `threading` exit hook: registered after `concurrent.futures` registered its own (hooks run in
+    reverse order), so orbax's executors still accept work. Errors are printed, not raised.
+    """
+    for ckpt in list(_LIVE):
+        try:
+            ckpt.wait_until_finished()
+        except BaseException as err:  # noqa: BLE001 - nobody is left to raise to
+            print(f"jaxmarl_pe.checkpoint: the pending save in {ckpt.directory} failed at exit: {err!r}",
+                  file=sys.stderr)
+
+
+def _register_exit_hook() -> None:
+    """Register `_finish_pending_saves_at_exit` once (CPython's `threading._register_atexit`, 3.9+)."""
+    global _EXIT_HOOK_REGISTERED
+    if not _EXIT_HOOK_REGISTERED and hasattr(threading, "_register_atexit"):
+        threading._register_atexit(_finish_pending_saves_at_exit)
+        _EXIT_HOOK_REGISTERED = True
 
 
 def _leaf_name(index: int) -> str:
@@ -58,8 +131,9 @@ def _describe_state(state) -> tuple[list[dict], dict]:
     """The leaf table of `state` and the arrays to write for it.
 
     Returns (leaves, stored): `leaves[i]` = {path, shape, dtype, container, prng_impl} for the i-th leaf in
-    `jax.tree` order; `stored` maps `leaf_{i:05d}` to the array written for it (key data for typed keys,
-    a 0-d array for numpy scalars); zero-size leaves are absent from `stored`.
+    `jax.tree` order (shape: the global shape); `stored` maps `leaf_{i:05d}` to the array written for it
+    (key data, shape + [key words], for typed keys; a 0-d array for numpy scalars); zero-size leaves are
+    absent from `stored`.
     """
     leaves, stored = [], {}
     for index, (path, leaf) in enumerate(jax.tree_util.tree_flatten_with_path(state)[0]):
@@ -74,13 +148,34 @@ def _describe_state(state) -> tuple[list[dict], dict]:
             raise ValueError(f"state leaf {name} is a {type(leaf).__name__}; leaves must be one of "
                              "jax.Array, numpy.ndarray, numpy scalar")
         is_key = _is_key(leaf)
-        leaves.append({"path": name, "shape": list(np.shape(leaf)), "dtype": str(leaf.dtype),
+        leaves.append({"path": name, "shape": list(leaf.shape), "dtype": str(leaf.dtype),
                        "container": container, "prng_impl": str(jax.random.key_impl(leaf)) if is_key else None})
         if is_key:
             leaf = jax.random.key_data(leaf)
-        if np.size(leaf) > 0:
+        if leaf.size > 0:
             stored[_leaf_name(index)] = np.asarray(leaf) if container == "numpy_scalar" else leaf
     return leaves, stored
+
+
+def _copy_arrays(stored: dict) -> dict:
+    """Copies of the arrays in `stored` that the caller cannot reach: `jnp.copy` for jax arrays (same devices
+    and sharding, dispatched before any later computation that donates the originals), a host copy for numpy."""
+    return {name: jnp.copy(value) if isinstance(value, jax.Array) else np.array(value, copy=True)
+            for name, value in stored.items()}
+
+
+def _save_args(stored: dict, chunk_bytes: int | None) -> dict:
+    """`ocp.SaveArgs` per stored array: chunks of at most `chunk_bytes` for the larger arrays, split along
+    the leading axis first when its slices are big (see the module docstring)."""
+    args = {}
+    for name, value in stored.items():
+        if chunk_bytes is None or value.nbytes <= chunk_bytes:
+            args[name] = ocp.SaveArgs()
+            continue
+        per_slice = value.nbytes // value.shape[0]
+        leading = value.ndim >= 2 and value.shape[0] > 1 and per_slice >= chunk_bytes // 4
+        args[name] = ocp.SaveArgs(chunk_byte_size=chunk_bytes, shard_axes=(0,) if leading else ())
+    return args
 
 
 def _describe_target(target) -> list[tuple[str, tuple[int, ...], str]]:
@@ -101,6 +196,29 @@ def _check_target(saved: list[dict], target_leaves: list[tuple], where: str) -> 
                      f"in the checkpoint only: {only_saved[:8] or 'none'}; "
                      f"in the target only: {only_target[:8] or 'none'}"
                      + ("" if only_saved or only_target else "; same leaves in a different order"))
+
+
+def _target_sharding(leaf, desc: dict, path: str):
+    """The sharding to restore the stored array of a jax leaf with (key data for typed keys), or None.
+
+    None means: no sharding on the target leaf (a `ShapeDtypeStruct` without one), read whole to host.
+    """
+    sharding = getattr(leaf, "sharding", None)
+    if sharding is None or desc["prng_impl"] is None:
+        return sharding
+    if isinstance(sharding, (jax.sharding.NamedSharding, jax.sharding.SingleDeviceSharding)):
+        return sharding  # valid for the key data too: the extra trailing axis is replicated
+    if isinstance(leaf, jax.Array):
+        return jax.random.key_data(leaf).sharding
+    raise ValueError(f"target key leaf {path} has a {type(sharding).__name__}; an abstract key target needs "
+                     "a NamedSharding or SingleDeviceSharding (or pass the concrete key array)")
+
+
+def _zeros(shape: tuple[int, ...], dtype, sharding):
+    """An all-zero (here: empty) array of `shape`, numpy when `sharding` is None, else a jax array with it."""
+    if sharding is None:
+        return np.zeros(shape, dtype)
+    return jax.make_array_from_callback(shape, sharding, lambda index: np.zeros(shape, dtype)[index])
 
 
 def _fsync_tree(root: pathlib.Path) -> None:
@@ -126,26 +244,47 @@ def _check_step(step) -> int:
 
 
 class Checkpointer:
-    """Saves and restores (state pytree, metadata dict) per training step in one local directory.
+    """Saves and restores (state pytree, metadata dict) per training step in one directory.
 
-    Keeps the `max_to_keep` most recent complete steps. One process writes a directory at a time.
+    Keeps the `max_to_keep` most recent complete steps. One writer per directory: one process, or the group
+    of `jax.distributed` processes that all build a `Checkpointer` on it and make the same calls.
+    chunk_bytes: the largest chunk (bytes) a big array is split into on disk; None: one chunk per shard.
     """
 
-    def __init__(self, directory: str | os.PathLike, max_to_keep: int = 2):
+    def __init__(self, directory: str | os.PathLike, max_to_keep: int = 2, *,
+                 chunk_bytes: int | None = CHUNK_BYTES):
         if isinstance(max_to_keep, bool) or not isinstance(max_to_keep, int) or max_to_keep < 1:
             raise ValueError(f"max_to_keep must be an int >= 1, got {max_to_keep!r}")
+        if chunk_bytes is not None and (isinstance(chunk_bytes, bool) or not isinstance(chunk_bytes, int)
+                                        or chunk_bytes < 2**20):
+            raise ValueError(f"chunk_bytes must be None or an int >= 2**20, got {chunk_bytes!r}")
         self.directory = pathlib.Path(directory).absolute()
+        self._chunk_bytes = chunk_bytes
+        self._primary = jax.process_index() == 0
+        self._barrier_tag = hashlib.sha1(str(self.directory).encode()).hexdigest()[:12]
+        self._pending: threading.Thread | None = None
+        self._pending_error: BaseException | None = None
         options = ocp.CheckpointManagerOptions(
             preservation_policy=ocp.checkpoint_managers.LatestN(n=max_to_keep), create=True)
-        self._manager = ocp.CheckpointManager(self.directory, options=options)
+        self._manager = ocp.CheckpointManager(
+            self.directory, options=options,
+            item_handlers={_STATE_ITEM: ocp.PyTreeCheckpointHandler(), _INFO_ITEM: ocp.JsonCheckpointHandler()})
 
-    def save(self, step: int, state, metadata: dict) -> None:
-        """Write `state` and `metadata` as step `step`; returns once the step is committed and fsynced.
+    def _barrier_name(self, what: str) -> str:
+        return f"jaxmarl_pe_checkpoint_{self._barrier_tag}_{next(_BARRIER_COUNT)}_{what}"
 
-        state: any pytree of jax arrays (typed PRNG keys included), numpy arrays and numpy scalars.
+    def save(self, step: int, state, metadata: dict, *, wait: bool = True) -> None:
+        """Write `state` and `metadata` as step `step`.
+
+        state: any pytree of jax arrays (typed PRNG keys included; single-device or sharded global arrays of
+        any global shape [d0, ...]), numpy arrays and numpy scalars.
         metadata: a dict that survives strict JSON unchanged (str keys; lists, not tuples; finite floats).
         `step` must exceed `latest_step()`.
+        wait: True returns once the step is committed and fsynced. False returns once the arrays are copied
+        (the caller may then donate or overwrite `state`); the rest runs in the background and the next call
+        on this object (or `wait_until_finished`, `close`) waits for it and raises its error, if any.
         """
+        self.wait_until_finished()
         step = _check_step(step)
         latest = self.latest_step()
         if latest is not None and step <= latest:
@@ -160,37 +299,84 @@ class Checkpointer:
             raise ValueError("metadata changes in a JSON round trip (tuples become lists, non-str keys become "
                              f"str): {metadata!r}")
         leaves, stored = _describe_state(state)
-        for partial in ocp.path.step.all_temporary_paths(self.directory):
-            shutil.rmtree(partial.get())
+        if not wait:
+            stored = _copy_arrays(stored)
+        if self._primary:
+            for partial in ocp.path.step.all_temporary_paths(self.directory):
+                shutil.rmtree(partial.get())
+        ocp.multihost.sync_global_processes(self._barrier_name(f"cleaned_{step}"))
         info = {"format_version": FORMAT_VERSION, "leaves": leaves, "metadata": metadata}
         items = {_INFO_ITEM: ocp.args.JsonSave(info)}
         if stored:
-            items[_STATE_ITEM] = ocp.args.StandardSave(stored)
+            items[_STATE_ITEM] = ocp.args.PyTreeSave(stored, save_args=_save_args(stored, self._chunk_bytes))
         if not self._manager.save(step, args=ocp.args.Composite(**items)):
             raise RuntimeError(f"orbax declined to save step {step} in {self.directory}")
-        self._manager.wait_until_finished()
-        step_dir = self.directory / str(step)
-        if not step_dir.is_dir():
-            raise RuntimeError(f"orbax reported step {step} saved but {step_dir} does not exist")
-        _fsync_tree(step_dir)
+        committed = self._barrier_name(f"committed_{step}")
+        if wait:
+            self._commit(step, committed)
+            return
+        _register_exit_hook()
+        _LIVE.add(self)
+        self._pending = threading.Thread(target=self._commit_in_background, args=(step, committed),
+                                         name=f"jaxmarl_pe checkpoint step {step}")
+        self._pending.start()
+
+    def _commit(self, step: int, barrier_name: str) -> None:
+        """Wait for orbax to commit `step`; process 0 checks and fsyncs it; then every process meets."""
+        error = None
+        try:
+            self._manager.wait_until_finished()
+            if self._primary:
+                step_dir = self.directory / str(step)
+                if not step_dir.is_dir():
+                    raise RuntimeError(f"orbax reported step {step} saved but {step_dir} does not exist")
+                _fsync_tree(step_dir)
+        except BaseException as err:  # noqa: BLE001 - re-raised below, after the other processes are released
+            error = err
+        ocp.multihost.sync_global_processes(barrier_name)
+        if error is not None:
+            raise error
+
+    def _commit_in_background(self, step: int, barrier_name: str) -> None:
+        try:
+            self._commit(step, barrier_name)
+        except BaseException as err:  # noqa: BLE001 - handed to the caller by wait_until_finished
+            self._pending_error = err
+
+    def wait_until_finished(self) -> None:
+        """Block until an asynchronous `save` has committed and fsynced its step; re-raise its error, if any.
+
+        Returns at once when no save is pending.
+        """
+        if self._pending is not None:
+            self._pending.join()
+            self._pending = None
+        error, self._pending_error = self._pending_error, None
+        if error is not None:
+            raise error
 
     def latest_step(self) -> int | None:
-        """The newest complete step in the directory, or None if there is none."""
+        """The newest complete step in the directory, or None if there is none (waits for a pending save)."""
         steps = self.all_steps()
         return steps[-1] if steps else None
 
     def all_steps(self) -> list[int]:
-        """Every complete step kept in the directory, ascending (read from disk, so a reader sees new saves)."""
+        """Every complete step kept in the directory, ascending (read from disk, so a reader sees new saves;
+        waits for a pending save of this object first)."""
+        self.wait_until_finished()
         self._manager.reload()
         return sorted(self._manager.all_steps())
 
     def restore(self, target, step: int | None = None) -> tuple[object, dict]:
         """Read step `step` (None: the latest) back as (state, metadata).
 
-        target: a pytree with the saved structure, shapes and dtypes (the freshly initialised state or its
-        `jax.eval_shape`); its treedef is used for the result and the sharding of its jax leaves, where it
-        has one, for the restored arrays. Raises FileNotFoundError when the directory holds no checkpoint,
-        ValueError for a step that is not kept, another format version or a target that differs.
+        target: a pytree with the saved structure, global shapes and dtypes (the freshly initialised state
+        or its `jax.eval_shape`). Its treedef is used for the result; each jax leaf comes back with the
+        sharding of the target leaf (`jax.Array.sharding` or `ShapeDtypeStruct.sharding`; any mesh, device
+        or process count), or on the default device when the target leaf has none. Under `jax.distributed`
+        every process calls `restore` with its own view of the same global target.
+        Raises FileNotFoundError when the directory holds no checkpoint, ValueError for a step that is not
+        kept, another format version or a target that differs.
         """
         steps = self.all_steps()
         if not steps:
@@ -211,25 +397,42 @@ class Checkpointer:
         target_leaves, treedef = jax.tree.flatten(target)
         _check_target(saved, _describe_target(target), str(where))
 
-        # What was written for each leaf: key data for typed keys, the array itself otherwise.
-        abstract = [jax.eval_shape(jax.random.key_data, leaf) if desc["prng_impl"] is not None
-                    else jax.ShapeDtypeStruct(leaf.shape, leaf.dtype, sharding=getattr(leaf, "sharding", None))
-                    for leaf, desc in zip(target_leaves, saved)]
-        to_read = {_leaf_name(i): a for i, a in enumerate(abstract) if int(np.prod(a.shape)) > 0}
+        # What was written for each leaf (key data for typed keys, the array itself otherwise) and the
+        # sharding to read it with (None: whole, to host).
+        plans = []
+        for leaf, desc in zip(target_leaves, saved):
+            if desc["prng_impl"] is None:
+                shape, dtype = tuple(desc["shape"]), np.dtype(leaf.dtype)
+            else:  # key data: the key shape plus the impl's trailing axis, uint32
+                data = jax.eval_shape(jax.random.key_data, jax.ShapeDtypeStruct(tuple(desc["shape"]), leaf.dtype))
+                shape, dtype = data.shape, data.dtype
+            sharding = _target_sharding(leaf, desc, desc["path"]) if desc["container"] == "jax" else None
+            plans.append((shape, dtype, sharding))
+        item, restore_args = {}, {}
+        for index, (shape, dtype, sharding) in enumerate(plans):
+            if int(np.prod(shape)) == 0:
+                continue
+            name = _leaf_name(index)
+            item[name] = jax.ShapeDtypeStruct(shape, dtype, sharding=sharding)
+            restore_args[name] = (ocp.RestoreArgs(restore_type=np.ndarray) if sharding is None else
+                                  ocp.ArrayRestoreArgs(sharding=sharding, global_shape=shape, dtype=dtype))
         arrays = {}
-        if to_read:
-            arrays = self._manager.restore(step, args=ocp.args.Composite(
-                **{_STATE_ITEM: ocp.args.StandardRestore(to_read)}))[_STATE_ITEM]
+        if item:
+            arrays = self._manager.restore(step, args=ocp.args.Composite(**{
+                _STATE_ITEM: ocp.args.PyTreeRestore(item, restore_args=restore_args)}))[_STATE_ITEM]
 
         restored = []
-        for index, (desc, shape) in enumerate(zip(saved, abstract)):
+        for index, (desc, (shape, dtype, sharding)) in enumerate(zip(saved, plans)):
             value = arrays.get(_leaf_name(index))
             if value is None:
-                value = np.zeros(shape.shape, shape.dtype)
+                value = _zeros(shape, dtype, sharding)
+            if sharding is not None and value.sharding != sharding:
+                value = jax.device_put(value, sharding)
             if desc["prng_impl"] is not None:
-                value = jax.random.wrap_key_data(jnp.asarray(value), impl=desc["prng_impl"])
+                value = jax.random.wrap_key_data(value if sharding is not None else jnp.asarray(value),
+                                                 impl=desc["prng_impl"])
             elif desc["container"] == "jax":
-                value = jnp.asarray(value)
+                value = value if isinstance(value, jax.Array) else jnp.asarray(value)
             elif desc["container"] == "numpy":
                 value = np.asarray(value)
             else:
@@ -238,8 +441,11 @@ class Checkpointer:
         return jax.tree.unflatten(treedef, restored), info["metadata"]
 
     def close(self) -> None:
-        """Wait for pending work and release orbax's threads; the object is unusable afterwards."""
-        self._manager.close()
+        """Wait for a pending save (re-raising its error) and release orbax's threads; unusable afterwards."""
+        try:
+            self.wait_until_finished()
+        finally:
+            self._manager.close()
 
     def __enter__(self) -> Checkpointer:
         return self

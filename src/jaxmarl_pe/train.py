@@ -354,7 +354,8 @@ def train(config: TrainConfig) -> pathlib.Path:
                 log.log(episode, logs, sps)
             if (it + 1) % every == 0 or it + 1 == config.num_iterations:
                 meta = {"iteration": it + 1, "episode": episode, "config": json.loads(json.dumps(config.to_dict()))}
-                ckpt.save(it + 1, _checkpoint_state(runner, config), meta)
+                # wait=False: the arrays are copied, then written in the background while training goes on
+                ckpt.save(it + 1, _checkpoint_state(runner, config), meta, wait=False)
     finally:
         if log is not None:
             log.close()
@@ -422,10 +423,13 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     try:
         argv, runtime = split_runtime(argv)
-        if runtime:  # before anything starts the backend
+        config = config_from_argv(argv)  # builds the env, but runs nothing on JAX's backend
+        if runtime:
+            if not (config.run_dir or config.resume):
+                raise ValueError("under jax.distributed every process must name the same run: give "
+                                 "run_dir=<dir> (or resume=<dir>)")
             jax.distributed.initialize(coordinator_address=runtime["coordinator"],
                                        num_processes=runtime["num_processes"], process_id=runtime["process_id"])
-        config = config_from_argv(argv)
         device_count(config)
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)

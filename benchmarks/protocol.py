@@ -1,0 +1,366 @@
+"""What a user waits for: the training CLI timed from process start to exit, today's code against a baseline.
+
+Each case runs `python -m jaxmarl_pe.train <overrides> run_dir=<tmp> progress=false` in a fresh process, with
+its default checkpoints, logs and plot, and is timed by the wall clock around the whole process (imports,
+config, compile, training, checkpoint writes, plot). Cases:
+
+* `sl_protocol`: simple_speaker_listener, the paper protocol (25,000 episodes, 1 seed, 1 env);
+* `spread_protocol`: simple_spread, the paper protocol (its scenario default width 2x128);
+* `sl_seeds1` / `sl_seeds10`: simple_speaker_listener at episodes=10000 with num_seeds=1 and num_seeds=10;
+* `spread_seeds1` / `spread_seeds10`: simple_spread at episodes=5000 with num_seeds=1 and 10.
+
+Every case runs twice, one run after the other (never in parallel): with TODAY's code (this checkout's
+working tree: a copy of <repo>/src taken when the section starts, imported through PYTHONPATH) and with
+the BASELINE commit (default 0346ce8, the commit before the speed work; `--baseline REV` or the
+environment variable JAXMARL_PE_BASELINE changes it), checked out in a temporary `git worktree add
+--detach` and imported through `PYTHONPATH=<worktree>/src` with the same interpreter. Before timing, each
+side prints `jaxmarl_pe.__file__` to prove which code is imported (the venv's editable install points at
+this checkout, so PYTHONPATH must come first: it is checked). The worktree is removed afterwards. Both
+sides get the XLA_FLAGS this process was launched with (not the defaults that `import jaxmarl_pe` adds
+here), so each side's code applies its own. Reported: wall seconds per side, baseline / today, and the targets (SL protocol <= 20 s,
+spread protocol <= 60 s, 10 seeds <= 4x one seed) for today's code. Beside the SL protocol, the recorded
+AgileRL (PyTorch) peer's per-seed wall time from experiments/results/peer_agilerl.json (not rerun).
+
+`--quick` runs every case at episodes=2000, buffer_size=100000 (targets do not apply).
+
+    python -m benchmarks.protocol --quick                       # both sides, every case, small
+    python -m benchmarks.protocol --cases sl_protocol --episodes 200 --no-baseline
+    python -m benchmarks.run --only protocol                    # as a `make bench` section
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import datetime
+import json
+import os
+import pathlib
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+DEFAULT_BASELINE = "0346ce8"
+BASELINE_ENV = "JAXMARL_PE_BASELINE"
+PEER_RESULT = REPO / "experiments" / "results" / "peer_agilerl.json"
+SPREAD_SEED_EPISODES = 5000
+QUICK_OVERRIDES = ("episodes=2000", "buffer_size=100000")
+
+# name -> (overrides, target): a target is ("wall", seconds) or ("ratio", seeds10 case, seeds1 case, factor).
+CASES = {
+    "sl_protocol": (["scenario=simple_speaker_listener"], ("wall", 20.0)),
+    "spread_protocol": (["scenario=simple_spread"], ("wall", 60.0)),
+    "sl_seeds1": (["scenario=simple_speaker_listener", "episodes=10000", "num_seeds=1"], None),
+    "sl_seeds10": (["scenario=simple_speaker_listener", "episodes=10000", "num_seeds=10"], None),
+    "spread_seeds1": (["scenario=simple_spread", f"episodes={SPREAD_SEED_EPISODES}", "num_seeds=1"], None),
+    "spread_seeds10": (["scenario=simple_spread", f"episodes={SPREAD_SEED_EPISODES}", "num_seeds=10"], None),
+}
+RATIOS = {"sl_seeds10_over_1": ("sl_seeds10", "sl_seeds1", 4.0),
+          "spread_seeds10_over_1": ("spread_seeds10", "spread_seeds1", 4.0)}
+
+
+def case_overrides(name: str, quick: bool = False, episodes: int | None = None, extra=()) -> list[str]:
+    """The CLI overrides of case `name`: quick replaces the episode count and buffer size (QUICK_OVERRIDES),
+    `episodes` forces an episode count, `extra` is appended (later overrides win)."""
+    overrides = list(CASES[name][0])
+    if quick:
+        overrides = [o for o in overrides if not o.startswith("episodes=")] + list(QUICK_OVERRIDES)
+    if episodes is not None:
+        overrides = [o for o in overrides if not o.startswith("episodes=")] + [f"episodes={episodes}"]
+    return overrides + list(extra)
+
+
+def train_command(python: str, overrides: list[str], run_dir) -> list[str]:
+    """argv of one timed run: the training CLI with its defaults plus `overrides`, into `run_dir`, no progress bar."""
+    return [python, "-m", "jaxmarl_pe.train", *overrides, f"run_dir={run_dir}", "progress=false"]
+
+
+def launch_xla_flags() -> str | None:
+    """XLA_FLAGS as this process was launched with, without what `import jaxmarl_pe` added to os.environ.
+
+    From the snapshot in `benchmarks` (taken before jaxmarl_pe was imported) where there is one, else the
+    current value less the exact `name=value` defaults of today's jaxmarl_pe.runtime (if it has one)."""
+    import benchmarks
+
+    if benchmarks.LAUNCH_XLA_FLAGS_KNOWN:
+        return benchmarks.LAUNCH_XLA_FLAGS
+    flags = os.environ.get("XLA_FLAGS")
+    try:
+        from jaxmarl_pe import runtime
+    except ImportError:
+        return flags
+    added = {f"{k}={v}" for k, v in runtime.default_flags().items()} if hasattr(runtime, "default_flags") else set()
+    kept = [f for f in (flags or "").split() if f not in added]
+    return " ".join(kept) if kept else None
+
+
+def child_env(src) -> dict:
+    """The launch environment (`launch_xla_flags`: no XLA defaults of the jaxmarl_pe imported here, so each
+    side's code applies its own) with `src` first on PYTHONPATH (so it wins over the editable install)."""
+    env = dict(os.environ)
+    env.pop("XLA_FLAGS", None)
+    flags = launch_xla_flags()
+    if flags:
+        env["XLA_FLAGS"] = flags
+    env["PYTHONPATH"] = os.pathsep.join([str(src)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def imported_from(python: str, env: dict, cwd) -> str:
+    """`jaxmarl_pe.__file__` as the child processes of this environment import it."""
+    res = subprocess.run([python, "-c", "import jaxmarl_pe; print(jaxmarl_pe.__file__)"], env=env, cwd=cwd,
+                         capture_output=True, text=True, check=True)
+    return res.stdout.strip().splitlines()[-1]
+
+
+def check_import(python: str, src, cwd) -> str:
+    """Print and return the jaxmarl_pe imported with PYTHONPATH=src; raise RuntimeError unless it lies under src."""
+    path = imported_from(python, child_env(src), cwd)
+    print(f"  PYTHONPATH={src}: jaxmarl_pe imported from {path}", flush=True)
+    if not pathlib.Path(path).resolve().is_relative_to(pathlib.Path(src).resolve()):
+        raise RuntimeError(f"PYTHONPATH={src} imports jaxmarl_pe from {path}, not from {src}")
+    return path
+
+
+def git(*args, cwd=REPO) -> str:
+    """stdout of `git <args>` in the repository; RuntimeError with git's message on failure."""
+    res = subprocess.run(["git", *args], cwd=cwd, capture_output=True, text=True)
+    if res.returncode != 0:
+        raise RuntimeError(f"git {' '.join(args)}: {res.stderr.strip()}")
+    return res.stdout.strip()
+
+
+@contextlib.contextmanager
+def baseline_worktree(rev: str):
+    """A temporary detached `git worktree` of commit `rev`; yields its path and removes it afterwards."""
+    parent = pathlib.Path(tempfile.mkdtemp(prefix="jaxmarl_pe_baseline_"))
+    path = parent / "tree"
+    git("worktree", "add", "--detach", str(path), rev)
+    try:
+        yield path
+    finally:
+        subprocess.run(["git", "worktree", "remove", "--force", str(path)], cwd=REPO, capture_output=True)
+        subprocess.run(["git", "worktree", "prune"], cwd=REPO, capture_output=True)
+        shutil.rmtree(parent, ignore_errors=True)
+
+
+def folder_bytes(path: pathlib.Path) -> int:
+    """Total size of the files under `path`."""
+    return sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
+
+
+def time_run(cmd: list[str], env: dict, cwd, run_dir: pathlib.Path, timeout: float | None = None) -> dict:
+    """Run `cmd` once, timed from process start to exit; returns {wall_s, rc, run_dir_bytes, output_tail}.
+    The run directory is deleted afterwards (a 10-seed spread checkpoint holds gigabytes of replay)."""
+    tic = time.perf_counter()
+    try:
+        res = subprocess.run(cmd, env=env, cwd=cwd, capture_output=True, text=True, timeout=timeout)
+        rc, output = res.returncode, res.stdout + res.stderr
+    except subprocess.TimeoutExpired as err:
+        rc, output = "timeout", f"{err.stdout or ''}{err.stderr or ''}"
+        output = output.decode() if isinstance(output, bytes) else output
+    wall = time.perf_counter() - tic
+    size = folder_bytes(run_dir) if run_dir.exists() else 0
+    shutil.rmtree(run_dir, ignore_errors=True)
+    return {"wall_s": wall if rc == 0 else None, "elapsed_s": wall, "rc": rc, "run_dir_bytes": size,
+            "output_tail": output[-2000:]}
+
+
+def recorded_peer(path: pathlib.Path = PEER_RESULT) -> dict | None:
+    """The AgileRL peer's recorded per-seed wall times (train_s, total_s) and its date, or None if absent.
+
+    The JSON holds no date: the date is the last git commit of the file (else the file's mtime)."""
+    if not path.exists():
+        return None
+    data = json.loads(path.read_text())
+    try:
+        date, source = git("log", "-1", "--format=%cI", "--", str(path.relative_to(REPO))), "git commit of the file"
+    except (RuntimeError, ValueError):
+        date = ""
+    if not date:
+        date = datetime.datetime.fromtimestamp(path.stat().st_mtime, datetime.timezone.utc).isoformat(timespec="seconds")
+        source = "file mtime"
+    per_seed = {s: {"train_s": v["train"]["train_s"], "total_s": v.get("total_s"),
+                    "episodes": v["train"]["episodes"], "env_steps_per_s": v["train"]["env_steps_per_s"]}
+                for s, v in data.get("per_seed", {}).items()}
+    return {"path": str(path.relative_to(REPO)), "date": date, "date_source": source, "command": data.get("command"),
+            "versions": data.get("versions", {}), "protocol": data.get("protocol", {}), "per_seed": per_seed}
+
+
+def evaluate_targets(result: dict) -> list[dict]:
+    """Targets against today's numbers: [{target, measured, met}] (none in quick or shortened runs)."""
+    if result["quick"] or result["episodes"] is not None or result["extra"]:
+        return []
+    checks = []
+    for name, case in result["cases"].items():
+        target = CASES[name][1]
+        wall = case["today"]["wall_s"]
+        if target and target[0] == "wall" and wall is not None:
+            checks.append({"target": f"{name}: <= {target[1]:.0f} s", "measured": f"{wall:.1f} s",
+                           "met": wall <= target[1]})
+    for name, r in result["ratios"].items():
+        if r.get("today") is not None:
+            checks.append({"target": f"{name}: <= {r['target']:.0f}x", "measured": f"{r['today']:.2f}x",
+                           "met": r["today"] <= r["target"]})
+    return checks
+
+
+def _ratio(a, b):
+    return a / b if a is not None and b is not None and b > 0 else None
+
+
+def run(quick: bool = False, baseline: str | None = None, cases=None, episodes: int | None = None, extra=(),
+        with_baseline: bool = True, timeout: float | None = None) -> dict:
+    """Time every case with today's code and the baseline commit, one run after the other; JSON-able dict.
+
+    baseline: a commit (default $JAXMARL_PE_BASELINE or 0346ce8); cases: subset of CASES; episodes: force an
+    episode count (short development runs); extra: overrides appended to every case; with_baseline=False
+    times today's code only; timeout: seconds per run (None: no limit).
+    """
+    from benchmarks import machine_info
+
+    rev = baseline or os.environ.get(BASELINE_ENV) or DEFAULT_BASELINE
+    names = list(cases or CASES)
+    for n in names:
+        if n not in CASES:
+            raise ValueError(f"unknown case {n!r}; valid: {sorted(CASES)}")
+    python = sys.executable
+    result = {"meta": machine_info(), "python": python, "quick": quick, "episodes": episodes, "extra": list(extra),
+              "child_xla_flags": launch_xla_flags(),
+              "today": {"src": str(REPO / "src"), "snapshot": True, "commit": git("rev-parse", "HEAD"),
+                        "dirty": bool(git("status", "--porcelain", "--untracked-files=no"))},
+              "baseline": None, "cases": {}, "ratios": {}}
+    with contextlib.ExitStack() as stack:
+        work = pathlib.Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="jaxmarl_pe_protocol_")))
+        # today = a snapshot of the working tree's src taken now, so edits made during a long run change nothing
+        today_src = work / "today" / "src"
+        shutil.copytree(REPO / "src", today_src, ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
+        sides = {"today": today_src}
+        if with_baseline:
+            tree = stack.enter_context(baseline_worktree(rev))
+            sides["baseline"] = tree / "src"
+            result["baseline"] = {"rev": rev, "commit": git("rev-parse", f"{rev}^{{commit}}"), "src": str(tree / "src")}
+        imports = {side: check_import(python, src, work) for side, src in sides.items()}
+        for side, path in imports.items():
+            result[side]["imported"] = path
+        for name in names:
+            overrides = case_overrides(name, quick, episodes, extra)
+            entry = {"overrides": overrides}
+            for side, src in sides.items():
+                run_dir = work / f"{name}-{side}"
+                cmd = train_command(python, overrides, run_dir)
+                print(f"  [{name}] {side}: PYTHONPATH={src} {' '.join(cmd[1:])}", flush=True)
+                res = time_run(cmd, child_env(src), work, run_dir, timeout)
+                entry[side] = res
+                shown = f"{res['wall_s']:.1f} s" if res["wall_s"] is not None else f"FAILED rc={res['rc']}"
+                print(f"  [{name}] {side}: {shown} (run dir {res['run_dir_bytes'] / 2**20:,.0f} MB)", flush=True)
+                if res["rc"] != 0:
+                    print(res["output_tail"], flush=True)
+            entry.setdefault("baseline", None)
+            entry["baseline_over_today"] = _ratio((entry["baseline"] or {}).get("wall_s"), entry["today"]["wall_s"])
+            if entry["baseline_over_today"] is not None:
+                print(f"  [{name}] baseline / today = {entry['baseline_over_today']:.2f}x", flush=True)
+            result["cases"][name] = entry
+    for rname, (many, one, factor) in RATIOS.items():
+        if many in result["cases"] and one in result["cases"]:
+            r = {"cases": [many, one], "target": factor}
+            for side in ("today", "baseline"):
+                a, b = (result["cases"][c].get(side) for c in (many, one))
+                r[side] = _ratio((a or {}).get("wall_s"), (b or {}).get("wall_s"))
+            result["ratios"][rname] = r
+            print(f"  [{rname}] today {r['today']}, baseline {r['baseline']}", flush=True)
+    result["peer"] = recorded_peer()
+    result["targets"] = evaluate_targets(result)
+    return result
+
+
+def _s(x) -> str:
+    return f"{x:.1f}" if x is not None else "-"
+
+
+def _x(x) -> str:
+    return f"{x:.2f}x" if x is not None else "-"
+
+
+def markdown(result: dict) -> str:
+    """A markdown report of `run`'s result: the wall times side by side, the seed ratios, targets, the peer."""
+    m, today, base = result["meta"], result["today"], result["baseline"]
+    full = not result["quick"] and result["episodes"] is None and not result["extra"]
+    size = ("quick: " + ", ".join(QUICK_OVERRIDES) if result["quick"] else "full size" if full else "shortened") + (
+        f", episodes={result['episodes']}" if result["episodes"] is not None else "") + (
+        f", extra {' '.join(result['extra'])}" if result["extra"] else "")
+    lines = ["## Protocol: the training CLI from process start to exit", "",
+             f"{m['date']}, jax {m['jax']} ({m['backend']}, {m['cpu_affinity']} of {m['cpu_count']} CPUs usable), {size}. "
+             "Each run: `python -m jaxmarl_pe.train <overrides> run_dir=<tmp> progress=false` in a fresh process "
+             "(default checkpoints, logs, plot), runs one after another, each given the launch XLA_FLAGS "
+             f"(`{result.get('child_xla_flags') or 'unset'}`; each side's code adds its own defaults). "
+             f"Today = working tree of {today['commit'][:10]}{' (+ local changes)' if today['dirty'] else ''}, "
+             f"copied at the start (imported from {today.get('imported')})"
+             + (f"; baseline = {base['rev']} ({base['commit'][:10]}, imported from {base.get('imported')})." if base else
+                "; baseline not run."), "",
+             "| case | overrides | baseline s | today s | baseline / today | target (today) |",
+             "|---|---|---:|---:|---:|---|"]
+    for name, e in result["cases"].items():
+        target = CASES[name][1]
+        t = f"<= {target[1]:.0f} s" if target and target[0] == "wall" else ""
+        b = e.get("baseline")
+        bs = _s(b["wall_s"]) if b and b["wall_s"] is not None else ("FAILED" if b else "-")
+        ts = _s(e["today"]["wall_s"]) if e["today"]["wall_s"] is not None else "FAILED"
+        lines.append(f"| {name} | `{' '.join(e['overrides'])}` | {bs} | {ts} | {_x(e['baseline_over_today'])} | {t} |")
+    if result["ratios"]:
+        lines += ["", "| wall-time ratio | baseline | today | target (today) |", "|---|---:|---:|---|"]
+        for name, r in result["ratios"].items():
+            lines.append(f"| {r['cases'][0]} / {r['cases'][1]} | {_x(r['baseline'])} | {_x(r['today'])} | "
+                         f"<= {r['target']:.0f}x |")
+    if result["targets"]:
+        lines += ["", "Targets (today's code):", ""]
+        lines += [f"- {t['target']}: {t['measured']} ({'met' if t['met'] else 'MISSED'})" for t in result["targets"]]
+    elif result["cases"]:
+        lines += ["", "Targets apply to the full-size run only."]
+    peer = result.get("peer")
+    if peer:
+        p = peer["protocol"]
+        v = peer["versions"]
+        lines += ["", f"Recorded PyTorch peer (not rerun): AgileRL {v.get('agilerl')} MADDPG, torch {v.get('torch')}, "
+                  f"on {p.get('env')}, {p.get('episodes_trained')} episodes per seed ({p.get('vec')} vectorization, "
+                  f"{p.get('torch_threads')} torch thread), from {peer['path']}, recorded {peer['date']} "
+                  f"({peer['date_source']}). Its own hyperparameters and loop, so a wall-time comparison only.", "",
+                  "| peer seed | train s | total s (incl. eval) | env-steps/s |", "|---|---:|---:|---:|"]
+        for s, r in peer["per_seed"].items():
+            lines.append(f"| {s} | {r['train_s']:.0f} | {_s(r['total_s'])} | {r['env_steps_per_s']:.0f} |")
+        sl = result["cases"].get("sl_protocol")
+        if sl and sl["today"]["wall_s"] and not result["quick"] and result["episodes"] is None:
+            mean = sum(r["train_s"] for r in peer["per_seed"].values()) / max(len(peer["per_seed"]), 1)
+            lines += ["", f"SL protocol, one seed: ours today {sl['today']['wall_s']:.1f} s vs the recorded peer's "
+                      f"mean train time {mean:.0f} s per seed ({mean / sl['today']['wall_s']:.0f}x)."]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> dict:
+    """CLI: run the chosen cases, print the report, write JSON + markdown to --out."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--quick", action="store_true", help=f"every case at {' '.join(QUICK_OVERRIDES)}")
+    parser.add_argument("--baseline", help=f"baseline commit (default ${BASELINE_ENV} or {DEFAULT_BASELINE})")
+    parser.add_argument("--no-baseline", action="store_true", help="time today's code only")
+    parser.add_argument("--cases", nargs="+", choices=sorted(CASES), help="subset of cases")
+    parser.add_argument("--episodes", type=int, help="force this episode count (short development runs)")
+    parser.add_argument("--extra", nargs="*", default=[], help="overrides appended to every case")
+    parser.add_argument("--timeout", type=float, help="seconds per run")
+    parser.add_argument("--out", type=pathlib.Path, default=REPO / "benchmarks" / "results")
+    args = parser.parse_args(argv)
+    result = run(args.quick, args.baseline, args.cases, args.episodes, args.extra, not args.no_baseline, args.timeout)
+    report = markdown(result)
+    print(report)
+    args.out.mkdir(parents=True, exist_ok=True)
+    partial = args.cases or args.episodes is not None or args.extra or args.no_baseline
+    suffix = ("_quick" if args.quick else "") + ("_partial" if partial else "")  # a partial run keeps the full one
+    (args.out / f"protocol{suffix}.json").write_text(json.dumps(result, indent=1) + "\n")
+    (args.out / f"protocol{suffix}.md").write_text(report)
+    return result
+
+
+if __name__ == "__main__":
+    main()

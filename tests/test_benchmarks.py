@@ -1,0 +1,222 @@
+"""The benchmark tooling itself, at tiny sizes: gpu_scale's tiny mode, the protocol section's commands and
+baseline import, and the HLO dot parser behind train_throughput's shape fraction."""
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import pytest
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:  # `benchmarks` is a top-level folder of the repo, not an installed package
+    sys.path.insert(0, str(REPO))
+
+import benchmarks  # noqa: E402  (first: it notes XLA_FLAGS before jaxmarl_pe's import adds to them)
+import jaxmarl_pe  # noqa: E402
+from benchmarks import protocol  # noqa: E402
+from benchmarks import train_throughput as tt  # noqa: E402
+
+
+# --- gpu_scale --tiny ----------------------------------------------------------------------------
+def test_gpu_scale_tiny_writes_sane_results(tmp_path):
+    # A fresh process at XLA's lowest backend optimisation: this checks the plumbing, not the speed.
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), str(REPO / "src")]), PYTHONUNBUFFERED="1")
+    env["XLA_FLAGS"] = " ".join([env.get("XLA_FLAGS", ""), "--xla_backend_optimization_level=0",
+                                 "--xla_llvm_disable_expensive_passes=true"]).strip()
+    res = subprocess.run([sys.executable, "-m", "benchmarks.gpu_scale", "--tiny", "--out", str(tmp_path)], cwd=REPO,
+                         env=env, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    assert "devices: [" in res.stdout and f"default backend: {jax.default_backend()}" in res.stdout
+    result = json.loads((tmp_path / "gpu_scale_tiny.json").read_text())
+    report = (tmp_path / "gpu_scale_tiny.md").read_text()
+    assert result["tiny"] and result["meta"]["backend"] == jax.default_backend()
+    assert "default backend" in result["device_line"] and result["meta"]["devices"]
+    seeds = result["seeds"]
+    assert seeds["num_seeds"] == 4 and seeds["losses_finite"]
+    assert seeds["update_rounds_per_iteration"] > 0  # the counters were moved past the warm-up
+    for key in ("compile_s", "iteration_s", "env_steps_per_s", "update_rounds_per_s", "memory_bytes"):
+        assert seeds[key] > 0, key
+    assert seeds["env_steps_per_s"] == pytest.approx(seeds["iteration_steps"] * 4 / seeds["iteration_s"])
+    assert set(result["envs"]) == set(jaxmarl_pe.SCENARIOS)
+    for name, e in result["envs"].items():
+        assert e["status"] == "ok" and e["steps_per_s"] > 0 and e["batch"] == 256, name
+        assert f"| {name} |" in report
+    assert "Accelerator scale (tiny)" in report
+
+
+# --- protocol: commands, import of the baseline, report ------------------------------------------
+def test_protocol_commands():
+    cmd = protocol.train_command("/py", protocol.case_overrides("sl_protocol"), "/tmp/r")
+    assert cmd == ["/py", "-m", "jaxmarl_pe.train", "scenario=simple_speaker_listener", "run_dir=/tmp/r",
+                   "progress=false"]
+    assert protocol.case_overrides("spread_protocol") == ["scenario=simple_spread"]  # the scenario's own 2x128
+    assert protocol.case_overrides("sl_seeds10") == ["scenario=simple_speaker_listener", "episodes=10000",
+                                                     "num_seeds=10"]
+    assert protocol.case_overrides("spread_seeds1")[1:] == [f"episodes={protocol.SPREAD_SEED_EPISODES}", "num_seeds=1"]
+    quick = protocol.case_overrides("sl_seeds10", quick=True)
+    assert quick == ["scenario=simple_speaker_listener", "num_seeds=10", "episodes=2000", "buffer_size=100000"]
+    short = protocol.case_overrides("sl_protocol", episodes=100, extra=["buffer_size=10"])
+    assert short == ["scenario=simple_speaker_listener", "episodes=100", "buffer_size=10"]
+    from jaxmarl_pe.config import compose
+
+    for name in protocol.CASES:  # every case composes into a valid config (what the child process will run)
+        assert compose(protocol.case_overrides(name)).scenario in ("simple_speaker_listener", "simple_spread")
+    for many, one, factor in protocol.RATIOS.values():
+        assert many in protocol.CASES and one in protocol.CASES and factor == 4.0
+    env = protocol.child_env("/some/src")
+    assert env["PYTHONPATH"].split(os.pathsep)[0] == "/some/src"
+    assert protocol.DEFAULT_BASELINE == "0346ce8"
+
+
+def test_protocol_pythonpath_wins_over_the_editable_install(tmp_path, monkeypatch):
+    # The baseline side imports a worktree's src through PYTHONPATH; a shadow package proves it comes first.
+    for side in ("tree", "other"):
+        (tmp_path / side / "src" / "jaxmarl_pe").mkdir(parents=True)
+        (tmp_path / side / "src" / "jaxmarl_pe" / "__init__.py").write_text("")
+    shadow = tmp_path / "tree" / "src" / "jaxmarl_pe" / "__init__.py"
+    assert protocol.check_import(sys.executable, tmp_path / "tree" / "src", tmp_path) == str(shadow)
+    # a src without the package falls through to whatever comes next on the path: refused
+    monkeypatch.setenv("PYTHONPATH", str(tmp_path / "other" / "src"))
+    with pytest.raises(RuntimeError, match="not from"):
+        protocol.check_import(sys.executable, tmp_path / "empty", tmp_path)
+
+
+def test_protocol_children_get_the_launch_xla_flags(monkeypatch):
+    # The parent's `import jaxmarl_pe` may have added today's XLA defaults to os.environ; the baseline's
+    # child must not inherit them (each side's code applies its own).
+    from jaxmarl_pe import runtime
+
+    defaults = " ".join(f"{k}={v}" for k, v in runtime.default_flags().items())
+    monkeypatch.setenv("XLA_FLAGS", f"--xla_user_flag=1 {defaults}")
+    monkeypatch.setattr(benchmarks, "LAUNCH_XLA_FLAGS_KNOWN", False)
+    assert protocol.child_env("/s")["XLA_FLAGS"] == "--xla_user_flag=1"
+    monkeypatch.setattr(benchmarks, "LAUNCH_XLA_FLAGS_KNOWN", True)
+    monkeypatch.setattr(benchmarks, "LAUNCH_XLA_FLAGS", None)
+    assert "XLA_FLAGS" not in protocol.child_env("/s")
+
+
+def _fake_result(quick=False):
+    def side(wall):
+        return {"wall_s": wall, "elapsed_s": wall, "rc": 0, "run_dir_bytes": 10, "output_tail": ""}
+
+    cases = {}
+    for name, (b, t) in {"sl_protocol": (60.0, 15.0), "spread_protocol": (200.0, 70.0), "sl_seeds1": (30.0, 10.0),
+                         "sl_seeds10": (300.0, 30.0)}.items():
+        cases[name] = {"overrides": protocol.case_overrides(name, quick), "today": side(t), "baseline": side(b),
+                       "baseline_over_today": b / t}
+    result = {"meta": {"date": "d", "jax": "j", "backend": "cpu", "cpu_affinity": 2, "cpu_count": 2}, "quick": quick,
+              "episodes": None, "extra": [], "today": {"commit": "a" * 40, "dirty": False, "imported": "x"},
+              "baseline": {"rev": "0346ce8", "commit": "b" * 40, "imported": "y"}, "cases": cases,
+              "ratios": {"sl_seeds10_over_1": {"cases": ["sl_seeds10", "sl_seeds1"], "target": 4.0, "today": 3.0,
+                                               "baseline": 10.0}},
+              "peer": protocol.recorded_peer()}
+    result["targets"] = protocol.evaluate_targets(result)
+    return result
+
+
+def test_protocol_targets_and_report():
+    result = _fake_result()
+    met = {t["target"]: t["met"] for t in result["targets"]}
+    assert met == {"sl_protocol: <= 20 s": True, "spread_protocol: <= 60 s": False, "sl_seeds10_over_1: <= 4x": True}
+    report = protocol.markdown(result)
+    assert "| sl_protocol |" in report and "4.00x" in report and "MISSED" in report
+    if protocol.PEER_RESULT.exists():  # the recorded peer, with its date, beside ours
+        assert result["peer"]["date"] and result["peer"]["per_seed"]
+        assert "Recorded PyTorch peer (not rerun)" in report and result["peer"]["date"] in report
+    assert protocol.evaluate_targets(_fake_result(quick=True)) == []  # targets are for the full size only
+
+
+# --- the HLO dot parser (shape fraction) ---------------------------------------------------------
+SYNTHETIC_HLO = """HloModule m
+
+%fused_dot (p0: f32[8,4], p1: f32[4,3]) -> f32[8,3] {
+  %p0 = f32[8,4]{1,0} parameter(0)
+  %p1 = f32[4,3]{1,0} parameter(1)
+  ROOT %d1 = f32[8,3]{1,0} dot(%p0, %p1), lhs_contracting_dims={1}, rhs_contracting_dims={0}
+}
+
+%body (t: (s32[], f32[8,4], f32[4,3])) -> (s32[], f32[8,4], f32[4,3]) {
+  %t = (s32[], f32[8,4]{1,0}, f32[4,3]{1,0}) parameter(0)
+  %a = f32[8,4]{1,0} get-tuple-element(%t), index=1
+  %b = f32[4,3]{1,0} get-tuple-element(%t), index=2
+  %f = f32[8,3]{1,0} fusion(%a, %b), kind=kOutput, calls=%fused_dot
+  %i = s32[] get-tuple-element(%t), index=0
+  ROOT %r = (s32[], f32[8,4]{1,0}, f32[4,3]{1,0}) tuple(%i, %a, %b)
+}
+
+%cond (t.1: (s32[], f32[8,4], f32[4,3])) -> pred[] {
+  %t.1 = (s32[], f32[8,4]{1,0}, f32[4,3]{1,0}) parameter(0)
+  %i.1 = s32[] get-tuple-element(%t.1), index=0
+  %c = s32[] constant(5)
+  ROOT %lt = pred[] compare(%i.1, %c), direction=LT
+}
+
+ENTRY %main (x: f32[8,4], w: f32[4,3], bx: f32[2,8,4], bw: f32[2,4,3]) -> f32[2,8,3] {
+  %x = f32[8,4]{1,0} parameter(0)
+  %w = f32[4,3]{1,0} parameter(1)
+  %bx = f32[2,8,4]{2,1,0} parameter(2)
+  %bw = f32[2,4,3]{2,1,0} parameter(3)
+  %z = s32[] constant(0)
+  %init = (s32[], f32[8,4]{1,0}, f32[4,3]{1,0}) tuple(%z, %x, %w)
+  %loop = (s32[], f32[8,4]{1,0}, f32[4,3]{1,0}) while(%init), condition=%cond, body=%body, backend_config={"known_trip_count":{"n":"5"}}
+  %once = f32[8,3]{1,0} fusion(%x, %w), kind=kOutput, calls=%fused_dot
+  ROOT %bd = f32[2,8,3]{2,1,0} dot(f32[2,8,4]{2,1,0} %bx, f32[2,4,3]{2,1,0} %bw), lhs_batch_dims={0}, lhs_contracting_dims={2}, rhs_batch_dims={0}, rhs_contracting_dims={1}
+}
+"""
+
+
+def test_parse_hlo_dots_synthetic():
+    parsed = tt.parse_hlo_dots(SYNTHETIC_HLO)
+    assert parsed["unresolved"] == 0 and parsed["unknown_trip_counts"] == 0 and parsed["conditional_branches"] == 0
+    by_lhs = {d["lhs"]: d for d in parsed["dots"]}
+    plain, batched = by_lhs[(8, 4)], by_lhs[(2, 8, 4)]
+    assert plain["count"] == 5 + 1  # the fusion runs 5 times in the loop body and once in the entry
+    assert plain["rhs"] == (4, 3) and plain["out"] == (8, 3) and plain["flops"] == 2 * 8 * 3 * 4
+    assert batched["count"] == 1 and batched["lhs_batch"] == (0,) and batched["rhs_contracting"] == (1,)
+    assert batched["flops"] == 2 * 2 * 8 * 3 * 4  # operand shapes given inline
+
+
+def test_parse_hlo_dots_real_programs():
+    x, w = jnp.ones((32, 16)), jnp.ones((16, 8))
+    loop = jax.jit(lambda x, w: jax.lax.fori_loop(0, 7, lambda i, a: a.at[0, 0].set((a @ w)[0, 0]), x))
+    d, = tt.parse_hlo_dots(loop.lower(x, w).compile().as_text())["dots"]
+    assert d["count"] == 7 and d["lhs"] == (32, 16) and d["rhs"] == (16, 8)
+    pre = tt.parse_hlo_dots(loop.lower(x, w).as_text(dialect="hlo"))  # pre-optimisation: no trip count
+    assert pre["dots"][0]["count"] == 1 and pre["unknown_trip_counts"] == 1
+    branches = jax.jit(lambda x, w, p: jax.lax.cond(p, lambda: x @ w, lambda: (x @ w) * 2))
+    assert tt.parse_hlo_dots(branches.lower(x, w, True).compile().as_text())["conditional_branches"] >= 1
+
+
+def test_update_round_dots_on_a_tiny_config():
+    from jaxmarl_pe.config import compose
+    from jaxmarl_pe.train import make_train
+
+    cfg = compose(["scenario=simple_speaker_listener", "batch_size=32", "buffer_size=256", "scenario.hidden=8",
+                   "episodes=40", "log_every=40"])
+    tr = make_train(cfg)
+    # XLA's lowest backend optimisation compiles twice as fast; the dots are the same (checked by hand)
+    _, compiled = tt.compile_update_round(tr, {"xla_backend_optimization_level": 0,
+                                               "xla_llvm_disable_expensive_passes": True})
+    parsed = tt.parse_hlo_dots(compiled.as_text())
+    assert parsed["unresolved"] == 0 and parsed["dots"]
+    for d in parsed["dots"]:
+        lhs_k = [d["lhs"][i] for i in d["lhs_contracting"]]
+        assert lhs_k == [d["rhs"][i] for i in d["rhs_contracting"]]
+        assert 32 in d["lhs"] or 32 in d["rhs"]  # every dot of the update touches the minibatch
+    dot_flops = sum(d["flops"] * d["count"] for d in parsed["dots"])
+    assert 0 < dot_flops <= tt.flops_of(compiled)  # XLA's count adds the elementwise work
+    # Two agents, each a critic and an actor step: forward + backward of 3-layer MLPs, dozens of dots.
+    assert sum(d["count"] for d in parsed["dots"]) >= 2 * 2 * 3
+    biggest = parsed["dots"][0]
+    timing = tt.dot_time(biggest, repeats=2, target_s=0.002)
+    assert timing["verified"] and timing["seconds"] > 0 and timing["chain"] >= 8
+    profile = {"simple_speaker_listener": {"hidden": [8, 8], "num_dots": 3, "dots": [biggest], "dot_flops": 1e9,
+                                           "xla_flops": 2e9, "ideal_s": 1e-3, "round_s": 2e-3,
+                                           "shape_fraction_update_only": 0.5, "unverified": 0}}
+    line = tt.profile_markdown(profile)[-1]
+    assert "| simple_speaker_listener | 8x8 | 3 | 1 | 1.000 (2.000) | 1.00 | 2.00 | 50% |" == line

@@ -1,0 +1,159 @@
+"""Seeds over devices and processes: forced CPU devices (1, 2, 4) give the same per-seed results as one
+device, and a two-process jax.distributed run on localhost gives the same per-seed results as one process
+and resumes exactly after a SIGKILL of both processes, on another process count.
+
+Each case runs in fresh subprocesses: the CPU device count and jax.distributed must be set before jax starts.
+"""
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+
+from jaxmarl_pe.config import compose
+from jaxmarl_pe.train import device_count
+
+from conftest import free_port, subprocess_env  # tests/ is on sys.path (pytest's rootdir-relative import)
+
+TIMEOUT_S = 240
+TINY = ["scenario=simple", "episodes=40", "log_every=10", "warmup=100", "batch_size=32", "buffer_size=1000",
+        "update_every=25", "num_envs=2", "progress=false", "tensorboard=false"]
+
+
+def test_device_count_auto_and_errors():
+    cfg = lambda *o: compose(TINY + list(o))  # noqa: E731
+    assert device_count(cfg("num_seeds=10"), available=4, processes=1) == 2
+    assert device_count(cfg("num_seeds=12"), available=4, processes=1) == 4
+    assert device_count(cfg("num_seeds=1"), available=4, processes=1) == 1
+    assert device_count(cfg("num_seeds=4"), available=4, processes=2) == 4
+    assert device_count(cfg("num_seeds=6", "devices=3"), available=4, processes=1) == 3
+    with pytest.raises(ValueError, match=r"devices=4 is not valid for num_seeds=6 .* valid: 'auto' or one of \[1, 2, 3\]"):
+        device_count(cfg("num_seeds=6", "devices=4"), available=4, processes=1)
+    with pytest.raises(ValueError, match="cannot be split evenly over 2 processes"):
+        device_count(cfg("num_seeds=3"), available=4, processes=2)
+    with pytest.raises(ValueError, match="devices=0"):
+        cfg("devices=0")
+
+
+FORCED = textwrap.dedent("""
+    import json, sys
+    import jax, numpy as np
+    import jaxmarl_pe
+    from jaxmarl_pe.config import compose
+    from jaxmarl_pe.train import make_train, place, update_schedule
+    assert len(jax.devices()) == 4, jax.devices()
+    cfg = compose(json.loads(sys.argv[1]))
+    tr = make_train(cfg)
+    out = {}
+    for count in (1, 2, 4):
+        p = place(tr, count)
+        runner = p.init(p.seeds)
+        assert len(runner.t.sharding.device_set) == count
+        steps = cfg.iteration_steps
+        for it in range(cfg.num_iterations):
+            runner, _ = p.iteration(runner, update_schedule(cfg, it * steps * cfg.num_envs, steps))
+        out[count] = [np.asarray(x).tolist() for x in jax.tree.leaves(jax.device_get(runner.learners))]
+    json.dump(out, sys.stdout)
+""")
+
+
+def test_forced_cpu_devices_give_the_same_per_seed_results():
+    overrides = TINY + ["num_seeds=4"]
+    done = subprocess.run([sys.executable, "-c", FORCED, json.dumps(overrides)], capture_output=True, text=True,
+                          env=subprocess_env(4), timeout=TIMEOUT_S)
+    assert done.returncode == 0, done.stderr[-3000:]
+    out = json.loads(done.stdout)
+    for count in ("2", "4"):
+        for a, b in zip(out["1"], out[count]):
+            # each device vmaps fewer seeds: other batched kernels, so equal to float32 rounding
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=0, atol=1e-5)
+    assert any(not np.array_equal(np.asarray(a)[0], np.asarray(a)[1]) for a in out["1"])  # seeds differ
+
+
+def _cli(args: list[str], devices: int, log: pathlib.Path, distributed: tuple[int, int, int] | None = None):
+    extra = []
+    if distributed:
+        port, num, pid = distributed
+        extra = [f"coordinator=localhost:{port}", f"num_processes={num}", f"process_id={pid}"]
+    with open(log, "w") as out:  # the child keeps its own copy of the descriptor
+        return subprocess.Popen([sys.executable, "-m", "jaxmarl_pe.train", *args, *extra], stdout=out,
+                                stderr=subprocess.STDOUT, env=subprocess_env(devices))
+
+
+def _wait(procs, logs):
+    try:
+        for p in procs:
+            p.wait(timeout=TIMEOUT_S)
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+    for p, log in zip(procs, logs):
+        assert p.returncode == 0, pathlib.Path(log).read_text()[-3000:]
+
+
+def _two_processes(args, run_dir: pathlib.Path, tag: str):
+    port = free_port()
+    logs = [run_dir.parent / f"{tag}_{i}.log" for i in range(2)]
+    return [_cli(args, 1, logs[i], (port, 2, i)) for i in range(2)], logs
+
+
+def _metrics(run_dir: pathlib.Path):
+    """Per seed, every logged row without the timing fields."""
+    rows = []
+    for seed in (0, 1):
+        lines = (run_dir / "metrics" / f"seed_{seed}.jsonl").read_text().splitlines()
+        rows.append([{k: v for k, v in json.loads(x).items() if k not in ("sps", "perf/env_steps_per_s")}
+                     for x in lines])
+    return rows
+
+
+def test_two_processes_match_one_and_resume_after_sigkill(tmp_path):
+    common = TINY + ["num_seeds=2", "episodes=80", "checkpoint_every=20"]
+    # reference: one process with 2 CPU devices, one seed per device
+    one = tmp_path / "one"
+    p = _cli(common + [f"run_dir={one}"], 2, tmp_path / "one.log")
+    _wait([p], [tmp_path / "one.log"])
+    # two processes with one device each, one seed per process
+    two = tmp_path / "two"
+    procs, logs = _two_processes(common + [f"run_dir={two}"], two, "two")
+    _wait(procs, logs)
+    assert _metrics(two) == _metrics(one)  # bit-identical per seed: the same per-device program
+    assert not (two / "metrics" / "seed_0.jsonl.tmp").exists()
+
+    # SIGKILL both processes once a checkpoint is committed, then resume on ONE process (2 devices)
+    killed = tmp_path / "killed"
+    procs, logs = _two_processes(common + ["episodes=400", f"run_dir={killed}"], killed, "killed")
+    deadline = time.time() + TIMEOUT_S
+    try:
+        while time.time() < deadline and not any(
+                d.name.isdigit() for d in (killed / "checkpoints").glob("*") if d.is_dir()):
+            assert all(p.poll() is None for p in procs), [pathlib.Path(x).read_text()[-2000:] for x in logs]
+            time.sleep(0.2)
+        time.sleep(0.5)
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                os.kill(p.pid, signal.SIGKILL)
+            p.wait()
+    assert any(p.returncode == -signal.SIGKILL for p in procs), "a process ended before it was killed"
+    resumed = _cli([f"resume={killed}", "episodes=80"], 2, tmp_path / "resume.log")
+    _wait([resumed], [tmp_path / "resume.log"])
+    assert _metrics(killed)[0][-1] == _metrics(one)[0][-1] and _metrics(killed)[1][-1] == _metrics(one)[1][-1]
+    assert [r["episode"] for r in _metrics(killed)[0]] == [r["episode"] for r in _metrics(one)[0]]
+
+
+def test_distributed_needs_a_named_run_dir(tmp_path):
+    done = subprocess.run([sys.executable, "-m", "jaxmarl_pe.train", *TINY, "coordinator=localhost:1",
+                           "num_processes=2", "process_id=0"], capture_output=True, text=True, env=subprocess_env(1),
+                          cwd=tmp_path, timeout=TIMEOUT_S)
+    assert done.returncode == 2 and "run_dir" in done.stderr and "Traceback" not in done.stderr
+    assert list(tmp_path.iterdir()) == []
