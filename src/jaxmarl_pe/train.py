@@ -127,7 +127,10 @@ def make_train(config: TrainConfig) -> Train:
             return learners, jax.tree.map(jnp.add, loss_sum, m)
 
         zeros = {k: jnp.zeros((len(learner.specs),)) for k in ("critic_loss", "actor_loss", "q")}
-        return jax.lax.fori_loop(0, n_updates, one_round, (learners, zeros))
+        # Most env steps have no round due: a real cond on the (unbatched) count skips the loop's set-up and
+        # the copies of its carry at those steps (env-only iteration 0.51 -> 0.44 s, bit-identical results).
+        return jax.lax.cond(n_updates > 0, lambda c: jax.lax.fori_loop(0, n_updates, one_round, c), lambda c: c,
+                            (learners, zeros))
 
     def env_step(runner: RunnerState, xs):
         n_updates, episode_ends = xs
