@@ -32,7 +32,7 @@ import numpy as np
 
 import jaxmarl_pe
 from benchmarks import env_throughput, machine_info
-from benchmarks.train_throughput import best_iteration_time
+from benchmarks.train_throughput import iteration_times
 from jaxmarl_pe.config import compose
 from jaxmarl_pe.train import make_train, seed_keys, update_schedule
 
@@ -82,7 +82,8 @@ def seeds_scale(num_seeds: int, buffer_size: int, episodes_per_iter: int, batch_
     runner, out = compiled(runner, counts)
     jax.block_until_ready(out)
     first_s = time.perf_counter() - tic
-    runner, out, wall = best_iteration_time(compiled, runner, counts, repeats)
+    runner, out, times = iteration_times(compiled, runner, counts, repeats)
+    wall = min(times)
     rounds = int(np.asarray(counts).sum())
     finite = bool(np.all([np.all(np.isfinite(np.asarray(v))) for v in jax.tree.leaves(out["loss"])]))
     return {"scenario": scenario, "num_seeds": num_seeds, "buffer_size": buffer_size, "batch_size": batch_size,

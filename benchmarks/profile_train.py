@@ -1,16 +1,19 @@
-"""Where a training iteration spends its time: a `jax.profiler` trace of one warm iteration, summarised by op.
+"""Where a training iteration spends its time, with `jax.profiler` traces summarised by XLA op.
 
     python -m benchmarks.profile_train scenario=simple_speaker_listener [any train override ...] [--out DIR]
 
-Runs one iteration past the warm-up (so it holds its share of update rounds), traces a second one, and
-sums the trace's events by XLA op name on the CPU threads. The summary (top ops, their share of the traced
-wall time, grouped by kind: dot, random bits, fusion, copy, scatter/gather, control flow) goes to
-`benchmarks/results/profile_<scenario>.{json,md}` with the command and the commit.
+One seed, no vmap. Untimed by the tracer: a warm iteration, the same iteration with no update round (the cost of
+collecting), and one update round alone. Traced: update rounds alone (their ops are large enough that the
+tracer's fixed cost per op matters little) and the collect-only iteration (thousands of tiny ops per env step,
+so its traced wall is inflated; its op count per step is the useful number). Ops are grouped by kind: dot
+(XLA dots and YNNPACK `ynn_fusion`s), random bits (threefry), scatter/gather, copy, control flow, other
+fusions. Results: `benchmarks/results/profile_<scenario>.{json,md}` with the command, XLA_FLAGS and commit.
 """
 from __future__ import annotations
 
 import collections
 import json
+import os
 import pathlib
 import re
 import sys
@@ -22,47 +25,50 @@ import jax.numpy as jnp
 import numpy as np
 
 from benchmarks import machine_info
+import jaxmarl_pe  # noqa: F401  (its XLA defaults, before the backend starts)
+from jaxmarl_pe import buffer
 from jaxmarl_pe.config import compose
-from jaxmarl_pe.train import make_train, seed_keys, update_schedule
+from jaxmarl_pe.train import make_train, update_schedule
 
-KINDS = (("dot", r"dot|matmul|gemm"), ("random bits", r"threefry|rng|random|philox"),
-         ("scatter/gather", r"scatter|gather|dynamic-slice|dynamic-update-slice|dynamic_slice"),
-         ("copy/transpose", r"copy|transpose|bitcast|broadcast|concatenate|slice"),
-         ("control flow", r"while|conditional|call|tuple|parameter|constant"),
-         ("fusion", r"fusion|reduce|add|multiply|select|exp|log|max"))
+KINDS = (("dot", r"^(dot|ynn_fusion|.*gemm|.*matmul)"), ("random bits", r"xor|threefry|rng|shift-right|or_bitcast"),
+         ("scatter/gather", r"scatter|gather|dynamic-update-slice|dynamic-slice"),
+         ("copy", r"^copy|transpose"), ("control flow", r"^(while|cond|conditional|call)\b"),
+         ("elementwise/reduce fusion", r"fusion|^wrapped_"))
+# trace events that are not XLA ops (runtime scaffolding, Python, the profiler itself)
+SKIP = r"^(ThunkExecutor|ThreadpoolListener|end: |\$|PjitFunction|PjRt|Execute|XlaModule|jit_)"
 
 
 def kind_of(name: str) -> str:
-    """The coarse kind of an XLA op from its name."""
+    """The coarse kind of an XLA op from its trace name (e.g. `ynn_fusion.3` -> dot)."""
     for kind, pattern in KINDS:
         if re.search(pattern, name, re.I):
             return kind
     return "other"
 
 
-def trace_iteration(overrides: list[str]) -> tuple[dict, float, object]:
-    """Trace one warm iteration of `overrides`; returns ({op name: total seconds}, traced wall s, config)."""
-    cfg = compose(overrides)
-    tr = make_train(cfg)
-    runner = jax.jit(jax.vmap(tr.init))(seed_keys(cfg))
-    steps = cfg.iteration_steps
-    t0 = max(cfg.warmup, steps * cfg.num_envs)
-    runner = runner.replace(t=jnp.full_like(runner.t, t0),
-                            buffer=runner.buffer.replace(size=jnp.full_like(runner.buffer.size, cfg.warmup)))
-    counts = jnp.asarray(update_schedule(cfg, t0, steps))
-    it = jax.jit(jax.vmap(tr.iteration, in_axes=(0, None)), donate_argnums=0)
-    runner, out = it(runner, counts)
-    jax.block_until_ready(out)
+def _best(fn, *args, repeats: int = 3) -> float:
+    """Best wall seconds of `fn(*args)` (already compiled, not donating)."""
+    jax.block_until_ready(fn(*args))
+    best = np.inf
+    for _ in range(repeats):
+        tic = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        best = min(best, time.perf_counter() - tic)
+    return best
+
+
+def trace(fn, *args) -> tuple[dict, dict, float]:
+    """Trace one call of the compiled `fn(*args)`: ({op: seconds}, {op: event count}, traced wall seconds)."""
+    jax.block_until_ready(fn(*args))
     with tempfile.TemporaryDirectory() as tmp:
         jax.profiler.start_trace(tmp)
         tic = time.perf_counter()
-        runner, out = it(runner, counts)
-        jax.block_until_ready(out)
+        jax.block_until_ready(fn(*args))
         wall = time.perf_counter() - tic
         jax.profiler.stop_trace()
-        path = next(pathlib.Path(tmp).rglob("*.xplane.pb"))
-        data = jax.profiler.ProfileData.from_file(str(path))
+        data = jax.profiler.ProfileData.from_file(str(next(pathlib.Path(tmp).rglob("*.xplane.pb"))))
     totals: dict = collections.defaultdict(float)
+    counts: dict = collections.Counter()
     for plane in data.planes:
         if not plane.name.startswith("/host:CPU"):
             continue
@@ -71,13 +77,50 @@ def trace_iteration(overrides: list[str]) -> tuple[dict, float, object]:
                 continue
             for ev in line.events:
                 totals[ev.name] += ev.duration_ns * 1e-9
-    return dict(totals), wall, cfg
+                counts[ev.name] += 1
+    return dict(totals), dict(counts), wall
+
+
+def profile(overrides: list[str], rounds: int = 100) -> dict:
+    """Untraced split of one warm iteration (collecting vs updating) and traced op breakdowns of each part.
+
+    * iteration_s: one iteration past the warm-up (its share of update rounds); collect_s: the same with no
+      update round (acting, env steps, resets, buffer writes); round_s: one update round alone (best of a
+      jitted loop of `rounds`), so iteration ~ collect + rounds_per_iteration * round.
+    * update: the traced ops of `rounds` update rounds alone; collect: the traced ops of the collect-only
+      iteration, with XLA ops per env step (tracing adds a fixed cost per op, so its wall is inflated).
+    """
+    cfg = compose(overrides)
+    tr = make_train(cfg)
+    runner = tr.init(jax.random.key(0))
+    steps = cfg.iteration_steps
+    t0 = max(cfg.warmup, steps * cfg.num_envs)
+    runner = runner.replace(t=jnp.asarray(t0, jnp.int32), buffer=runner.buffer.replace(size=jnp.asarray(cfg.warmup, jnp.int32)))
+    counts = jnp.asarray(update_schedule(cfg, t0, steps))
+    iteration = jax.jit(tr.iteration)
+    full_s = _best(iteration, runner, counts)
+    collect_s = _best(iteration, runner, jnp.zeros_like(counts))
+
+    def many_rounds(learners, buf, key):
+        def body(i, learners):
+            sample = lambda k: buffer.sample(buf, k, cfg.batch_size)  # noqa: E731
+            return tr.learner.update(jax.random.fold_in(key, i), learners, sample, i)[0]
+        return jax.lax.fori_loop(0, rounds, body, learners)
+
+    update = jax.jit(many_rounds)
+    round_s = _best(update, runner.learners, runner.buffer, jax.random.key(1)) / rounds
+    up_tot, _, up_wall = trace(update, runner.learners, runner.buffer, jax.random.key(2))
+    col_tot, col_cnt, col_wall = trace(iteration, runner, jnp.zeros_like(counts))
+    ops_per_step = sum(n for k, n in col_cnt.items() if not re.search(SKIP, k)) / steps
+    return {"iteration_s": full_s, "collect_s": collect_s, "round_s": round_s,
+            "rounds_per_iteration": int(np.sum(counts)), "iteration_steps": steps,
+            "update": summary(up_tot, up_wall), "update_rounds_traced": rounds,
+            "collect": summary(col_tot, col_wall), "collect_ops_per_step": ops_per_step}
 
 
 def summary(totals: dict, wall: float, top: int = 25) -> dict:
     """Top ops and per-kind sums, as seconds and as fractions of the traced wall time."""
-    leaf = {k: v for k, v in totals.items() if not re.search(r"^(while|conditional|call|PjRt|Thunk|Execute)", k, re.I)
-            and "XlaModule" not in k and "jit_" not in k}
+    leaf = {k: v for k, v in totals.items() if not re.search(SKIP, k)}
     by_kind: dict = collections.defaultdict(float)
     for name, sec in leaf.items():
         by_kind[kind_of(name)] += sec
@@ -87,22 +130,33 @@ def summary(totals: dict, wall: float, top: int = 25) -> dict:
             "top_ops": [{"op": k, "s": v, "fraction_of_wall": v / wall} for k, v in ops]}
 
 
-def markdown(result: dict) -> str:
-    """The summary as markdown."""
-    s = result["summary"]
-    lines = [f"# Profile of one training iteration: `{' '.join(result['overrides'])}`", "",
-             f"Commit {result['machine']['git_commit']}, {result['machine']['date']}. One warm iteration of "
-             f"{result['iteration_steps']} env steps and {result['update_rounds']} update rounds, traced wall "
-             f"{s['traced_wall_s']:.2f} s; op time summed over the CPU threads {s['op_seconds_total']:.2f} s "
-             "(more than the wall when XLA runs ops on both cores).", "",
-             "| kind | op seconds | share of wall |", "|---|---|---|"]
+def _table(s: dict) -> list:
+    lines = ["| kind | op seconds | share of traced wall |", "|---|---|---|"]
     lines += [f"| {k} | {v['s']:.3f} | {v['fraction_of_wall']:.0%} |" for k, v in s["kinds"].items()]
-    lines += ["", "| op | seconds | share of wall |", "|---|---|---|"]
-    lines += [f"| `{o['op'][:70]}` | {o['s']:.3f} | {o['fraction_of_wall']:.1%} |" for o in s["top_ops"]]
+    lines += ["", "| top op | seconds | share |", "|---|---|---|"]
+    lines += [f"| `{o['op'][:60]}` | {o['s']:.3f} | {o['fraction_of_wall']:.1%} |" for o in s["top_ops"][:12]]
+    return lines
+
+
+def markdown(result: dict) -> str:
+    """The profile as markdown."""
+    p = result["profile"]
+    per_round = p["round_s"] * p["rounds_per_iteration"]
+    lines = [f"# Profile of one training iteration: `{' '.join(result['overrides'])}`", "",
+             f"`{result['command']}`; commit {result['machine']['git_commit']}, {result['machine']['date']}, "
+             f"XLA_FLAGS `{result['xla_flags']}`.", "",
+             f"One warm iteration: {p['iteration_steps']} env steps and {p['rounds_per_iteration']} update rounds, "
+             f"**{p['iteration_s']:.2f} s** (untraced). Collecting alone (no round): {p['collect_s']:.2f} s "
+             f"({p['collect_s'] / p['iteration_steps'] * 1e6:.1f} us per env step, {p['collect_ops_per_step']:.0f} "
+             f"XLA ops per step). One update round alone: {p['round_s'] * 1e3:.2f} ms, x {p['rounds_per_iteration']}"
+             f" = {per_round:.2f} s. Updates are {per_round / p['iteration_s']:.0%} of the iteration.", "",
+             f"## Update rounds ({p['update_rounds_traced']} traced)", ""] + _table(p["update"]) + [
+             "", "## Collecting (one iteration with no update round, traced)", ""] + _table(p["collect"])
     return "\n".join(lines) + "\n"
 
 
 def main(argv=None) -> dict:
+    """CLI: profile the overrides, print and write benchmarks/results/profile_<scenario>[_<overrides>].{json,md}."""
     argv = list(sys.argv[1:] if argv is None else argv)
     out = pathlib.Path(__file__).parent / "results"
     if "--out" in argv:
@@ -110,11 +164,9 @@ def main(argv=None) -> dict:
         out = pathlib.Path(argv[i + 1])
         del argv[i:i + 2]
     overrides = argv or ["scenario=simple_speaker_listener"]
-    totals, wall, cfg = trace_iteration(overrides)
-    counts = update_schedule(cfg, max(cfg.warmup, cfg.iteration_steps * cfg.num_envs), cfg.iteration_steps)
-    result = {"overrides": overrides, "machine": machine_info(), "iteration_steps": cfg.iteration_steps,
-              "update_rounds": int(np.sum(counts)), "summary": summary(totals, wall),
-              "command": "python -m benchmarks.profile_train " + " ".join(overrides)}
+    cfg = compose(overrides)
+    result = {"overrides": overrides, "machine": machine_info(), "xla_flags": os.environ.get("XLA_FLAGS", ""),
+              "profile": profile(overrides), "command": "python -m benchmarks.profile_train " + " ".join(overrides)}
     out.mkdir(parents=True, exist_ok=True)
     name = "profile_" + cfg.scenario + ("" if len(overrides) == 1 else "_" + "_".join(
         re.sub(r"[^A-Za-z0-9]+", "-", o) for o in overrides[1:]))[:80]

@@ -7,7 +7,7 @@ config, compile, training, checkpoint writes, plot). Cases:
 * `sl_protocol`: simple_speaker_listener, the paper protocol (25,000 episodes, 1 seed, 1 env);
 * `spread_protocol`: simple_spread, the paper protocol (its scenario default width 2x128);
 * `sl_seeds1` / `sl_seeds10`: simple_speaker_listener at episodes=10000 with num_seeds=1 and num_seeds=10;
-* `spread_seeds1` / `spread_seeds10`: simple_spread at episodes=5000 with num_seeds=1 and 10.
+* `spread_seeds1` / `spread_seeds10`: simple_spread at episodes=2000 with num_seeds=1 and 10.
 
 Every case runs twice, one run after the other (never in parallel): with TODAY's code (this checkout's
 working tree: a copy of <repo>/src taken when the section starts, imported through PYTHONPATH) and with
@@ -45,7 +45,7 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 DEFAULT_BASELINE = "0346ce8"
 BASELINE_ENV = "JAXMARL_PE_BASELINE"
 PEER_RESULT = REPO / "experiments" / "results" / "peer_agilerl.json"
-SPREAD_SEED_EPISODES = 5000
+SPREAD_SEED_EPISODES = 2000  # 395 update rounds per seed: the 10-seed run holds 5 GB of replay, so keep it short
 QUICK_OVERRIDES = ("episodes=2000", "buffer_size=100000")
 
 # name -> (overrides, target): a target is ("wall", seconds) or ("ratio", seeds10 case, seeds1 case, factor).

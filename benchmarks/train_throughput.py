@@ -298,15 +298,15 @@ def update_dot_profile(tr, repeats: int = 5, standalone_rounds: int | None = 10)
     return out
 
 
-def best_iteration_time(compiled, runner, counts, repeats: int = 2):
-    """Run the compiled (donating) iteration `repeats` times; returns (runner, out, best wall seconds)."""
+def iteration_times(compiled, runner, counts, repeats: int = 2):
+    """Run the compiled (donating) iteration `repeats` times; returns (runner, out, [wall seconds])."""
     times = []
     for _ in range(repeats):
         tic = time.perf_counter()
         runner, out = compiled(runner, counts)
         jax.block_until_ready(out)
         times.append(time.perf_counter() - tic)
-    return runner, out, min(times)
+    return runner, out, times
 
 
 def measure(scenario: str, num_envs: int, num_seeds: int, episodes_per_iter: int, warm_iters: int = 1) -> dict:
@@ -330,7 +330,8 @@ def measure(scenario: str, num_envs: int, num_seeds: int, episodes_per_iter: int
     mem = compiled.memory_analysis()
     runner, out = compiled(runner, counts)
     jax.block_until_ready(out)
-    runner, out, wall = best_iteration_time(compiled, runner, counts, repeats=2)
+    runner, out, times = iteration_times(compiled, runner, counts, repeats=2)
+    wall = min(times)
     rounds = int(np.asarray(counts).sum())
     return {"scenario": scenario, "num_envs": num_envs, "num_seeds": num_seeds, "iteration_steps": steps,
             "compile_s": compile_s, "env_steps_per_s": steps * num_envs * num_seeds / wall,
