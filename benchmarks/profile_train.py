@@ -34,8 +34,9 @@ KINDS = (("dot", r"^(dot|ynn_fusion|.*gemm|.*matmul)"), ("random bits", r"xor|th
          ("scatter/gather", r"scatter|gather|dynamic-update-slice|dynamic-slice"),
          ("copy", r"^copy|transpose"), ("control flow", r"^(while|cond|conditional|call)\b"),
          ("elementwise/reduce fusion", r"fusion|^wrapped_"))
-# trace events that are not XLA ops (runtime scaffolding, Python, the profiler itself)
-SKIP = r"^(ThunkExecutor|ThreadpoolListener|end: |\$|PjitFunction|PjRt|Execute|XlaModule|jit_)"
+# trace events that are not leaf XLA ops: runtime scaffolding, Python, the profiler, and control-flow containers
+# (a while/cond/call event spans the ops inside it, which are counted themselves)
+SKIP = r"^(ThunkExecutor|ThreadpoolListener|end: |\$|PjitFunction|PjRt|Execute|XlaModule|jit_|while|cond|conditional|call)\b"
 
 
 def kind_of(name: str) -> str:
