@@ -230,11 +230,6 @@ class Placement:
     iteration: Callable
     seeds: jax.Array  # [S] int32 global array of the run's seeds, sharded over the mesh
 
-    @property
-    def single(self) -> bool:
-        """True for today's layout: one device, one process (plain jit of the vmap)."""
-        return self.mesh.size == 1 and jax.process_count() == 1
-
     def gather(self, tree):
         """Every seed's values as host numpy arrays, on every process."""
         if jax.process_count() == 1:
