@@ -24,12 +24,12 @@ import argparse
 import json
 import os
 import pathlib
-import shutil
 import subprocess
 import sys
-import time
 
 import numpy as np
+
+from study_common import bootstrap_ci, train_and_evaluate
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "experiments" / "results"
@@ -124,40 +124,14 @@ def is_done(runs, name) -> bool:
 
 def run_lever(runs: pathlib.Path, name: str) -> None:
     """Train (unless trained) and evaluate (what is missing) one lever in fresh processes, with this checkout's code."""
-    overrides, _ = LEVERS[name]
-    d = lever_dir(runs, name)
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
-    py = [sys.executable, "-m"]
-    if not is_trained(runs, name):
-        if d.exists():
-            shutil.rmtree(d)  # an unfinished run of this study: start it again
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=ROOT).stdout.strip()
-        dirty = bool(subprocess.run(["git", "status", "--porcelain", "src"], capture_output=True, text=True,
-                                    cwd=ROOT).stdout.strip())
-        tic = time.time()
-        subprocess.run(py + ["jaxmarl_pe.train"] + BASE + overrides + [f"run_dir={d}"], check=True, env=env, cwd=ROOT)
-        (d / "provenance.json").write_text(json.dumps(
-            {"commit": commit, "dirty_src": dirty, "overrides": overrides, "train_wall_s": time.time() - tic,
-             "command": " ".join(["python -m jaxmarl_pe.train"] + BASE + overrides)}, indent=2))
-    for actions in EVAL_ACTIONS:
-        if not (d / f"eval_{actions}.json").exists():
-            subprocess.run(py + ["jaxmarl_pe.evaluate", f"run={d}", f"episodes={EVAL_EPISODES}", f"actions={actions}",
-                                 f"seed={EVAL_SEED}", f"out=eval_{actions}.json"], check=True, env=env, cwd=ROOT,
-                           stdout=subprocess.DEVNULL)
+    evals = {f"eval_{a}.json": [f"episodes={EVAL_EPISODES}", f"actions={a}", f"seed={EVAL_SEED}"] for a in EVAL_ACTIONS}
+    train_and_evaluate(lever_dir(runs, name), BASE + LEVERS[name][0], evals)
     print(f"[{name}] finished", flush=True)
 
 
 # ------------------------------------------------------------------------------------------------
 # Report
 # ------------------------------------------------------------------------------------------------
-def bootstrap_ci(values, n: int = 10000, seed: int = 0) -> tuple[float, float]:
-    """95% percentile bootstrap interval of the mean over seeds. values: [S]."""
-    values = np.asarray(values, float)
-    rng = np.random.default_rng(seed)
-    means = values[rng.integers(0, len(values), (n, len(values)))].mean(1)
-    return float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
-
-
 METRICS = ("target_reach_pct", "avg_dist", "avg_dist_sq", "episode_dist_sq", "final_speed", "goal_nearest_pct")
 
 

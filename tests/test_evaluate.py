@@ -35,7 +35,26 @@ def test_summaries_follow_their_definitions():
     touches = np.zeros((25, 2, 3), int)
     touches[3, 0] = [1, 1, 0]
     touches[7, 1] = [0, 0, 1]
-    assert evaluate.summarize("simple_tag", {"touches": touches})["touches_per_episode"] == 1.5
+    s = evaluate.summarize("simple_tag", {"touches": touches})
+    assert s["touches_per_episode"] == 1.5 and s["touches_per_predator"] == 0.5 and s["touch_steps_per_episode"] == 1.0
+
+
+def test_spread_and_deception_summaries_follow_their_definitions():
+    # spread, 2 steps x 2 episodes x 3 agents: episode 0 has agents 0 and 1 colliding at both steps
+    coll = np.zeros((2, 2, 3), int)
+    coll[:, 0, 0] = coll[:, 0, 1] = 1
+    min_dist = np.array([[[0.1, 0.2, 0.3], [1.0, 1.0, 1.0]], [[0.0, 0.0, 0.3], [0.5, 0.5, 0.5]]])
+    s = evaluate.summarize("simple_spread", {"collisions": coll, "min_dist": min_dist, "occupied": np.zeros((2, 2))})
+    assert s["collisions_per_episode"] == 1.0 and s["agent_collisions_per_episode"] == 2.0
+    assert s["avg_dist"] == pytest.approx((0.6 + 3.0 + 0.3 + 1.5) / 4)
+    assert s["final_avg_dist"] == pytest.approx((0.3 + 1.5) / 2)
+    # deception, 2 steps x 4 episodes: only the last step counts
+    good = np.array([[0.0] * 4, [0.05, 0.2, 0.25, 0.6]])
+    adv = np.array([[0.0] * 4, [0.45, 0.12, 0.9, 0.35]])
+    s = evaluate.summarize("simple_adversary", {"good_dist": good, "adversary_dist": adv})
+    assert s["good_success_pct"] == 50.0 and s["adversary_success_pct"] == 25.0 and s["delta_pct"] == 25.0
+    assert s["good_success_pct@0.1"] == 25.0 and s["adversary_success_pct@0.1"] == 0.0
+    assert s["good_success_pct@0.5"] == 75.0 and s["adversary_success_pct@0.5"] == 75.0 and s["delta_pct@0.5"] == 0.0
 
 
 @pytest.mark.parametrize("actions", ["stochastic", "deterministic", "softmax"])

@@ -17,11 +17,17 @@ Definitions (the paper does not give its thresholds; ours are the entities' touc
   mean speed at the last step; `goal_nearest_pct` = % of episodes whose listener ends nearer the goal
   than the other landmarks (the message was understood).
 * spread: `avg_dist` = per-step sum over landmarks of the nearest agent's distance, averaged over
-  the episode; `collisions_per_episode` = colliding agent pairs summed over the episode's steps;
-  `occupied_landmarks` = mean per step.
-* tag / world_comm: `touches_per_episode` = predator-prey touches summed over steps and predators.
+  the episode (`final_avg_dist` the same at the last step); `collisions_per_episode` = colliding agent
+  pairs summed over the episode's steps (self-collision excluded), `agent_collisions_per_episode` the
+  same counted once per agent involved (2x pairs, openai's per-agent `benchmark_data` count less its
+  constant self-collision); `occupied_landmarks` = mean per step.
+* tag / world_comm: `touches_per_episode` = predator-prey touches summed over steps and predators
+  (openai's per-predator `benchmark_data` summed); `touches_per_predator` the same over predators'
+  mean; `touch_steps_per_episode` = steps with at least one touch.
 * adversary: success at the episode's end within 0.15 + 0.08 = 0.23 (agent + landmark radii), good
-  agents by the closest good agent (Lowe, openai/maddpg#20), adversary by its own distance.
+  agents by the closest good agent (Lowe, openai/maddpg#20), adversary by its own distance. The
+  paper's "small distance" is lost, so `good_success_pct@r`, `adversary_success_pct@r` and
+  `delta_pct@r` give the same at every r of DECEPTION_THRESHOLDS.
 * crypto: Bob's and Eve's success = argmax of their message equals the goal, at the last step.
 * push: `adversary_goal_frames` = steps per episode the adversary is within 0.1 of the goal.
 * simple / reference: final distances.
@@ -42,6 +48,7 @@ from jaxmarl_pe.envs import MAX_STEPS
 
 ACTIONS = {"stochastic": False, "deterministic": True, "softmax": "softmax"}  # name -> MADDPG.act(deterministic=)
 REACH_THRESHOLDS = tuple(round(0.05 * k, 2) for k in range(1, 11)) + (0.115,)  # speaker_listener reach radii
+DECEPTION_THRESHOLDS = (0.1, 0.15, 0.23, 0.3, 0.4, 0.5)  # simple_adversary success radii
 
 
 def _final(m, name):
@@ -61,15 +68,24 @@ def summarize(scenario: str, m: dict) -> dict:
             out.update(final_speed=float(np.mean(_final(m, "speed"))),
                        goal_nearest_pct=100.0 * float(np.mean(_final(m, "goal_nearest"))))
     elif scenario == "simple_spread":
+        pairs = m["collisions"].sum(-1).sum(0) / 2  # [episodes]
         out.update(avg_dist=float(np.mean(m["min_dist"].sum(-1))),
-                   collisions_per_episode=float(np.mean(m["collisions"].sum(-1).sum(0) / 2)),
+                   final_avg_dist=float(np.mean(_final(m, "min_dist").sum(-1))),
+                   collisions_per_episode=float(np.mean(pairs)), agent_collisions_per_episode=float(np.mean(2 * pairs)),
                    occupied_landmarks=float(np.mean(m["occupied"])))
     elif scenario in ("simple_tag", "simple_world_comm"):
-        out.update(touches_per_episode=float(np.mean(m["touches"].sum(-1).sum(0))))
+        touches = m["touches"]  # [25, episodes, predators]
+        out.update(touches_per_episode=float(np.mean(touches.sum(-1).sum(0))),
+                   touches_per_predator=float(np.mean(touches.sum(0))),
+                   touch_steps_per_episode=float(np.mean((touches.sum(-1) > 0).sum(0))))
     elif scenario == "simple_adversary":
-        out.update(good_success_pct=100.0 * float(np.mean(_final(m, "good_dist") < 0.23)),
-                   adversary_success_pct=100.0 * float(np.mean(_final(m, "adversary_dist") < 0.23)))
+        good, adv = _final(m, "good_dist"), _final(m, "adversary_dist")
+        out.update(good_success_pct=100.0 * float(np.mean(good < 0.23)),
+                   adversary_success_pct=100.0 * float(np.mean(adv < 0.23)))
         out["delta_pct"] = out["good_success_pct"] - out["adversary_success_pct"]
+        for r in DECEPTION_THRESHOLDS:
+            g, a = 100.0 * float(np.mean(good < r)), 100.0 * float(np.mean(adv < r))
+            out.update({f"good_success_pct@{r:g}": g, f"adversary_success_pct@{r:g}": a, f"delta_pct@{r:g}": g - a})
     elif scenario == "simple_crypto":
         out.update(bob_success_pct=100.0 * float(np.mean(_final(m, "bob_correct"))),
                    eve_success_pct=100.0 * float(np.mean(_final(m, "eve_correct"))))

@@ -1,0 +1,523 @@
+"""The appendix tables 2-5 and Fig. 3 (left): every pairing of MADDPG and DDPG, one command per table.
+
+    python experiments/appendix_study.py all [--tables 2,3,4,5] [--workers 2]   # train, evaluate, report
+    python experiments/appendix_study.py run --only t5_maddpg_ddpg,...          # some runs
+    python experiments/appendix_study.py report                                 # tables + figures so far
+    python experiments/appendix_study.py list [--tables 3]                      # the runs and their commands
+
+Each run is one `python -m jaxmarl_pe.train` process that trains all its seeds vmapped in one program
+(training seeds 0..S-1; S = 10 for the stark tasks, deception and covert communication, 3 for
+navigation and predator-prey, as the paper), then one `python -m jaxmarl_pe.evaluate` per action mode
+over 1000 episodes per seed (evaluation seed 12345, whose keys are a different stream from training's).
+`--workers 2` runs two processes side by side, one per core, within `--mem-gib` of replay memory: on
+these 2 cores two one-core programs do about twice the work of one program over two in-process devices.
+
+A run whose two evaluations exist is skipped, so the study resumes where it stopped; an unfinished run
+directory is deleted and retrained (checkpoints are saved without the replay buffer, so only a finished
+run counts).
+
+Pairings are written paper-first: "MADDPG vs DDPG" is the paper's agent column MADDPG, adversary column
+DDPG. For predator-prey the paper's "agents" are the predators, MPE's adversary team, and its
+"adversaries" the prey, MPE's good agent: so paper agent -> `adversary=`, paper adversary -> `good=`.
+
+Budget: 60,000 episodes per run (openai's default `--num-episodes`), and the paper's protocol otherwise
+(batch 1024, a round every 100 transitions after 25,600, buffer 1e6, 2x128 MLPs for navigation and
+predator-prey, 2x64 for the others). `--preset tuned` adds the Table 1 preset (`algo=tuned`) as extra
+rows. Results: experiments/results/appendix_table{2,3,4,5}.{json,md}, appendix_fig3_left.png and
+appendix_curves.png, with the command, each run's resolved config and the commit that trained it.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import pathlib
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from study_common import bootstrap_ci, train_and_evaluate
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "experiments" / "results"
+EPISODES, EVAL_EPISODES, EVAL_SEED = 60000, 1000, 12345
+EVAL_ACTIONS = ("stochastic", "deterministic")
+BASE = ["seed=0", "devices=1", "progress=false", "tensorboard=false", "save_buffer=false"]
+ALGOS = ("maddpg", "ddpg")
+PRESETS = {"faithful": [], "tuned": ["algo=tuned"]}
+
+
+@dataclasses.dataclass(frozen=True)
+class Run:
+    """One table cell group: a scenario setting and a pairing, trained over `seeds` vmapped seeds."""
+    table: str
+    setting: str          # "N=3", "pp1", ...
+    agent: str            # the paper's agent column (maddpg | ddpg)
+    adversary: str | None  # the paper's adversary column; None for cooperative navigation
+    seeds: int
+    overrides: tuple      # CLI overrides of jaxmarl_pe.train, the preset's excluded
+    preset: str = "faithful"
+
+    @property
+    def scenario(self) -> str:
+        return next(o.split("=", 1)[1] for o in self.overrides if o.startswith("scenario="))
+
+    def command(self) -> list:
+        every = min(10000, EPISODES)
+        return ["python", "-m", "jaxmarl_pe.train", f"num_seeds={self.seeds}", f"episodes={EPISODES}"] + BASE \
+            + [f"checkpoint_every={every}", f"log_every={min(1000, every)}"] + list(self.overrides) \
+            + PRESETS[self.preset]
+
+
+def _runs() -> dict:
+    runs = {}
+    for preset in PRESETS:
+        suffix = "" if preset == "faithful" else f"+{preset}"
+        for n in (3, 6):  # Table 2: cooperative navigation, every agent the same algorithm
+            for algo in ALGOS:
+                runs[f"t2_n{n}_{algo}{suffix}"] = Run("2", f"N={n}", algo, None, 3, (
+                    "scenario=simple_spread", f"scenario.env.N={n}", f"good={algo}"), preset)
+        for pp, speed in (("pp1", 1.3), ("pp2", 2.0)):  # Table 3: the paper's agents are the predators
+            for ag in ALGOS:
+                for adv in ALGOS:
+                    runs[f"t3_{pp}_{ag}_{adv}{suffix}"] = Run("3", pp, ag, adv, 3, (
+                        "scenario=simple_tag", "scenario.env.num_obstacles=3", f"scenario.env.good_max_speed={speed}",
+                        f"adversary={ag}", f"good={adv}"), preset)
+        for n in (2, 4):  # Table 4: physical deception
+            for ag in ALGOS:
+                for adv in ALGOS:
+                    runs[f"t4_n{n}_{ag}_{adv}{suffix}"] = Run("4", f"N={n}", ag, adv, 10, (
+                        "scenario=simple_adversary", f"scenario.env.N={n}", f"good={ag}", f"adversary={adv}"), preset)
+        for ag in ALGOS:  # Table 5: covert communication; Alice and Bob are the good team, Eve the adversary
+            for adv in ALGOS:
+                runs[f"t5_{ag}_{adv}{suffix}"] = Run("5", "crypto", ag, adv, 10, (
+                    "scenario=simple_crypto", f"good={ag}", f"adversary={adv}"), preset)
+    return runs
+
+
+RUNS = _runs()
+# Order of `all`: the cheap tables first, so that whole tables land early.
+ORDER = ("5", "4:N=2", "2:N=3", "3:pp1", "3:pp2", "4:N=4", "2:N=6")
+
+
+def ordered(names) -> list:
+    rank = {key: i for i, key in enumerate(ORDER)}
+
+    def key(n):
+        r = RUNS[n]
+        return (r.preset != "faithful", rank.get(f"{r.table}:{r.setting}", rank.get(r.table, 99)), n)
+    return sorted(names, key=key)
+
+
+# ------------------------------------------------------------------------------------------------
+# Running
+# ------------------------------------------------------------------------------------------------
+def run_dir(runs: pathlib.Path, name: str) -> pathlib.Path:
+    return runs / name
+
+
+def is_done(runs, name) -> bool:
+    return all((run_dir(runs, name) / f"eval_{a}.json").exists() for a in EVAL_ACTIONS)
+
+
+def replay_gib(name: str) -> float:
+    """Replay memory of a run's seeds in GiB (buffer 1e6 per seed): the scheduler's memory estimate."""
+    from jaxmarl_pe.envs.registry import make
+
+    r = RUNS[name]
+    sizes = {o.split("=", 1)[0].removeprefix("scenario.env."): float(o.split("=", 1)[1])
+             for o in r.overrides if o.startswith("scenario.env.")}
+    sizes = {k: int(v) if v.is_integer() and k != "good_max_speed" else v for k, v in sizes.items()}
+    env = make(r.scenario, **sizes)
+    per_agent = 0
+    for a in env.agents:
+        space = env.action_space(a)
+        act = int(getattr(space, "n", 0) or np.prod(getattr(space, "shape", (1,))))
+        per_agent += 4 * (2 * int(np.prod(env.observation_space(a).shape)) + act + 1)
+    return r.seeds * 1e6 * (per_agent + 1) / 2 ** 30
+
+
+def evaluations() -> dict:
+    return {f"eval_{a}.json": [f"episodes={EVAL_EPISODES}", f"actions={a}", f"seed={EVAL_SEED}"] for a in EVAL_ACTIONS}
+
+
+def run_one(runs: pathlib.Path, name: str) -> None:
+    """Train (unless trained) and evaluate (what is missing) one run in fresh processes, with this checkout's code."""
+    train_and_evaluate(run_dir(runs, name), RUNS[name].command()[3:], evaluations())
+    print(f"[{name}] finished", flush=True)
+
+
+def run_pool(runs: pathlib.Path, names: list, workers: int, mem_gib: float) -> list:
+    """Run `names` in order, up to `workers` at a time within `mem_gib` of replay memory; returns the failed."""
+    todo = [n for n in ordered(names) if not is_done(runs, n)]
+    active, failed = {}, []
+    log_dir = runs / "logs"
+    log_dir.mkdir(parents=True, exist_ok=True)
+    while todo or active:
+        for n, (proc, _) in list(active.items()):
+            if proc.poll() is not None:
+                del active[n]
+                if proc.returncode != 0:
+                    print(f"[{n}] FAILED (exit {proc.returncode}); log: {log_dir / (n + '.log')}", flush=True)
+                    failed.append(n)
+        used = sum(g for _, g in active.values())
+        for n in list(todo):
+            if len(active) >= workers:
+                break
+            need = replay_gib(n)
+            if active and used + need > mem_gib:
+                continue  # a smaller run may fit beside the active ones
+            todo.remove(n)
+            log = open(log_dir / f"{n}.log", "a")
+            proc = subprocess.Popen([sys.executable, __file__, "run", "--only", n, "--runs", str(runs),
+                                     "--episodes", str(EPISODES), "--eval-episodes", str(EVAL_EPISODES)],
+                                    stdout=log, stderr=subprocess.STDOUT)
+            active[n] = (proc, need)
+            used += need
+            print(f"[{n}] started ({need:.1f} GiB replay; {len(todo)} waiting)", flush=True)
+        time.sleep(5)
+    return failed
+
+
+# ------------------------------------------------------------------------------------------------
+# Report
+# ------------------------------------------------------------------------------------------------
+M, D = "maddpg", "ddpg"
+# The paper's values: {(setting, agent, adversary): {metric: value}}.
+PAPER = {
+    "2": {("N=3", M, None): {"avg_dist": 1.767, "collisions_per_episode": 0.209},
+          ("N=3", D, None): {"avg_dist": 1.858, "collisions_per_episode": 0.375},
+          ("N=6", M, None): {"avg_dist": 3.345, "collisions_per_episode": 1.366},
+          ("N=6", D, None): {"avg_dist": 3.350, "collisions_per_episode": 1.585}},
+    "3": {("pp1", M, M): {"touches_per_episode": 11.0}, ("pp1", M, D): {"touches_per_episode": 16.1},
+          ("pp1", D, M): {"touches_per_episode": 10.3}, ("pp1", D, D): {"touches_per_episode": 9.4},
+          ("pp2", M, M): {"touches_per_episode": 0.202}, ("pp2", M, D): {"touches_per_episode": 0.405},
+          ("pp2", D, M): {"touches_per_episode": 0.298}, ("pp2", D, D): {"touches_per_episode": 0.321}},
+    "4": {("N=2", M, M): {"good_success_pct": 94.4, "adversary_success_pct": 39.2, "delta_pct": 55.2},
+          ("N=2", M, D): {"good_success_pct": 92.2, "adversary_success_pct": 16.4, "delta_pct": 75.8},
+          ("N=2", D, M): {"good_success_pct": 68.9, "adversary_success_pct": 59.0, "delta_pct": 9.9},
+          ("N=2", D, D): {"good_success_pct": 74.7, "adversary_success_pct": 38.6, "delta_pct": 36.1},
+          ("N=4", M, M): {"good_success_pct": 81.5, "adversary_success_pct": 28.3, "delta_pct": 53.2},
+          ("N=4", M, D): {"good_success_pct": 69.6, "adversary_success_pct": 19.8, "delta_pct": 49.4},
+          ("N=4", D, M): {"good_success_pct": 35.7, "adversary_success_pct": 32.1, "delta_pct": 3.6},
+          ("N=4", D, D): {"good_success_pct": 18.4, "adversary_success_pct": 35.8, "delta_pct": -17.4}},
+    "5": {("crypto", M, M): {"bob_success_pct": 96.5, "eve_success_pct": 52.1, "delta_pct": 44.4},
+          ("crypto", M, D): {"bob_success_pct": 96.8, "eve_success_pct": 44.4, "delta_pct": 52.4},
+          ("crypto", D, M): {"bob_success_pct": 65.3, "eve_success_pct": 64.3, "delta_pct": 1.0},
+          ("crypto", D, D): {"bob_success_pct": 92.7, "eve_success_pct": 67.6, "delta_pct": 25.1}},
+}
+TITLES = {"2": "Table 2: cooperative navigation (simple_spread), 2x128 MLPs",
+          "3": "Table 3: predator-prey (simple_tag), N = L = 3 (3 predators, 1 prey, 3 obstacles), 2x128 MLPs",
+          "4": "Table 4: physical deception (simple_adversary)",
+          "5": "Table 5: covert communication (simple_crypto)"}
+# Metrics per table: the paper's columns first, then the alternative definitions reported beside them.
+METRICS = {"2": ("avg_dist", "collisions_per_episode", "agent_collisions_per_episode", "final_avg_dist",
+                 "occupied_landmarks"),
+           "3": ("touches_per_episode", "touches_per_predator", "touch_steps_per_episode"),
+           "4": ("good_success_pct", "adversary_success_pct", "delta_pct") + tuple(
+               f"{k}@{r:g}" for r in (0.1, 0.15, 0.3, 0.5) for k in ("good_success_pct", "adversary_success_pct")),
+           "5": ("bob_success_pct", "eve_success_pct", "delta_pct")}
+DEFINITIONS = {
+    "2": "avg_dist = per-step sum over landmarks of the nearest agent's distance, averaged over the 25 steps "
+         "(final_avg_dist: at the last step); collisions = colliding agent pairs summed over the steps, self "
+         "excluded (agent_collisions: each agent counts its own, 2x pairs; openai's benchmark_data also counts "
+         "each agent colliding with itself, 25 per agent per episode, which the paper's 0.209 cannot include).",
+    "3": "touches = predator-prey contacts (distance < the two radii) summed over the 25 steps and the 3 "
+         "predators, openai's per-predator benchmark_data summed; touches_per_predator = the same / 3; "
+         "touch_steps = steps with any touch.",
+    "4": "success = at the episode's last step (Lowe, openai/maddpg#20) within 0.23 = agent + landmark radii of "
+         "the goal, the good team by its closest agent, the adversary by itself; Δ = AG - ADV. The paper's "
+         "'small distance' was calibrated visually and is lost, so success at radii 0.1, 0.15, 0.3 and 0.5 is "
+         "given too (JSON: 0.4 as well).",
+    "5": "success = the argmax of the agent's 4-dim message equals the goal colour at the last step (Bob, Eve); "
+         "Δ = Bob - Eve.",
+}
+class Missing(Exception):
+    """A claim needs a cell that has not run yet."""
+
+
+def _claims():
+    """Each claimed ordering of the paper: (table, description, test(cells) -> bool); tests raise Missing."""
+    def get(cells, setting, ag, adv, metric):
+        if (setting, ag, adv) not in cells:
+            raise Missing
+        return cells[(setting, ag, adv)][metric]["mean"]
+
+    pairs = [(a, b) for a in ALGOS for b in ALGOS]
+    claims = []
+    for n in ("N=3", "N=6"):
+        for metric in ("avg_dist", "collisions_per_episode"):
+            claims.append(("2", f"{n}: MADDPG has a smaller {metric} than DDPG",
+                           lambda c, n=n, m=metric: get(c, n, M, None, m) < get(c, n, D, None, m)))
+    claims.append(("3", "pp1: MADDPG predators vs DDPG prey get the most touches of the four pairings (16.1)",
+                   lambda c: max(pairs, key=lambda p: get(c, "pp1", *p, "touches_per_episode")) == (M, D)))
+    for pp, a, b in (("pp1", 16.1, 10.3), ("pp2", 0.405, 0.298)):
+        claims.append(("3", f"{pp}: MADDPG predators catch DDPG prey more than DDPG predators catch MADDPG prey "
+                            f"({a} vs {b})",
+                       lambda c, pp=pp: get(c, pp, M, D, "touches_per_episode") > get(c, pp, D, M, "touches_per_episode")))
+    for n in ("N=2", "N=4"):
+        claims.append(("4", f"{n}: MADDPG agents have a larger AG succ than DDPG agents against either adversary",
+                       lambda c, n=n: all(get(c, n, M, b, "good_success_pct") > get(c, n, D, b, "good_success_pct")
+                                          for b in ALGOS)))
+        claims.append(("4", f"{n}: DDPG agents deceive MADDPG adversaries less than MADDPG agents do (Δ)",
+                       lambda c, n=n: get(c, n, D, M, "delta_pct") < get(c, n, M, M, "delta_pct")))
+    claims.append(("4", "N=2: the adversary is least successful as DDPG against MADDPG agents (16.4%)",
+                   lambda c: min(pairs, key=lambda p: get(c, "N=2", *p, "adversary_success_pct")) == (M, D)))
+    claims.append(("4", "N=4: DDPG agents do not deceive DDPG adversaries (Δ < 0, paper -17.4)",
+                   lambda c: get(c, "N=4", D, D, "delta_pct") < 0))
+    claims.append(("5", "Bob beats Eve (Δ > 0) in all four pairings",
+                   lambda c: all(get(c, "crypto", a, b, "delta_pct") > 0 for a, b in pairs)))
+    claims.append(("5", "MADDPG Alice and Bob get a larger Δ than DDPG ones against the same Eve",
+                   lambda c: all(get(c, "crypto", M, b, "delta_pct") > get(c, "crypto", D, b, "delta_pct")
+                                 for b in ALGOS)))
+    claims.append(("5", "only MADDPG Alice keeps Eve near chance: Eve's succ is nearer 50% against MADDPG Alice than "
+                        "against DDPG Alice, for either Eve",
+                   lambda c: all(abs(get(c, "crypto", M, b, "eve_success_pct") - 50)
+                                 < abs(get(c, "crypto", D, b, "eve_success_pct") - 50) for b in ALGOS)))
+    return claims
+
+
+def verdict(test, cells):
+    """True / False, or None while a cell the claim needs has not run."""
+    try:
+        return bool(test(cells))
+    except Missing:
+        return None
+
+
+CLAIMS = _claims()
+
+
+def run_summary(runs, name) -> dict:
+    """Every seed's value, mean and 95% interval of the table's metrics, per action mode, and the provenance."""
+    r, d = RUNS[name], run_dir(runs, name)
+    out = {"name": name, "table": r.table, "setting": r.setting, "agent": r.agent, "adversary": r.adversary,
+           "preset": r.preset, "seeds": r.seeds, "config": json.loads((d / "config.json").read_text()),
+           "provenance": json.loads((d / "provenance.json").read_text())}
+    for actions in EVAL_ACTIONS:
+        ev = json.loads((d / f"eval_{actions}.json").read_text())
+        seeds = sorted(ev["per_seed"], key=int)
+        block = {"seeds": [int(s) for s in seeds]}
+        for k in ev["per_seed"][seeds[0]]:
+            if k.startswith("raw/"):
+                continue
+            vals = [ev["per_seed"][s][k] for s in seeds]
+            block[k] = {"per_seed": vals, "mean": float(np.mean(vals)), "ci95": bootstrap_ci(vals)}
+        out[actions] = block
+    return out
+
+
+def curve(runs, name, table):
+    """(episodes [T], per-seed training curve [S, T]) of the table's headline metric, from the training log.
+
+    The logs hold per-step means over each 1000-episode iteration of the stochastic training policies.
+    """
+    from jaxmarl_pe.logger import read_metrics
+
+    rows = read_metrics(run_dir(runs, name))
+    seeds = sorted(rows)
+    episodes = np.asarray([x["episode"] for x in rows[seeds[0]]])
+    key, scale = {"2": ("episode/min_dist", 1.0), "3": ("episode/touches", 25.0), "4": ("episode/good_dist", 1.0),
+                  "5": ("episode/bob_correct", 100.0)}[table]
+
+    def value(x):
+        v = x.get(key)
+        if v is None:  # vector metrics are logged per element
+            v = sum(x[k] for k in x if k.startswith(key + "/"))
+        return v * scale
+
+    return episodes, np.asarray([[value(x) for x in rows[s]] for s in seeds])
+
+
+def fmt(block, key, digits):
+    b = block[key]
+    lo, hi = b["ci95"]
+    return f"{b['mean']:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
+
+
+def algo_name(a):
+    return {"maddpg": "MADDPG", "ddpg": "DDPG", None: "-"}[a]
+
+
+def report(runs: pathlib.Path, command: str, tables=("2", "3", "4", "5")) -> dict:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    all_cells = {}
+    for t in tables:
+        names = [n for n in ordered(RUNS) if RUNS[n].table == t and is_done(runs, n)]
+        if not names:
+            continue  # nothing of this table has run: its results stay as they are
+        summaries = {n: run_summary(runs, n) for n in names}
+        digits = 3 if t in ("2",) else (2 if t == "3" else 1)
+        lines = [f"# {TITLES[t]}", "", f"Command: `{command}`. {EPISODES:,} training episodes per run, "
+                 f"{EVAL_EPISODES} evaluation episodes per seed (evaluation seed {EVAL_SEED}, stochastic actions "
+                 "as openai's `--benchmark`; deterministic in the JSON). Each cell: mean over seeds "
+                 "[95% bootstrap interval]; every seed's value is in the JSON.", "",
+                 f"Metrics: {DEFINITIONS[t]}", ""]
+        if t == "3":
+            lines += ["Naming: the paper's caption calls the prey 'the adversaries', so its agent column is the predators "
+                      "(MPE's adversary team, `adversary=`) and its adversary column the prey (MPE's good agent, "
+                      "`good=`). Pairings below are written the paper's way.", ""]
+        cells = {}
+        for preset in PRESETS:
+            rows = [n for n in names if RUNS[n].preset == preset]
+            if not rows:
+                continue
+            metrics = METRICS[t]
+            head = ["setting", "agent", "adversary", "seeds"] + [f"{m}" for m in metrics[:3]] + ["paper", "per seed (first metric)"]
+            lines += [f"## {preset}" + (" (openai's released defaults)" if preset == "faithful" else
+                                        f" (`{' '.join(PRESETS[preset])}`, the Table 1 preset)"), "",
+                      "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+            for n in rows:
+                r, s = RUNS[n], summaries[n]
+                st = s["stochastic"]
+                paper = PAPER[t].get((r.setting, r.agent, r.adversary), {})
+                if preset == "faithful":
+                    cells[(r.setting, r.agent, r.adversary)] = st
+                vals = [fmt(st, m, digits) for m in metrics[:3] if m in st]
+                lines.append(f"| {r.setting} | {algo_name(r.agent)} | {algo_name(r.adversary)} | {r.seeds} | "
+                             + " | ".join(vals) + f" | {' / '.join(f'{v:g}' for v in paper.values()) or '-'} | "
+                             + " ".join(f"{v:.{digits}f}" for v in st[metrics[0]]["per_seed"]) + " |")
+            extra = [m for m in metrics[3:] if rows and m in summaries[rows[0]]["stochastic"]]
+            if extra:
+                lines += ["", "Alternative definitions (stochastic):", "",
+                          "| setting | agent | adversary | " + " | ".join(extra) + " |", "|" + "---|" * (3 + len(extra))]
+                for n in rows:
+                    r, st = RUNS[n], summaries[n]["stochastic"]
+                    lines.append(f"| {r.setting} | {algo_name(r.agent)} | {algo_name(r.adversary)} | "
+                                 + " | ".join(fmt(st, m, digits) for m in extra) + " |")
+            lines.append("")
+        lines += ["## The paper's orderings (faithful runs)", "", "| claim | reproduced |", "|---|---|"]
+        verdicts = []
+        for table, text, test in CLAIMS:
+            if table != t:
+                continue
+            v = verdict(test, cells)
+            verdicts.append({"claim": text, "reproduced": v})
+            lines.append(f"| {text} | {'not yet run' if v is None else ('yes' if v else 'no')} |")
+        walls = [f"`{n}` {summaries[n]['provenance']['train_wall_s'] / 60:.0f} min" for n in names]
+        lines += ["", "Training wall time per run (all seeds in one program, two runs side by side on 2 cores): "
+                  + ", ".join(walls) + "."]
+        (RESULTS / f"appendix_table{t}.md").write_text("\n".join(lines) + "\n")
+        payload = {"command": command, "table": t, "title": TITLES[t], "definitions": DEFINITIONS[t],
+                   "protocol": {"episodes": EPISODES, "eval_episodes": EVAL_EPISODES, "eval_seed": EVAL_SEED},
+                   "paper": {" / ".join(str(x) for x in k): v for k, v in PAPER[t].items()},
+                   "runs": summaries, "claims": verdicts}
+        (RESULTS / f"appendix_table{t}.json").write_text(json.dumps(payload, indent=2))
+        all_cells[t] = (cells, summaries)
+    fig3(all_cells, plt)
+    curves(runs, tables, plt)
+    print(f"wrote {RESULTS}/appendix_table{{{','.join(tables)}}}.{{json,md}} and figures")
+    return all_cells
+
+
+# Fig. 3 (left): per environment, the agent-favoured score of each pairing, min-max normalised over the four.
+FIG3 = (("3", "pp1", "touches_per_episode", "predator-prey pp1 (touches)"),
+        ("3", "pp2", "touches_per_episode", "predator-prey pp2 (touches)"),
+        ("4", "N=2", "delta_pct", "physical deception N=2 (Δ)"),
+        ("4", "N=4", "delta_pct", "physical deception N=4 (Δ)"),
+        ("5", "crypto", "delta_pct", "covert communication (Δ)"))
+
+
+def fig3(all_cells, plt) -> None:
+    """The 0-1 normalised agent-vs-adversary score bars: (score - min) / (max - min) over the four pairings of
+    each environment, higher better for the paper's agent. The paper does not define its normalisation."""
+    pairs = [(a, b) for a in ALGOS for b in ALGOS]
+    envs = [(t, s, m, label) for t, s, m, label in FIG3
+            if t in all_cells and all((s, a, b) in all_cells[t][0] for a, b in pairs)]
+    if not envs:
+        return
+    fig, ax = plt.subplots(figsize=(8, 4))
+    width = 0.8 / len(envs)
+    for i, (t, s, m, label) in enumerate(envs):
+        cells = all_cells[t][0]
+        vals = np.asarray([cells[(s, a, b)][m]["mean"] for a, b in pairs])
+        norm = (vals - vals.min()) / max(vals.max() - vals.min(), 1e-9)
+        ax.bar(np.arange(4) + (i - (len(envs) - 1) / 2) * width, norm, width, label=label)
+    ax.set_xticks(range(4), [f"{algo_name(a)} vs {algo_name(b)}" for a, b in pairs])
+    ax.set_ylabel("0-1 normalised score (agent v adversary)"), ax.legend(fontsize=7)
+    fig.tight_layout(), fig.savefig(RESULTS / "appendix_fig3_left.png", dpi=120)
+    plt.close(fig)
+
+
+def curves(runs, tables, plt) -> None:
+    """Training curves of every finished run, one panel per table setting, mean ± sd over seeds."""
+    panels = sorted({(RUNS[n].table, RUNS[n].setting) for n in RUNS if RUNS[n].table in tables and is_done(runs, n)})
+    if not panels:
+        return
+    fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.6), squeeze=False)
+    ylabels = {"2": "sum of nearest-agent distances", "3": "touches per episode", "4": "closest good agent's distance",
+               "5": "Bob correct % (per step)"}
+    for ax, (t, s) in zip(axes[0], panels):
+        for n in ordered(RUNS):
+            r = RUNS[n]
+            if (r.table, r.setting) != (t, s) or not is_done(runs, n):
+                continue
+            ep, y = curve(runs, n, t)
+            label = algo_name(r.agent) + (f" v {algo_name(r.adversary)}" if r.adversary else "") + \
+                ("" if r.preset == "faithful" else f" ({r.preset})")
+            line, = ax.plot(ep, y.mean(0), label=label, ls="-" if r.preset == "faithful" else "--")
+            ax.fill_between(ep, y.mean(0) - y.std(0), y.mean(0) + y.std(0), alpha=0.1, color=line.get_color())
+        ax.set_title(f"Table {t} {s}", fontsize=9), ax.set_xlabel("episode"), ax.set_ylabel(ylabels[t], fontsize=8)
+        ax.legend(fontsize=6)
+    fig.tight_layout(), fig.savefig(RESULTS / "appendix_curves.png", dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    global EPISODES, EVAL_EPISODES, RESULTS
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("action", choices=["all", "run", "report", "list"])
+    parser.add_argument("--only", default="", help="comma-separated run names (default: every faithful run)")
+    parser.add_argument("--tables", default="2,3,4,5", help="comma-separated tables (2, 3, 4, 5)")
+    parser.add_argument("--preset", default="faithful", choices=["faithful", "tuned", "both"])
+    parser.add_argument("--workers", type=int, default=2, help="runs side by side (one per core)")
+    parser.add_argument("--mem-gib", type=float, default=16.0, help="replay memory the side-by-side runs may hold")
+    parser.add_argument("--runs", default=str(ROOT / "runs" / "appendix_study"))
+    parser.add_argument("--episodes", type=int, default=EPISODES, help="training episodes per run (a smoke test: fewer)")
+    parser.add_argument("--eval-episodes", type=int, default=EVAL_EPISODES)
+    parser.add_argument("--results", default=str(RESULTS), help="where the report goes")
+    args = parser.parse_args(argv)
+    EPISODES, EVAL_EPISODES, RESULTS = args.episodes, args.eval_episodes, pathlib.Path(args.results)
+    tables = [t for t in args.tables.split(",") if t]
+    bad = [t for t in tables if t not in TITLES]
+    if bad:
+        print(f"error: unknown table(s) {bad}; valid: {list(TITLES)}", file=sys.stderr)
+        return 2
+    if args.workers < 1:
+        print(f"error: --workers {args.workers} must be >= 1", file=sys.stderr)
+        return 2
+    presets = list(PRESETS) if args.preset == "both" else [args.preset]
+    names = [n for n in args.only.split(",") if n] or [n for n in RUNS if RUNS[n].table in tables
+                                                        and RUNS[n].preset in presets]
+    unknown = [n for n in names if n not in RUNS]
+    if unknown:
+        print(f"error: unknown run(s) {unknown}; valid: {list(RUNS)}", file=sys.stderr)
+        return 2
+    runs = pathlib.Path(args.runs)
+    command = "python experiments/appendix_study.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    if args.action == "list":
+        for n in ordered(names):
+            print(f"{n}: {' '.join(RUNS[n].command())}  [{replay_gib(n):.1f} GiB replay]")
+    elif args.action == "run" and len(names) == 1:
+        run_one(runs, names[0])
+    elif args.action in ("run", "all"):
+        failed = run_pool(runs, names, args.workers, args.mem_gib)
+        if args.action == "all":
+            report(runs, command, tables)
+        if failed:
+            print(f"failed runs: {failed}", file=sys.stderr)
+            return 1
+    else:
+        report(runs, command, tables)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
