@@ -5,7 +5,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: venv test test-all train demo bench peer-venv clean
+.PHONY: venv test test-all train demo bench reproduce peer-venv clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -29,6 +29,12 @@ train: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) -m benchmarks.run
+
+# The paper's tables: Table 1's four rows, then Tables 2-5 and Fig. 3 (left) with the faithful and the preset
+# rows. Hours on 2 cores (the README gives the measured total); both resume where they stopped.
+reproduce: $(STAMP)
+	bash experiments/table1_speaker_listener.sh
+	$(PY) experiments/appendix_study.py all --preset both --workers 2
 
 # Optional: BenchMARL (PyTorch) MADDPG, measured beside ours by `make bench` when present.
 peer-venv:

@@ -9,7 +9,8 @@ config, compile, training, checkpoint writes, plot). Cases:
 * `sl_seeds1` / `sl_seeds10`: simple_speaker_listener at episodes=10000 with num_seeds=1 and num_seeds=10;
 * `spread_seeds1` / `spread_seeds10`: simple_spread at episodes=2000 with num_seeds=1 and 10.
 
-Every case runs twice, one run after the other (never in parallel): with TODAY's code (this checkout's
+Every case runs twice, one run after the other (never in parallel), each with its own empty JAX
+compilation cache (a cold start): with TODAY's code (this checkout's
 working tree: a copy of <repo>/src taken when the section starts, imported through PYTHONPATH) and with
 the BASELINE commit (default 0346ce8, the commit before the speed work; `--baseline REV` or the
 environment variable JAXMARL_PE_BASELINE changes it), checked out in a temporary `git worktree add
@@ -18,8 +19,8 @@ side prints `jaxmarl_pe.__file__` to prove which code is imported (the venv's ed
 this checkout, so PYTHONPATH must come first: it is checked). The worktree is removed afterwards. Both
 sides get the XLA_FLAGS this process was launched with (not the defaults that `import jaxmarl_pe` adds
 here), so each side's code applies its own. Reported: wall seconds per side, baseline / today, and the targets (SL protocol <= 20 s,
-spread protocol <= 60 s, 10 seeds <= 4x one seed) for today's code. Beside the SL protocol, the recorded
-AgileRL (PyTorch) peer's per-seed wall time from experiments/results/peer_agilerl.json (not rerun).
+spread protocol <= 60 s, 10 seeds <= 4x one seed) for today's code. The cases of WARM_CASES run a third time, today's code with the cache its cold run
+filled (`today_warm`). Beside the SL protocol, the recorded AgileRL (PyTorch) peer's per-seed wall time from experiments/results/peer_agilerl.json (not rerun).
 
 `--quick` runs every case at episodes=2000, buffer_size=100000 (targets do not apply).
 
@@ -47,6 +48,7 @@ BASELINE_ENV = "JAXMARL_PE_BASELINE"
 PEER_RESULT = REPO / "experiments" / "results" / "peer_agilerl.json"
 SPREAD_SEED_EPISODES = 2000  # 395 update rounds per seed: the 10-seed run holds 5 GB of replay, so keep it short
 QUICK_OVERRIDES = ("episodes=2000", "buffer_size=100000")
+WARM_CASES = ("sl_protocol",)  # also timed a second time with the compilation cache of the first
 
 # name -> (overrides, target): a target is ("wall", seconds) or ("ratio", seeds10 case, seeds1 case, factor).
 CASES = {
@@ -96,11 +98,18 @@ def launch_xla_flags() -> str | None:
     return " ".join(kept) if kept else None
 
 
-def child_env(src) -> dict:
+def child_env(src, cache=None) -> dict:
     """The launch environment (`launch_xla_flags`: no XLA defaults of the jaxmarl_pe imported here, so each
-    side's code applies its own) with `src` first on PYTHONPATH (so it wins over the editable install)."""
+    side's code applies its own) with `src` first on PYTHONPATH (so it wins over the editable install).
+
+    cache: the JAX compilation cache directory the child uses (JAX_COMPILATION_CACHE_DIR; a fresh empty one
+    times a cold start, the directory of an earlier run of the same case a warm one). None: no cache at all.
+    """
     env = dict(os.environ)
     env.pop("XLA_FLAGS", None)
+    env.pop("JAX_COMPILATION_CACHE_DIR", None)
+    env.pop("JAX_COMPILATION_CACHE_MAX_SIZE", None)
+    env["JAXMARL_PE_CACHE_DIR"] = env["JAX_COMPILATION_CACHE_DIR"] = str(cache) if cache else ""
     flags = launch_xla_flags()
     if flags:
         env["XLA_FLAGS"] = flags
@@ -213,12 +222,14 @@ def _ratio(a, b):
 
 
 def run(quick: bool = False, baseline: str | None = None, cases=None, episodes: int | None = None, extra=(),
-        with_baseline: bool = True, timeout: float | None = None) -> dict:
+        with_baseline: bool = True, timeout: float | None = None, warm=WARM_CASES) -> dict:
     """Time every case with today's code and the baseline commit, one run after the other; JSON-able dict.
 
     baseline: a commit (default $JAXMARL_PE_BASELINE or 0346ce8); cases: subset of CASES; episodes: force an
     episode count (short development runs); extra: overrides appended to every case; with_baseline=False
-    times today's code only; timeout: seconds per run (None: no limit).
+    times today's code only; timeout: seconds per run (None: no limit). Every run starts with an empty
+    compilation cache (cold); the cases in `warm` run once more with today's code and the cache its cold run
+    filled (`today_warm`: what a second run, a resume or an evaluation of the same configuration waits for).
     """
     from benchmarks import machine_info
 
@@ -253,12 +264,14 @@ def run(quick: bool = False, baseline: str | None = None, cases=None, episodes: 
                 run_dir = work / f"{name}-{side}"
                 cmd = train_command(python, overrides, run_dir)
                 print(f"  [{name}] {side}: PYTHONPATH={src} {' '.join(cmd[1:])}", flush=True)
-                res = time_run(cmd, child_env(src), work, run_dir, timeout)
-                entry[side] = res
-                shown = f"{res['wall_s']:.1f} s" if res["wall_s"] is not None else f"FAILED rc={res['rc']}"
-                print(f"  [{name}] {side}: {shown} (run dir {res['run_dir_bytes'] / 2**20:,.0f} MB)", flush=True)
-                if res["rc"] != 0:
-                    print(res["output_tail"], flush=True)
+                cache = work / f"cache-{name}-{side}"
+                for label in [side] + (["today_warm"] if side == "today" and name in warm else []):
+                    res = time_run(cmd, child_env(src, cache), work, run_dir, timeout)
+                    entry[label] = res
+                    shown = f"{res['wall_s']:.1f} s" if res["wall_s"] is not None else f"FAILED rc={res['rc']}"
+                    print(f"  [{name}] {label}: {shown} (run dir {res['run_dir_bytes'] / 2**20:,.0f} MB)", flush=True)
+                    if res["rc"] != 0:
+                        print(res["output_tail"], flush=True)
             entry.setdefault("baseline", None)
             entry["baseline_over_today"] = _ratio((entry["baseline"] or {}).get("wall_s"), entry["today"]["wall_s"])
             if entry["baseline_over_today"] is not None:
@@ -310,6 +323,14 @@ def markdown(result: dict) -> str:
         bs = _s(b["wall_s"]) if b and b["wall_s"] is not None else ("FAILED" if b else "-")
         ts = _s(e["today"]["wall_s"]) if e["today"]["wall_s"] is not None else "FAILED"
         lines.append(f"| {name} | `{' '.join(e['overrides'])}` | {bs} | {ts} | {_x(e['baseline_over_today'])} | {t} |")
+    warm = {n: e for n, e in result["cases"].items() if e.get("today_warm")}
+    if warm:
+        lines += ["", "Every run above starts with an empty compilation cache. Run again with the cache its first run "
+                  "filled (a second run, a resume or an evaluation of the same configuration):", "",
+                  "| case | today cold s | today warm s | cold / warm |", "|---|---:|---:|---:|"]
+        for name, e in warm.items():
+            cold, hot = e["today"]["wall_s"], e["today_warm"]["wall_s"]
+            lines.append(f"| {name} | {_s(cold)} | {_s(hot)} | {_x(_ratio(cold, hot))} |")
     if result["ratios"]:
         lines += ["", "| wall-time ratio | baseline | today | target (today) |", "|---|---:|---:|---|"]
         for name, r in result["ratios"].items():

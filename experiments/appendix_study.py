@@ -12,9 +12,9 @@ over 1000 episodes per seed (evaluation seed 12345, whose keys are a different s
 `--workers 2` runs two processes side by side, one per core, within `--mem-gib` of replay memory: on
 these 2 cores two one-core programs do about twice the work of one program over two in-process devices.
 
-A run whose two evaluations exist is skipped, so the study resumes where it stopped; an unfinished run
-directory is deleted and retrained (checkpoints are saved without the replay buffer, so only a finished
-run counts).
+A run whose two evaluations exist is skipped, so the study resumes where it stopped: an unfinished run
+resumes exactly from its last checkpoint (every 10,000 episodes, with the replay buffer), and a run
+directory whose `.lock` names a live process is left to it.
 
 Pairings are written paper-first: "MADDPG vs DDPG" is the paper's agent column MADDPG, adversary column
 DDPG. For predator-prey the paper's "agents" are the predators, MPE's adversary team, and its
@@ -38,13 +38,13 @@ import time
 
 import numpy as np
 
-from study_common import bootstrap_ci, train_and_evaluate
+from study_common import bootstrap_ci, locked_by_other, train_and_evaluate
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "experiments" / "results"
 EPISODES, EVAL_EPISODES, EVAL_SEED = 60000, 1000, 12345
 EVAL_ACTIONS = ("stochastic", "deterministic")
-BASE = ["seed=0", "devices=1", "progress=false", "tensorboard=false", "save_buffer=false"]
+BASE = ["seed=0", "devices=1", "progress=false", "tensorboard=false"]
 ALGOS = ("maddpg", "ddpg")
 PRESETS = {"faithful": [], "tuned": ["algo=tuned"]}
 
@@ -65,7 +65,7 @@ class Run:
         return next(o.split("=", 1)[1] for o in self.overrides if o.startswith("scenario="))
 
     def command(self) -> list:
-        every = min(10000, EPISODES)
+        every = max(min(10000, EPISODES // 2), 1)
         return ["python", "-m", "jaxmarl_pe.train", f"num_seeds={self.seeds}", f"episodes={EPISODES}"] + BASE \
             + [f"checkpoint_every={every}", f"log_every={min(1000, every)}"] + list(self.overrides) \
             + PRESETS[self.preset]
@@ -123,7 +123,8 @@ def is_done(runs, name) -> bool:
 
 
 def replay_gib(name: str) -> float:
-    """Replay memory of a run's seeds in GiB (buffer 1e6 per seed): the scheduler's memory estimate."""
+    """Replay memory of a run's seeds in GiB (buffer 1e6 per seed). The scheduler counts it twice: an
+    asynchronous checkpoint copies the buffer before writing it."""
     from jaxmarl_pe.envs.registry import make
 
     r = RUNS[name]
@@ -144,13 +145,18 @@ def evaluations() -> dict:
 
 
 def run_one(runs: pathlib.Path, name: str) -> None:
-    """Train (unless trained) and evaluate (what is missing) one run in fresh processes, with this checkout's code."""
-    train_and_evaluate(run_dir(runs, name), RUNS[name].command()[3:], evaluations())
+    """Train (unless trained; an unfinished run resumes exactly from its last checkpoint) and evaluate (what is
+    missing) one run in fresh processes, with this checkout's code."""
+    train_and_evaluate(run_dir(runs, name), RUNS[name].command()[3:], evaluations(), resume=True)
     print(f"[{name}] finished", flush=True)
 
 
 def run_pool(runs: pathlib.Path, names: list, workers: int, mem_gib: float) -> list:
-    """Run `names` in order, up to `workers` at a time within `mem_gib` of replay memory; returns the failed."""
+    """Run `names` in order, up to `workers` at a time within `mem_gib` (twice each run's replay); returns the failed.
+
+    Runs that another live process holds (their `.lock`; an earlier pool's workers, say) count against the
+    workers and the memory until they end, and are then picked up here when unfinished.
+    """
     todo = [n for n in ordered(names) if not is_done(runs, n)]
     active, failed = {}, []
     log_dir = runs / "logs"
@@ -162,12 +168,15 @@ def run_pool(runs: pathlib.Path, names: list, workers: int, mem_gib: float) -> l
                 if proc.returncode != 0:
                     print(f"[{n}] FAILED (exit {proc.returncode}); log: {log_dir / (n + '.log')}", flush=True)
                     failed.append(n)
-        used = sum(g for _, g in active.values())
-        for n in list(todo):
-            if len(active) >= workers:
+        others = [n for n in todo if locked_by_other(run_dir(runs, n))]
+        todo = [n for n in todo if n in others or not is_done(runs, n)]
+        used = sum(g for _, g in active.values()) + sum(2 * replay_gib(n) for n in others)
+        busy = len(active) + len(others)
+        for n in [n for n in todo if n not in others]:
+            if busy >= workers:
                 break
-            need = replay_gib(n)
-            if active and used + need > mem_gib:
+            need = 2 * replay_gib(n)
+            if busy and used + need > mem_gib:
                 continue  # a smaller run may fit beside the active ones
             todo.remove(n)
             log = open(log_dir / f"{n}.log", "a")
@@ -175,8 +184,10 @@ def run_pool(runs: pathlib.Path, names: list, workers: int, mem_gib: float) -> l
                                      "--episodes", str(EPISODES), "--eval-episodes", str(EVAL_EPISODES)],
                                     stdout=log, stderr=subprocess.STDOUT)
             active[n] = (proc, need)
-            used += need
-            print(f"[{n}] started ({need:.1f} GiB replay; {len(todo)} waiting)", flush=True)
+            used, busy = used + need, busy + 1
+            print(f"[{n}] started ({need / 2:.1f} GiB replay; {len(todo)} waiting)", flush=True)
+        if not active and todo and all(n in others for n in todo):
+            time.sleep(25)  # only other processes' runs are left: wait for them
         time.sleep(5)
     return failed
 
@@ -413,8 +424,33 @@ def report(runs: pathlib.Path, command: str, tables=("2", "3", "4", "5")) -> dic
         all_cells[t] = (cells, summaries)
     fig3(all_cells, plt)
     curves(runs, tables, plt)
-    print(f"wrote {RESULTS}/appendix_table{{{','.join(tables)}}}.{{json,md}} and figures")
+    status(runs, command)
+    print(f"wrote {RESULTS}/appendix_table{{{','.join(tables)}}}.{{json,md}}, appendix_study.md and figures")
     return all_cells
+
+
+def status(runs: pathlib.Path, command: str) -> None:
+    """appendix_study.md: which runs have finished, their training wall time, and every claim's verdict so far."""
+    lines = ["# Appendix study: status", "", f"Command: `{command}`.", "",
+             "| table | preset | runs finished | training wall time (sum, min) | claims reproduced / decided / all |",
+             "|---|---|---:|---:|---|"]
+    total = 0.0
+    for t in TITLES:
+        for preset in PRESETS:
+            names = [n for n in RUNS if RUNS[n].table == t and RUNS[n].preset == preset]
+            done = [n for n in names if is_done(runs, n)]
+            wall = sum(json.loads((run_dir(runs, n) / "provenance.json").read_text())["train_wall_s"] for n in done)
+            total += wall
+            claims = ""
+            if preset == "faithful":
+                cells = {(RUNS[n].setting, RUNS[n].agent, RUNS[n].adversary): run_summary(runs, n)["stochastic"]
+                         for n in done}
+                v = [verdict(test, cells) for table, _, test in CLAIMS if table == t]
+                claims = f"{sum(x is True for x in v)} / {sum(x is not None for x in v)} / {len(v)}"
+            lines.append(f"| {t} | {preset} | {len(done)} / {len(names)} | {wall / 60:.0f} | {claims} |")
+    lines += ["", f"Total training wall time of the finished runs: {total / 3600:.1f} h, two runs side by side on 2 "
+              "cores (so about half of it in elapsed time), plus about a minute of evaluation per run."]
+    (RESULTS / "appendix_study.md").write_text("\n".join(lines) + "\n")
 
 
 # Fig. 3 (left): per environment, the agent-favoured score of each pairing, min-max normalised over the four.
@@ -478,7 +514,8 @@ def main(argv=None) -> int:
     parser.add_argument("--tables", default="2,3,4,5", help="comma-separated tables (2, 3, 4, 5)")
     parser.add_argument("--preset", default="faithful", choices=["faithful", "tuned", "both"])
     parser.add_argument("--workers", type=int, default=2, help="runs side by side (one per core)")
-    parser.add_argument("--mem-gib", type=float, default=16.0, help="replay memory the side-by-side runs may hold")
+    parser.add_argument("--mem-gib", type=float, default=20.0,
+                        help="memory the side-by-side runs may hold (twice their replay)")
     parser.add_argument("--runs", default=str(ROOT / "runs" / "appendix_study"))
     parser.add_argument("--episodes", type=int, default=EPISODES, help="training episodes per run (a smoke test: fewer)")
     parser.add_argument("--eval-episodes", type=int, default=EVAL_EPISODES)

@@ -22,28 +22,69 @@ def bootstrap_ci(values, n: int = 10000, seed: int = 0) -> tuple[float, float]:
     return float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
 
 
-def train_and_evaluate(d: pathlib.Path, train_args: list, evals: dict) -> None:
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def locked_by_other(d: pathlib.Path) -> bool:
+    """Whether a live process other than this one holds `d/.lock` (a run of the study in progress)."""
+    lock = d / ".lock"
+    try:
+        pid = int(lock.read_text().strip())
+    except (FileNotFoundError, ValueError):
+        return False
+    return pid != os.getpid() and _alive(pid)
+
+
+def _has_checkpoint(d: pathlib.Path) -> bool:
+    return (d / "config.json").exists() and any((d / "checkpoints").glob("*[0-9]"))
+
+
+def train_and_evaluate(d: pathlib.Path, train_args: list, evals: dict, resume: bool = False) -> None:
     """Train `python -m jaxmarl_pe.train *train_args run_dir=d` unless `d` is trained, then run the missing evaluations.
 
     A run is trained when `d/provenance.json` exists (written after training, with the commit, whether src/ was
-    dirty, the command and the wall time); an unfinished run directory is deleted and trained again.
+    dirty, the command and the wall time summed over its attempts). An unfinished run directory is resumed from
+    its last checkpoint with `resume=d` when `resume` (the run must save its replay buffer, so that the resume is
+    exact), else deleted and trained again. `d/.lock` holds the pid of the process working on `d`; RuntimeError
+    if another live process holds it.
     evals: {file name in d: evaluate arguments without run= and out=}; each missing file is evaluated in its own
     process. Every process runs this checkout's code (PYTHONPATH=src).
     """
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
+    if locked_by_other(d):
+        raise RuntimeError(f"{d} is in use by process {(d / '.lock').read_text().strip()}")
     if not (d / "provenance.json").exists():
-        if d.exists():
-            shutil.rmtree(d)  # an unfinished run of this study: start it again
+        attempts = d / "attempts.jsonl"
+        if resume and _has_checkpoint(d):
+            args = [f"resume={d}"]
+        else:
+            if d.exists():
+                shutil.rmtree(d)  # an unfinished run of this study: start it again
+            args = train_args + [f"run_dir={d}"]
+        d.mkdir(parents=True, exist_ok=True)
+        (d / ".lock").write_text(str(os.getpid()))
         commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=ROOT).stdout.strip()
         dirty = bool(subprocess.run(["git", "status", "--porcelain", "src"], capture_output=True, text=True,
                                     cwd=ROOT).stdout.strip())
         tic = time.time()
-        subprocess.run([sys.executable, "-m", "jaxmarl_pe.train"] + train_args + [f"run_dir={d}"], check=True,
-                       env=env, cwd=ROOT)
+        subprocess.run([sys.executable, "-m", "jaxmarl_pe.train"] + args, check=True, env=env, cwd=ROOT)
+        with open(attempts, "a") as f:
+            f.write(json.dumps({"commit": commit, "dirty_src": dirty, "args": args, "wall_s": time.time() - tic}) + "\n")
+        rows = [json.loads(line) for line in attempts.read_text().splitlines()]
         (d / "provenance.json").write_text(json.dumps(
-            {"commit": commit, "dirty_src": dirty, "command": " ".join(["python -m jaxmarl_pe.train"] + train_args),
-             "train_wall_s": time.time() - tic}, indent=2))
+            {"commit": rows[0]["commit"], "dirty_src": any(r["dirty_src"] for r in rows),
+             "commits": sorted({r["commit"] for r in rows}),
+             "command": " ".join(["python -m jaxmarl_pe.train"] + train_args),
+             "train_wall_s": sum(r["wall_s"] for r in rows), "attempts": len(rows)}, indent=2))
     for out, args in evals.items():
         if not (d / out).exists():
             subprocess.run([sys.executable, "-m", "jaxmarl_pe.evaluate", f"run={d}"] + args + [f"out={out}"],
                            check=True, env=env, cwd=ROOT, stdout=subprocess.DEVNULL)
+    (d / ".lock").unlink(missing_ok=True)

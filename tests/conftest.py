@@ -4,11 +4,19 @@ from __future__ import annotations
 import os
 import pathlib
 import socket
+import tempfile
 
-import jax
-import jax.numpy as jnp
-import numpy as np
-import pytest
+# One JAX compilation cache per test session, shared by the xdist workers and the subprocesses they start
+# (they inherit os.environ), empty at the start: a program compiled by one test loads from disk in the next.
+# The bit-identity tests (resume, seeds, processes) therefore also check that a cached executable computes
+# what a fresh compile does. Set before jax is imported, which reads it then.
+_RUN = os.environ.get("PYTEST_XDIST_TESTRUNUID") or f"pid{os.getpid()}"
+os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(tempfile.gettempdir(), f"jaxmarl_pe_test_xla_{_RUN}"))
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 
 FIXTURES = pathlib.Path(__file__).parent / "fixtures"
 SCENARIO_NAMES = ["simple", "simple_speaker_listener", "simple_spread", "simple_push", "simple_adversary",
@@ -47,9 +55,15 @@ def to_action(a):
     return jnp.asarray(a, jnp.int32) if np.issubdtype(a.dtype, np.integer) else jnp.asarray(a)
 
 
+# The subprocess tests check plumbing (placement, processes, checkpoints) on tiny configs, so their time is
+# XLA's compile: its cheapest backend settings about halve it, and each comparison runs under the same flags.
+CHEAP_COMPILE = "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true"
+
+
 def subprocess_env(devices: int) -> dict:
-    """Environment for a fresh python subprocess on the CPU with `devices` forced host devices."""
-    env = dict(os.environ, JAX_PLATFORMS="cpu", XLA_FLAGS=f"--xla_force_host_platform_device_count={devices}")
+    """Environment for a fresh python subprocess on the CPU with `devices` forced host devices (and CHEAP_COMPILE)."""
+    env = dict(os.environ, JAX_PLATFORMS="cpu",
+               XLA_FLAGS=f"--xla_force_host_platform_device_count={devices} {CHEAP_COMPILE}")
     env.pop("JAX_NUM_CPU_DEVICES", None)
     return env
 

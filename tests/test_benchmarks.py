@@ -70,6 +70,9 @@ def test_protocol_commands():
         assert many in protocol.CASES and one in protocol.CASES and factor == 4.0
     env = protocol.child_env("/some/src")
     assert env["PYTHONPATH"].split(os.pathsep)[0] == "/some/src"
+    assert env["JAX_COMPILATION_CACHE_DIR"] == ""  # no cache: JAX compiles everything
+    env = protocol.child_env("/some/src", "/tmp/c")
+    assert env["JAX_COMPILATION_CACHE_DIR"] == env["JAXMARL_PE_CACHE_DIR"] == "/tmp/c"
     assert protocol.DEFAULT_BASELINE == "0346ce8"
 
 
@@ -121,10 +124,12 @@ def _fake_result(quick=False):
 
 def test_protocol_targets_and_report():
     result = _fake_result()
+    result["cases"]["sl_protocol"]["today_warm"] = {"wall_s": 7.5}
     met = {t["target"]: t["met"] for t in result["targets"]}
     assert met == {"sl_protocol: <= 20 s": True, "spread_protocol: <= 60 s": False, "sl_seeds10_over_1: <= 4x": True}
     report = protocol.markdown(result)
     assert "| sl_protocol |" in report and "4.00x" in report and "MISSED" in report
+    assert "| sl_protocol | 15.0 | 7.5 | 2.00x |" in report  # cold against warm compilation cache
     if protocol.PEER_RESULT.exists():  # the recorded peer, with its date, beside ours
         assert result["peer"]["date"] and result["peer"]["per_seed"]
         assert "Recorded PyTorch peer (not rerun)" in report and result["peer"]["date"] in report

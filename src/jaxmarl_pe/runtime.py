@@ -14,10 +14,20 @@ turns all of them off.
 * `--xla_force_host_platform_device_count=<usable cores>`: the CPU appears as one JAX device per core, so
   that `devices=auto` can split the seed axis of a sweep over them (`jaxmarl_pe.train`). A program placed
   on one device is unchanged by it.
+
+Compiled programs are also kept on disk (JAX's persistent compilation cache), so a second run of the same
+configuration, a resume, or an evaluation of a finished run skips XLA's compile: a small training program
+that takes 33 s to compile loads in under 1 s from the cache (`benchmarks/protocol.py` times a cold and a warm
+CLI start side by side). The directory is `$JAXMARL_PE_CACHE_DIR`, else `$XDG_CACHE_HOME/jaxmarl_pe/xla`, else
+`~/.cache/jaxmarl_pe/xla`, capped at 2 GiB (least recently used entries go first). A user's own
+`JAX_COMPILATION_CACHE_DIR` wins, and `JAXMARL_PE_XLA_DEFAULTS=0` turns this off too. The cache key covers
+the program, the XLA flags and the devices, and a cached executable computes bit for bit what a fresh compile
+does (the determinism and resume tests run with it on).
 """
 from __future__ import annotations
 
 import os
+import sys
 
 
 def usable_cores() -> int:
@@ -31,11 +41,34 @@ def default_flags() -> dict[str, str]:
             "--xla_force_host_platform_device_count": str(usable_cores())}
 
 
+CACHE_MAX_BYTES = 2 * 2 ** 30
+
+
+def cache_dir(environ=os.environ) -> str:
+    """The persistent compilation cache's default directory (see the module docstring)."""
+    if environ.get("JAXMARL_PE_CACHE_DIR"):
+        return environ["JAXMARL_PE_CACHE_DIR"]
+    base = environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "jaxmarl_pe", "xla")
+
+
 def apply_defaults(environ=os.environ) -> str:
-    """Add the missing `default_flags` to environ["XLA_FLAGS"] (unless JAXMARL_PE_XLA_DEFAULTS=0); returns it."""
+    """Add the missing `default_flags` to environ["XLA_FLAGS"] and the compilation cache settings to environ
+    (unless JAXMARL_PE_XLA_DEFAULTS=0); returns XLA_FLAGS.
+
+    JAX reads JAX_COMPILATION_CACHE_DIR and JAX_COMPILATION_CACHE_MAX_SIZE when it is first imported; where it
+    already is, the same values go to jax.config (they matter only at the first compile).
+    """
     flags = environ.get("XLA_FLAGS", "")
     if environ.get("JAXMARL_PE_XLA_DEFAULTS", "1") == "0":
         return flags
+    if "JAX_COMPILATION_CACHE_DIR" not in environ:
+        environ["JAX_COMPILATION_CACHE_DIR"] = cache_dir(environ)
+        environ.setdefault("JAX_COMPILATION_CACHE_MAX_SIZE", str(CACHE_MAX_BYTES))
+        jax = sys.modules.get("jax")
+        if jax is not None and environ is os.environ:
+            jax.config.update("jax_compilation_cache_dir", environ["JAX_COMPILATION_CACHE_DIR"])
+            jax.config.update("jax_compilation_cache_max_size", int(environ["JAX_COMPILATION_CACHE_MAX_SIZE"]))
     present = {part.split("=", 1)[0] for part in flags.split()}
     extra = [f"{name}={value}" for name, value in default_flags().items() if name not in present]
     if extra:
