@@ -25,6 +25,7 @@ SECTIONS = {
     "env": "env_throughput",
     "train": "train_throughput",
     "protocol": "protocol",  # the training CLI end to end, today's code against a baseline commit
+    "compile_cache": "compile_cache",  # one iteration's compile from an empty and from a filled cache
 }
 DEFAULT_OUT = pathlib.Path(__file__).parent / "results"
 

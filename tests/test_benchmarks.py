@@ -225,3 +225,15 @@ def test_update_round_dots_on_a_tiny_config():
                                            "shape_fraction_update_only": 0.5, "unverified": 0}}
     line = tt.profile_markdown(profile)[-1]
     assert "| simple_speaker_listener | 8x8 | 3 | 1 | 1.000 (2.000) | 1.00 | 2.00 | 50% |" == line
+
+
+def test_compile_cache_report():
+    from benchmarks import compile_cache
+
+    fake = {"meta": {"date": "d", "jax": "j"},
+            "cases": {"simple_spread": {"cold_s": 20.0, "warm_s": 0.5, "cold_trace_s": 3.0, "warm_trace_s": 3.1}}}
+    report = compile_cache.markdown(fake)
+    assert "| simple_spread | 3.00 / 3.10 | 20.00 | 0.50 | 40x |" in report
+    from benchmarks.run import SECTIONS
+
+    assert SECTIONS["compile_cache"] == "compile_cache"

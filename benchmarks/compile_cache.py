@@ -1,0 +1,99 @@
+"""Compile time of one training iteration from an empty and from a filled persistent compilation cache.
+
+For each scenario's paper protocol (1 seed, `devices=1`) two fresh processes, one after the other, share one
+new cache directory. Each builds `make_train(config)` and times `jax.jit(place.iteration).lower(...).compile()`:
+tracing and lowering are timed apart from XLA's compile. The first compiles and writes the cache (cold), the
+second loads it (warm, what a second run, a resume or an
+evaluation of the same configuration pays). Results: benchmarks/results/compile_cache.{json,md}.
+
+    python -m benchmarks.compile_cache [--scenarios simple_speaker_listener simple_spread] [--out DIR]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pathlib
+import subprocess
+import sys
+import tempfile
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+CHILD = """
+import json, sys, time
+import jax, jax.numpy as jnp
+import jaxmarl_pe
+from jaxmarl_pe.config import compose
+from jaxmarl_pe.train import make_train, seed_keys, place, update_schedule
+cfg = compose([f"scenario={sys.argv[1]}", "devices=1"])
+tr = make_train(cfg)
+p = place(tr, 1)
+runner = jax.eval_shape(p.init, p.seeds)
+counts = update_schedule(cfg, 0, cfg.iteration_steps)
+tic = time.perf_counter()
+lowered = p.iteration.lower(runner, counts)
+mid = time.perf_counter()
+lowered.compile()
+print(json.dumps({"trace_s": mid - tic, "compile_s": time.perf_counter() - mid,
+                  "cache": jax.config.jax_compilation_cache_dir}))
+"""
+
+
+def measure(scenario: str) -> dict:
+    """{cold_s, warm_s, cold_trace_s, warm_trace_s} (XLA compile or cache load; Python tracing and lowering)
+    for one scenario, each in a fresh process sharing one new cache directory."""
+    with tempfile.TemporaryDirectory(prefix="jaxmarl_pe_cache_") as cache:
+        env = dict(os.environ, PYTHONPATH=str(REPO / "src"), JAX_COMPILATION_CACHE_DIR=cache)
+        out = {}
+        for label in ("cold", "warm"):
+            res = subprocess.run([sys.executable, "-c", CHILD, scenario], env=env, capture_output=True, text=True,
+                                 check=True)
+            row = json.loads(res.stdout.strip().splitlines()[-1])
+            assert row["cache"] == cache, row
+            out[f"{label}_s"], out[f"{label}_trace_s"] = row["compile_s"], row["trace_s"]
+        out["entries"] = len(os.listdir(cache))
+    return out
+
+
+def run(quick: bool = False, scenarios=("simple_speaker_listener", "simple_spread")) -> dict:
+    """Cold and warm compile of each scenario's iteration (quick: speaker-listener only); a JSON-able dict."""
+    from benchmarks import machine_info
+
+    result = {"meta": machine_info(), "cases": {}}
+    for s in scenarios[:1] if quick else scenarios:
+        result["cases"][s] = measure(s)
+        print(s, result["cases"][s], flush=True)
+    return result
+
+
+def markdown(result: dict) -> str:
+    """The report of `run`'s result."""
+    lines = ["## Compile time of one training iteration: empty against filled compilation cache", "",
+             f"{result['meta']['date']}, jax {result['meta']['jax']}. Paper protocol, 1 seed, `devices=1`; two fresh "
+             "processes one after the other share a new cache directory (`python -m benchmarks.compile_cache`). "
+             "Tracing and lowering (Python, JAX) come before the cache and are paid either way.", "",
+             "| scenario | trace + lower s (cold / warm) | XLA compile s, empty cache | load s, filled cache | "
+             "compile / load |", "|---|---:|---:|---:|---:|"]
+    for s, c in result["cases"].items():
+        lines.append(f"| {s} | {c['cold_trace_s']:.2f} / {c['warm_trace_s']:.2f} | {c['cold_s']:.2f} | "
+                     f"{c['warm_s']:.2f} | {c['cold_s'] / c['warm_s']:.0f}x |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> dict:
+    """CLI: run, print the report, write compile_cache.{json,md} under --out."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--scenarios", nargs="+", default=["simple_speaker_listener", "simple_spread"])
+    parser.add_argument("--out", type=pathlib.Path, default=REPO / "benchmarks" / "results")
+    args = parser.parse_args(argv)
+    result = run(False, tuple(args.scenarios))
+    report = markdown(result)
+    print(report)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "compile_cache.json").write_text(json.dumps(result, indent=1) + "\n")
+    (args.out / "compile_cache.md").write_text(report)
+    return result
+
+
+if __name__ == "__main__":
+    main()
