@@ -381,7 +381,8 @@ def report(runs: pathlib.Path, command: str, tables=("2", "3", "4", "5")) -> dic
             if not rows:
                 continue
             metrics = METRICS[t]
-            head = ["setting", "agent", "adversary", "seeds"] + [f"{m}" for m in metrics[:3]] + ["paper", "per seed (first metric)"]
+            head = ["setting", "agent", "adversary", "seeds"] + [f"{m}" for m in metrics[:3]] + [
+                "paper", "paper inside our 95% interval", "per seed (first metric)"]
             lines += [f"## {preset}" + (" (openai's released defaults)" if preset == "faithful" else
                                         f" (`{' '.join(PRESETS[preset])}`, the Table 1 preset)"), "",
                       "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -392,9 +393,12 @@ def report(runs: pathlib.Path, command: str, tables=("2", "3", "4", "5")) -> dic
                 if preset == "faithful":
                     cells[(r.setting, r.agent, r.adversary)] = st
                 vals = [fmt(st, m, digits) for m in metrics[:3] if m in st]
+                inside = " / ".join("yes" if st[m]["ci95"][0] <= v <= st[m]["ci95"][1] else "no"
+                                    for m, v in paper.items())
                 lines.append(f"| {r.setting} | {algo_name(r.agent)} | {algo_name(r.adversary)} | {r.seeds} | "
-                             + " | ".join(vals) + f" | {' / '.join(f'{v:g}' for v in paper.values()) or '-'} | "
-                             + " ".join(f"{v:.{digits}f}" for v in st[metrics[0]]["per_seed"]) + " |")
+                             + " | ".join(vals) + f" | {' / '.join(str(v) for v in paper.values()) or '-'} | "
+                             + f"{inside or '-'} | " + " ".join(f"{v:.{digits}f}" for v in st[metrics[0]]["per_seed"])
+                             + " |")
             extra = [m for m in metrics[3:] if rows and m in summaries[rows[0]]["stochastic"]]
             if extra:
                 lines += ["", "Alternative definitions (stochastic):", "",

@@ -1,0 +1,87 @@
+"""experiments/appendix_study.py: the run registry's pairings, the claims' verdicts and the report, on fake results."""
+from __future__ import annotations
+
+import json
+import pathlib
+import sys
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "experiments"))
+import appendix_study as study  # noqa: E402
+
+
+def test_registry_maps_the_papers_columns_onto_mpe_teams():
+    # predator-prey: the paper's agents are the predators (MPE adversaries), its adversaries the prey (MPE good)
+    r = study.RUNS["t3_pp2_maddpg_ddpg"]
+    assert (r.agent, r.adversary, r.seeds) == ("maddpg", "ddpg", 3)
+    assert "adversary=maddpg" in r.overrides and "good=ddpg" in r.overrides
+    assert "scenario.env.num_obstacles=3" in r.overrides and "scenario.env.good_max_speed=2.0" in r.overrides
+    # deception and covert communication: the agent column is MPE's good team; 10 seeds
+    for name in ("t4_n4_ddpg_maddpg", "t5_ddpg_maddpg"):
+        r = study.RUNS[name]
+        assert "good=ddpg" in r.overrides and "adversary=maddpg" in r.overrides and r.seeds == 10
+    assert study.RUNS["t2_n6_ddpg+tuned"].command()[-1] == "algo=tuned"
+    assert len([n for n in study.RUNS if study.RUNS[n].preset == "faithful"]) == 4 + 8 + 8 + 4
+    # every run composes into a valid training config
+    from jaxmarl_pe.config import compose
+
+    for name in ("t2_n6_maddpg", "t3_pp1_ddpg_maddpg", "t4_n2_maddpg_ddpg", "t5_maddpg_maddpg+tuned"):
+        cfg = compose(study.RUNS[name].command()[3:])
+        assert cfg.episodes == study.EPISODES and cfg.num_seeds == study.RUNS[name].seeds and cfg.devices == 1
+
+
+def _cell(**means):
+    return {k: {"mean": v, "ci95": (v - 1, v + 1), "per_seed": [v]} for k, v in means.items()}
+
+
+def test_claims_are_decided_only_when_their_cells_exist():
+    M, D = "maddpg", "ddpg"
+    cells = {("crypto", a, b): _cell(delta_pct=d, eve_success_pct=e, bob_success_pct=d + e)
+             for (a, b), d, e in (((M, M), 44.0, 52.0), ((M, D), 52.0, 44.0), ((D, M), 1.0, 64.0), ((D, D), 25.0, 68.0))}
+    verdicts = {text: study.verdict(test, cells) for table, text, test in study.CLAIMS if table == "5"}
+    assert all(verdicts.values())  # the paper's own numbers satisfy its claims
+    cells[("crypto", D, D)] = _cell(delta_pct=60.0, eve_success_pct=50.0, bob_success_pct=99.0)
+    verdicts = {text: study.verdict(test, cells) for table, text, test in study.CLAIMS if table == "5"}
+    assert list(verdicts.values()) == [True, False, False]
+    assert all(study.verdict(test, {}) is None for _, _, test in study.CLAIMS)
+    # the paper's own Tables 2-4 satisfy every claim made about them
+    paper_cells = {key: _cell(**vals) for t in ("2", "3", "4") for key, vals in study.PAPER[t].items()}
+    for table, text, test in study.CLAIMS:
+        if table in ("2", "3", "4"):
+            assert study.verdict(test, paper_cells) is True, text
+
+
+def test_report_writes_tables_from_finished_runs(tmp_path, monkeypatch):
+    runs, results = tmp_path / "runs", tmp_path / "results"
+    monkeypatch.setattr(study, "RESULTS", results)
+    name = "t5_maddpg_ddpg"
+    d = runs / name
+    (d / "metrics").mkdir(parents=True)
+    (d / "config.json").write_text(json.dumps({"scenario": "simple_crypto"}))
+    (d / "provenance.json").write_text(json.dumps({"commit": "c", "train_wall_s": 120.0}))
+    for actions in study.EVAL_ACTIONS:
+        per_seed = {str(s): {"bob_success_pct": 90.0 + s, "eve_success_pct": 50.0, "delta_pct": 40.0 + s}
+                    for s in range(3)}
+        (d / f"eval_{actions}.json").write_text(json.dumps({"per_seed": per_seed}))
+    for s in range(3):
+        rows = [{"episode": e, "episode/bob_correct": 0.5 + 0.1 * s} for e in (1000, 2000)]
+        (d / "metrics" / f"seed_{s}.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    study.report(runs, "cmd", tables=("5",))
+    md = (results / "appendix_table5.md").read_text()
+    assert "| crypto | MADDPG | DDPG | 10 | 91.0 [" in md and "96.8 / 44.4 / 52.4" in md and "not yet run" in md
+    payload = json.loads((results / "appendix_table5.json").read_text())
+    assert payload["runs"][name]["stochastic"]["bob_success_pct"]["per_seed"] == [90.0, 91.0, 92.0]
+    assert np.isclose(payload["runs"][name]["stochastic"]["delta_pct"]["mean"], 41.0)
+    assert (results / "appendix_curves.png").exists() and "| 5 | faithful | 1 / 4 | 2 |" in (
+        results / "appendix_study.md").read_text()
+    assert not (results / "appendix_table4.md").exists()  # nothing of Table 4 ran: nothing written
+
+
+@pytest.mark.parametrize("argv,needle", [(["list", "--tables", "7"], "unknown table"),
+                                         (["run", "--only", "t9_x"], "unknown run"),
+                                         (["run", "--workers", "0"], "--workers 0")])
+def test_bad_arguments_exit_2(argv, needle, capsys):
+    assert study.main(argv) == 2
+    assert needle in capsys.readouterr().err
