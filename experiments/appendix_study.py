@@ -320,8 +320,16 @@ def run_summary(runs, name) -> dict:
     return out
 
 
-def curve(runs, name, table):
-    """(episodes [T], per-seed training curve [S, T]) of the table's headline metric, from the training log.
+# Training-curve metrics per table: (log key, scale, label); the second, where given, is the other side's.
+CURVES = {"2": [("episode/min_dist", 1.0, "sum of nearest-agent distances")],
+          "3": [("episode/touches", 25.0, "touches per episode")],
+          "4": [("episode/good_dist", 1.0, "closest good agent's distance (solid)"),
+                ("episode/adversary_dist", 1.0, "adversary's distance (dotted)")],
+          "5": [("episode/bob_correct", 100.0, "Bob correct % (solid)"), ("episode/eve_correct", 100.0, "Eve (dotted)")]}
+
+
+def curve(runs, name, key, scale):
+    """(episodes [T], per-seed training curve [S, T]) of one logged metric (vector metrics summed).
 
     The logs hold per-step means over each 1000-episode iteration of the stochastic training policies.
     """
@@ -330,8 +338,6 @@ def curve(runs, name, table):
     rows = read_metrics(run_dir(runs, name))
     seeds = sorted(rows)
     episodes = np.asarray([x["episode"] for x in rows[seeds[0]]])
-    key, scale = {"2": ("episode/min_dist", 1.0), "3": ("episode/touches", 25.0), "4": ("episode/good_dist", 1.0),
-                  "5": ("episode/bob_correct", 100.0)}[table]
 
     def value(x):
         v = x.get(key)
@@ -487,24 +493,29 @@ def fig3(all_cells, plt) -> None:
 
 
 def curves(runs, tables, plt) -> None:
-    """Training curves of every finished run, one panel per table setting, mean ± sd over seeds."""
+    """Training curves of every finished run, one panel per table setting: mean over seeds (± sd shaded for the
+    first metric), the other side's metric dotted where CURVES gives one."""
     panels = sorted({(RUNS[n].table, RUNS[n].setting) for n in RUNS if RUNS[n].table in tables and is_done(runs, n)})
     if not panels:
         return
     fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.6), squeeze=False)
-    ylabels = {"2": "sum of nearest-agent distances", "3": "touches per episode", "4": "closest good agent's distance",
-               "5": "Bob correct % (per step)"}
     for ax, (t, s) in zip(axes[0], panels):
         for n in ordered(RUNS):
             r = RUNS[n]
             if (r.table, r.setting) != (t, s) or not is_done(runs, n):
                 continue
-            ep, y = curve(runs, n, t)
             label = algo_name(r.agent) + (f" v {algo_name(r.adversary)}" if r.adversary else "") + \
                 ("" if r.preset == "faithful" else f" ({r.preset})")
-            line, = ax.plot(ep, y.mean(0), label=label, ls="-" if r.preset == "faithful" else "--")
-            ax.fill_between(ep, y.mean(0) - y.std(0), y.mean(0) + y.std(0), alpha=0.1, color=line.get_color())
-        ax.set_title(f"Table {t} {s}", fontsize=9), ax.set_xlabel("episode"), ax.set_ylabel(ylabels[t], fontsize=8)
+            colour = None
+            for i, (key, scale, _) in enumerate(CURVES[t]):
+                ep, y = curve(runs, n, key, scale)
+                line, = ax.plot(ep, y.mean(0), label=label if i == 0 else None, color=colour,
+                                ls=(":" if i else "-") if r.preset == "faithful" else ("-." if i else "--"))
+                colour = line.get_color()
+                if i == 0:
+                    ax.fill_between(ep, y.mean(0) - y.std(0), y.mean(0) + y.std(0), alpha=0.1, color=colour)
+        ax.set_title(f"Table {t} {s}", fontsize=9), ax.set_xlabel("episode")
+        ax.set_ylabel("; ".join(c[2] for c in CURVES[t]), fontsize=7)
         ax.legend(fontsize=6)
     fig.tight_layout(), fig.savefig(RESULTS / "appendix_curves.png", dpi=110)
     plt.close(fig)

@@ -66,7 +66,7 @@ def test_report_writes_tables_from_finished_runs(tmp_path, monkeypatch):
                     for s in range(3)}
         (d / f"eval_{actions}.json").write_text(json.dumps({"per_seed": per_seed}))
     for s in range(3):
-        rows = [{"episode": e, "episode/bob_correct": 0.5 + 0.1 * s} for e in (1000, 2000)]
+        rows = [{"episode": e, "episode/bob_correct": 0.5 + 0.1 * s, "episode/eve_correct": 0.5} for e in (1000, 2000)]
         (d / "metrics" / f"seed_{s}.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
     study.report(runs, "cmd", tables=("5",))
     md = (results / "appendix_table5.md").read_text()
