@@ -202,6 +202,9 @@ def report(runs: pathlib.Path, command: str) -> None:
     import matplotlib.pyplot as plt
 
     done = [n for n in LEVERS if is_done(runs, n)]
+    if not done:
+        print(f"no finished lever under {runs}: the results stay as they are")
+        return
     summaries = {n: lever_summary(runs, n) for n in done}
     RESULTS.mkdir(parents=True, exist_ok=True)
     payload = {"command": command, "protocol": {"scenario": "simple_speaker_listener", "episodes": EPISODES,
