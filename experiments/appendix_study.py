@@ -119,7 +119,44 @@ def run_dir(runs: pathlib.Path, name: str) -> pathlib.Path:
 
 
 def is_done(runs, name) -> bool:
-    return all((run_dir(runs, name) / f"eval_{a}.json").exists() for a in EVAL_ACTIONS)
+    """A run is done when its record is archived, or its run directory holds every evaluation."""
+    return archive_path(name).exists() or all((run_dir(runs, name) / f"eval_{a}.json").exists() for a in EVAL_ACTIONS)
+
+
+def archive_path(name: str) -> pathlib.Path:
+    return RESULTS / "appendix_runs" / f"{name}.json"
+
+
+def record(runs, name) -> dict:
+    """A finished run's durable record: its config, provenance, evaluations and training curves.
+
+    Written once to experiments/results/appendix_runs/<name>.json (committed, a few tens of kB) from the run
+    directory, so the report, and a later session's study, need no run directory: runs/ holds gigabytes of
+    checkpoints and is not kept.
+    """
+    path = archive_path(name)
+    if path.exists():
+        return json.loads(path.read_text())
+    from jaxmarl_pe.logger import read_metrics
+
+    d = run_dir(runs, name)
+    rows = read_metrics(d)
+    seeds = sorted(rows)
+
+    def value(x, key):
+        v = x.get(key)
+        return v if v is not None else sum(x[k] for k in x if k.startswith(key + "/"))  # vectors: per element
+
+    rec = {"name": name, "config": json.loads((d / "config.json").read_text()),
+           "provenance": json.loads((d / "provenance.json").read_text()),
+           "evals": {a: json.loads((d / f"eval_{a}.json").read_text()) for a in EVAL_ACTIONS},
+           "curves": {"episodes": [x["episode"] for x in rows[seeds[0]]], "seeds": seeds,
+                      **{key: [[value(x, key) for x in rows[s]] for s in seeds] for key, _, _ in CURVES[RUNS[name].table]}}}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(rec))
+    tmp.replace(path)
+    return rec
 
 
 def replay_gib(name: str) -> float:
@@ -148,6 +185,7 @@ def run_one(runs: pathlib.Path, name: str) -> None:
     """Train (unless trained; an unfinished run resumes exactly from its last checkpoint) and evaluate (what is
     missing) one run in fresh processes, with this checkout's code."""
     train_and_evaluate(run_dir(runs, name), RUNS[name].command()[3:], evaluations(), resume=True)
+    record(runs, name)  # the durable record under experiments/results/appendix_runs/
     print(f"[{name}] finished", flush=True)
 
 
@@ -181,7 +219,8 @@ def run_pool(runs: pathlib.Path, names: list, workers: int, mem_gib: float) -> l
             todo.remove(n)
             log = open(log_dir / f"{n}.log", "a")
             proc = subprocess.Popen([sys.executable, __file__, "run", "--only", n, "--runs", str(runs),
-                                     "--episodes", str(EPISODES), "--eval-episodes", str(EVAL_EPISODES)],
+                                     "--episodes", str(EPISODES), "--eval-episodes", str(EVAL_EPISODES),
+                                     "--results", str(RESULTS)],
                                     stdout=log, stderr=subprocess.STDOUT)
             active[n] = (proc, need)
             used, busy = used + need, busy + 1
@@ -303,12 +342,11 @@ CLAIMS = _claims()
 
 def run_summary(runs, name) -> dict:
     """Every seed's value, mean and 95% interval of the table's metrics, per action mode, and the provenance."""
-    r, d = RUNS[name], run_dir(runs, name)
+    r, rec = RUNS[name], record(runs, name)
     out = {"name": name, "table": r.table, "setting": r.setting, "agent": r.agent, "adversary": r.adversary,
-           "preset": r.preset, "seeds": r.seeds, "config": json.loads((d / "config.json").read_text()),
-           "provenance": json.loads((d / "provenance.json").read_text())}
+           "preset": r.preset, "seeds": r.seeds, "config": rec["config"], "provenance": rec["provenance"]}
     for actions in EVAL_ACTIONS:
-        ev = json.loads((d / f"eval_{actions}.json").read_text())
+        ev = rec["evals"][actions]
         seeds = sorted(ev["per_seed"], key=int)
         block = {"seeds": [int(s) for s in seeds]}
         for k in ev["per_seed"][seeds[0]]:
@@ -329,23 +367,12 @@ CURVES = {"2": [("episode/min_dist", 1.0, "sum of nearest-agent distances")],
 
 
 def curve(runs, name, key, scale):
-    """(episodes [T], per-seed training curve [S, T]) of one logged metric (vector metrics summed).
+    """(episodes [T], per-seed training curve [S, T]) of one logged metric, from the run's record.
 
     The logs hold per-step means over each 1000-episode iteration of the stochastic training policies.
     """
-    from jaxmarl_pe.logger import read_metrics
-
-    rows = read_metrics(run_dir(runs, name))
-    seeds = sorted(rows)
-    episodes = np.asarray([x["episode"] for x in rows[seeds[0]]])
-
-    def value(x):
-        v = x.get(key)
-        if v is None:  # vector metrics are logged per element
-            v = sum(x[k] for k in x if k.startswith(key + "/"))
-        return v * scale
-
-    return episodes, np.asarray([[value(x) for x in rows[s]] for s in seeds])
+    c = record(runs, name)["curves"]
+    return np.asarray(c["episodes"]), scale * np.asarray(c[key])
 
 
 def fmt(block, key, digits):
@@ -449,7 +476,7 @@ def status(runs: pathlib.Path, command: str) -> None:
         for preset in PRESETS:
             names = [n for n in RUNS if RUNS[n].table == t and RUNS[n].preset == preset]
             done = [n for n in names if is_done(runs, n)]
-            wall = sum(json.loads((run_dir(runs, n) / "provenance.json").read_text())["train_wall_s"] for n in done)
+            wall = sum(record(runs, n)["provenance"]["train_wall_s"] for n in done)
             total += wall
             claims = ""
             if preset == "faithful":

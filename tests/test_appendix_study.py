@@ -77,6 +77,13 @@ def test_report_writes_tables_from_finished_runs(tmp_path, monkeypatch):
     assert (results / "appendix_curves.png").exists() and "| 5 | faithful | 1 / 4 | 2 |" in (
         results / "appendix_study.md").read_text()
     assert not (results / "appendix_table4.md").exists()  # nothing of Table 4 ran: nothing written
+    # the archived record alone (runs/ is not kept between sessions) gives the same report
+    import shutil
+
+    shutil.rmtree(runs)
+    assert study.is_done(runs, name) and not study.is_done(runs, "t5_ddpg_ddpg")
+    study.report(runs, "cmd", tables=("5",))
+    assert (results / "appendix_table5.md").read_text() == md
 
 
 @pytest.mark.parametrize("argv,needle", [(["list", "--tables", "7"], "unknown table"),
