@@ -10,7 +10,7 @@ Each run is one `python -m jaxmarl_pe.train` process that trains all its seeds v
 navigation and predator-prey, as the paper), then one `python -m jaxmarl_pe.evaluate` per action mode
 over 1000 episodes per seed (evaluation seed 12345, whose keys are a different stream from training's).
 `--workers 2` runs two processes side by side, one per core, within `--mem-gib` of replay memory: on
-these 2 cores two one-core programs do about twice the work of one program over two in-process devices.
+these 2 cores two in-process devices make a sweep only 1.2-1.4x faster, while two processes each keep a core.
 
 A run whose two evaluations exist is skipped, so the study resumes where it stopped: an unfinished run
 resumes exactly from its last checkpoint (every 10,000 episodes, with the replay buffer), and a run
@@ -461,13 +461,15 @@ def report(runs: pathlib.Path, command: str, tables=("2", "3", "4", "5")) -> dic
         all_cells[t] = (cells, summaries)
     fig3(all_cells, plt)
     curves(runs, tables, plt)
-    status(runs, command)
+    status(runs, command, all_cells)
     print(f"wrote {RESULTS}/appendix_table{{{','.join(tables)}}}.{{json,md}}, appendix_study.md and figures")
     return all_cells
 
 
-def status(runs: pathlib.Path, command: str) -> None:
-    """appendix_study.md: which runs have finished, their training wall time, and every claim's verdict so far."""
+def status(runs: pathlib.Path, command: str, all_cells: dict) -> None:
+    """appendix_study.md: which runs have finished, their training wall time, and every claim's verdict so far.
+
+    all_cells: report's {table: (faithful cells, summaries)} for the tables it wrote."""
     lines = ["# Appendix study: status", "", f"Command: `{command}`.", "",
              "| table | preset | runs finished | training wall time (sum, min) | claims reproduced / decided / all |",
              "|---|---|---:|---:|---|"]
@@ -480,8 +482,7 @@ def status(runs: pathlib.Path, command: str) -> None:
             total += wall
             claims = ""
             if preset == "faithful":
-                cells = {(RUNS[n].setting, RUNS[n].agent, RUNS[n].adversary): run_summary(runs, n)["stochastic"]
-                         for n in done}
+                cells = all_cells.get(t, ({}, {}))[0]
                 v = [verdict(test, cells) for table, _, test in CLAIMS if table == t]
                 claims = f"{sum(x is True for x in v)} / {sum(x is not None for x in v)} / {len(v)}"
             lines.append(f"| {t} | {preset} | {len(done)} / {len(names)} | {wall / 60:.0f} | {claims} |")

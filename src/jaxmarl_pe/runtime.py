@@ -16,9 +16,8 @@ turns all of them off.
   on one device is unchanged by it.
 
 Compiled programs are also kept on disk (JAX's persistent compilation cache), so a second run of the same
-configuration, a resume, or an evaluation of a finished run skips XLA's compile: a small training program
-that takes 33 s to compile loads in under 1 s from the cache (`benchmarks/protocol.py` times a cold and a warm
-CLI start side by side). The directory is `$JAXMARL_PE_CACHE_DIR`, else `$XDG_CACHE_HOME/jaxmarl_pe/xla`, else
+configuration, a resume, or an evaluation of a finished run skips XLA's compile: the speaker-listener
+iteration's 25.9 s compile becomes a 1.2 s load (`benchmarks/compile_cache.py`, measured under load). The directory is `$JAXMARL_PE_CACHE_DIR`, else `$XDG_CACHE_HOME/jaxmarl_pe/xla`, else
 `~/.cache/jaxmarl_pe/xla`, capped at 2 GiB (least recently used entries go first). A user's own
 `JAX_COMPILATION_CACHE_DIR` wins, and `JAXMARL_PE_XLA_DEFAULTS=0` turns this off too. The cache key covers
 the program, the XLA flags and the devices, and a cached executable computes bit for bit what a fresh compile
