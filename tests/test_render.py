@@ -1,0 +1,132 @@
+"""Pictures: `render.frame` on injected states, the GIF writer, and the render CLI (no training)."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import jaxmarl_pe
+from jaxmarl_pe.envs import State
+from jaxmarl_pe.render import entity_colours, frame, message_lines, to_pixels, write_gif
+from jaxmarl_pe.render.draw import AGENT_ALPHA, SCENARIO_COLOURS
+
+SIZE = 200
+
+
+def _state(env, seed=0):
+    """One env's State built in numpy (no jax dispatch): random positions, silent, step 0, goal/key 0."""
+    rng = np.random.default_rng(seed)
+    pos = rng.uniform(-0.9, 0.9, (env.num_entities, 2))
+    goal = np.zeros(2, np.int32) if env.name == "simple_reference" else np.int32(0)
+    return State(p_pos=pos, p_vel=np.zeros_like(pos), c=np.zeros((env.num_agents, env.dim_c)), step=np.int32(0),
+                 goal=goal, key=np.int32(0))
+
+
+def _far_apart(env, state, agent_xy):
+    """Put entity 0 at agent_xy and every other entity far off-screen, so nothing overlaps it."""
+    pos = np.full_like(state.p_pos, 5.0)
+    pos[0] = agent_xy
+    return state.replace(p_pos=pos)
+
+
+def _blend(rgb):
+    """Expected pixel of an agent (alpha 0.5) over the white background."""
+    return np.rint(AGENT_ALPHA * np.rint(255 * rgb) + (1 - AGENT_ALPHA) * 255)
+
+
+def test_to_pixels_maps_the_camera_square():
+    np.testing.assert_allclose(to_pixels([[0.5, 0.0], [-1.0, 1.0], [1.0, -1.0]], 400),
+                               [[300, 200], [0, 0], [400, 400]])
+
+
+@pytest.mark.parametrize("name", sorted(SCENARIO_COLOURS))
+def test_every_scenario_draws(name):
+    env = jaxmarl_pe.make(name)
+    img = frame(env, _state(env), size=SIZE)
+    assert img.shape == (SIZE, SIZE, 3) and img.dtype == np.uint8
+    assert entity_colours(env, _state(env)).shape == (env.num_entities, 3)
+    assert (img != 255).any()
+
+
+def test_an_agent_at_half_zero_has_its_colour_at_the_expected_pixel():
+    env = jaxmarl_pe.make("simple_spread")
+    state = _far_apart(env, _state(env), (0.5, 0.0))
+    img = frame(env, state, size=400, messages=(), step=0)
+    want = _blend(entity_colours(env, state)[0])
+    np.testing.assert_allclose(img[200, 300], want, atol=1)  # row = y, column = x
+    radius = 0.15 * 400 / 2
+    np.testing.assert_allclose(img[200, int(300 + radius - 3)], want, atol=1)  # inside the disc
+    np.testing.assert_array_equal(img[200, int(300 + radius + 3)], [255, 255, 255])  # just outside
+    np.testing.assert_array_equal(img[200, 100], [255, 255, 255])  # the mirror position is empty
+
+
+def test_a_landmark_is_opaque_and_an_agent_over_it_blends():
+    env = jaxmarl_pe.make("simple")
+    state = _state(env).replace(p_pos=np.array([[5.0, 5.0], [-0.5, 0.5]]))
+    img = frame(env, state, size=400, messages=(), step=0)
+    landmark = np.rint(255 * entity_colours(env, state)[1])
+    np.testing.assert_allclose(img[100, 100], landmark, atol=1)
+    over = frame(env, state.replace(p_pos=np.array([[-0.5, 0.5], [-0.5, 0.5]])), size=400, messages=(), step=0)
+    agent = np.rint(255 * entity_colours(env, state)[0])
+    np.testing.assert_allclose(over[100, 100], np.rint(0.5 * agent + 0.5 * landmark), atol=1)
+
+
+def test_frames_change_when_entities_move():
+    env = jaxmarl_pe.make("simple_tag")
+    state = _state(env)
+    before = frame(env, state, size=SIZE, step=3)
+    moved = frame(env, state.replace(p_pos=state.p_pos + 0.3 * (np.arange(env.num_entities) == 0)[:, None]), size=SIZE, step=3)
+    assert (before != moved).any(axis=-1).sum() > 50
+    np.testing.assert_array_equal(before, frame(env, state, size=SIZE, step=3))  # deterministic
+
+
+def test_speaker_listener_draws_the_speakers_message():
+    env = jaxmarl_pe.make("simple_speaker_listener")
+    state = _far_apart(env, _state(env), (0.5, 0.0))
+    silent = frame(env, state, size=SIZE, step=0)
+    said = state.replace(c=np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 0.0]]))
+    assert message_lines(env, state) == ["speaker_0 says _"]
+    assert message_lines(env, said) == ["speaker_0 says B [0.00 1.00 0.00]"]
+    talking = frame(env, said, size=SIZE, step=0)
+    top = slice(0, SIZE // 10)
+    assert (talking[top] != silent[top]).any()  # the message is in the top band
+    green = np.rint(255 * (0.15 + 0.5 * np.eye(3)[1]))
+    assert (np.abs(talking[top].astype(int) - green).max(-1) <= 1).any()  # the swatch of landmark B's colour
+    np.testing.assert_array_equal(talking[SIZE // 4:], silent[SIZE // 4:])
+
+
+def test_crypto_lines_show_the_bits_goal_and_key():
+    env = jaxmarl_pe.make("simple_crypto")
+    state = _state(env).replace(goal=np.int32(1), key=np.int32(0), c=np.eye(4)[[0, 1, 1]])
+    assert message_lines(env, state) == ["eve_0 says A [1.00 0.00 0.00 0.00]", "bob_0 says B [0.00 1.00 0.00 0.00]",
+                                         "alice_0 says B [0.00 1.00 0.00 0.00]", "goal B, key A"]
+
+
+def test_the_step_is_drawn_bottom_right():
+    env = jaxmarl_pe.make("simple_spread")
+    state = _far_apart(env, _state(env), (0.0, 0.0))
+    a, b = frame(env, state, size=SIZE, step=1), frame(env, state, size=SIZE, step=24)
+    diff = (a != b).any(-1)
+    rows, cols = np.nonzero(diff)
+    assert diff.any() and rows.min() > SIZE * 0.8 and cols.min() > SIZE * 0.6
+
+
+def test_a_batched_state_is_refused():
+    env = jaxmarl_pe.make("simple")
+    states = _state(env)
+    states = states.replace(p_pos=np.stack([states.p_pos] * 2))
+    with pytest.raises(ValueError, match="one env's state"):
+        frame(env, states)
+
+
+def test_gif_has_the_frame_count_and_size(tmp_path):
+    env = jaxmarl_pe.make("simple_spread")
+    state = _state(env)
+    frames = [frame(env, state.replace(p_pos=state.p_pos + 0.02 * t, step=np.int32(t)), size=64) for t in range(7)]
+    path = write_gif(np.stack(frames), tmp_path / "x.gif")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["x.gif"]  # no temporary left
+    with Image.open(path) as gif:
+        assert gif.n_frames == 7 and gif.size == (64, 64)
