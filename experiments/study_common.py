@@ -52,7 +52,9 @@ def train_and_evaluate(d: pathlib.Path, train_args: list, evals: dict, resume: b
     A run is trained when `d/provenance.json` exists (written after training, with the commit, whether src/ was
     dirty, the command and the wall time summed over its attempts). An unfinished run directory is resumed from
     its last checkpoint with `resume=d` when `resume` (the run must save its replay buffer, so that the resume is
-    exact), else deleted and trained again. `d/.lock` holds the pid of the process working on `d`; RuntimeError
+    exact), else deleted and trained again: the trainer refuses a fresh `run_dir=` that already holds a run, and
+    this deletion (of the study's own unfinished run, with no checkpoint and no live lock) is what lets the
+    relaunch into `d` pass, with only the study's lock in it. `d/.lock` holds the pid of the process working on `d`; RuntimeError
     if another live process holds it.
     evals: {file name in d: evaluate arguments without run= and out=}; each missing file is evaluated in its own
     process. Every process runs this checkout's code (PYTHONPATH=src).

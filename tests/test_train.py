@@ -135,6 +135,21 @@ def test_resume_is_bit_identical(tmp_path):
     assert [r["episode/reward/agent_0"] for r in rows[1]] == [r["episode/reward/agent_0"] for r in ref[1]]
 
 
+@pytest.mark.slow  # about 20 s with a warm compile cache, 60 s cold; the schedule itself: tests/test_cli.py
+def test_resume_without_buffer_refills_to_the_warmup(tmp_path, capsys):
+    """save_buffer=false: the resumed run collects `warmup` transitions into its empty buffer before the next
+    update round (same shapes as test_resume_is_bit_identical, so the compile cache serves both)."""
+    run = tmp_path / "nobuf"
+    common = SMALL + ["num_seeds=2", "checkpoint_every=20", "save_buffer=false"]
+    assert train_mod.main(common + ["episodes=40", f"run_dir={run}"]) == 0
+    assert train_mod.main([f"resume={run}", "episodes=80"]) == 0
+    assert "updates pause until the buffer holds warmup=200" in capsys.readouterr().err
+    rounds = [r["train/update_rounds"] for r in read_metrics(run)[0]]
+    # 500 transitions per iteration, a round every 25 from transition 200: 13 + 20, then the refill
+    # (none before transition 1000 + 200) gives 13 again, then 20
+    assert np.diff([0] + rounds).tolist() == [13, 20, 13, 20]
+
+
 def test_nan_loss_stops_and_keeps_last_good_checkpoint(tmp_path, monkeypatch, capsys):
     real = train_mod.make_train
 

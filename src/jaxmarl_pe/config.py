@@ -1,15 +1,25 @@
 """Training configuration: Hydra-style `key=value` overrides composed from `conf/`, checked into a typed,
-frozen `TrainConfig` before anything is built or compiled."""
+frozen `TrainConfig` before anything is built or compiled.
+
+Two things here are shared by every CLI that loads a config (train, evaluate, ...):
+* `RANGES`, the one table of valid ranges of every numeric key, checked by `from_dict` (`check_range` for
+  a single value);
+* `config_keys()` / `help_text()`, every key with its default and meaning, read from the comments of the
+  yaml files in `conf/`, so `--help` cannot drift from the files.
+"""
 from __future__ import annotations
 
 import dataclasses
+import math
 import pathlib
+import re
 
 from jaxmarl_pe.algos.maddpg import ALGOS, MADDPGConfig
 from jaxmarl_pe.envs import MAX_STEPS, SCENARIOS, VARIANTS, make
 from jaxmarl_pe.envs.registry import scenario_arguments
 
 CONF_DIR = pathlib.Path(__file__).parent / "conf"
+INT32_MAX = 2**31 - 1
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,9 +74,97 @@ class TrainConfig:
         return dataclasses.asdict(self)
 
 
-_INT = ("episodes", "num_envs", "num_seeds", "seed", "batch_size", "buffer_size", "update_every", "warmup",
-        "log_every", "checkpoint_every")
+# --- ranges: one table for every numeric key ------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class Range:
+    """Valid values of one numeric key: `kind` int or float, finite, within [low, high] (`low_open` /
+    `high_open` exclude an end; an infinite end is always excluded). Bools are not numbers here."""
+
+    kind: type
+    low: float
+    high: float = math.inf
+    low_open: bool = False
+    high_open: bool = False
+
+    def contains(self, value) -> bool:
+        """Whether `value` has the kind and lies in the interval."""
+        accepted = (int, float) if self.kind is float else int  # an int literal is a valid float
+        if isinstance(value, bool) or not isinstance(value, accepted) or not math.isfinite(value):
+            return False
+        above = value > self.low if self.low_open else value >= self.low
+        below = value < self.high if self.high_open else value <= self.high
+        return above and below
+
+    def __str__(self) -> str:
+        def end(x):
+            return "inf" if math.isinf(x) else (str(int(x)) if self.kind is int else f"{x:g}")
+
+        left = "(" if self.low_open or math.isinf(self.low) else "["
+        right = ")" if self.high_open or math.isinf(self.high) else "]"
+        noun = "an integer" if self.kind is int else "a number"
+        return f"{noun} in {left}{end(self.low)}, {end(self.high)}{right}"
+
+
+def _count(low: int = 1, high: float = math.inf) -> Range:
+    return Range(int, low, high)
+
+
+def _positive() -> Range:
+    return Range(float, 0.0, low_open=True)
+
+
+# Keys as written on the command line. Scenario arguments share a range by name (scenario.env.N is the
+# team size of simple_spread and of simple_adversary). Seeds and the transition counter are int32, so
+# seed <= 2^31 - 1 and episodes * 25 transitions < 2^31.
+RANGES: dict[str, Range] = {
+    "episodes": _count(1, INT32_MAX // MAX_STEPS),
+    "num_envs": _count(), "num_seeds": _count(), "seed": _count(0, INT32_MAX), "batch_size": _count(),
+    "buffer_size": _count(), "update_every": _count(), "warmup": _count(), "log_every": _count(),
+    "checkpoint_every": _count(),
+    "algo.lr": _positive(), "algo.gamma": Range(float, 0.0, 1.0), "algo.tau": Range(float, 0.0, 1.0, low_open=True),
+    "algo.grad_clip": _positive(), "algo.logit_reg": Range(float, 0.0), "algo.explore_std": Range(float, 0.0),
+    "algo.reward_scale": _positive(), "algo.q_reg": Range(float, 0.0), "algo.gumbel_temp": _positive(),
+    "algo.lr_end_frac": Range(float, 0.0, 1.0, low_open=True), "algo.num_critics": _count(1, 2),
+    "algo.policy_delay": _count(),
+    "scenario.hidden": _count(),  # every layer's width
+    "scenario.env.N": _count(), "scenario.env.num_good": _count(), "scenario.env.num_adversaries": _count(),
+    "scenario.env.num_obstacles": _count(0), "scenario.env.num_food": _count(), "scenario.env.num_forests": _count(0),
+    "scenario.env.good_max_speed": _positive(), "scenario.env.good_accel": _positive(),
+    "scenario.env.adversary_max_speed": _positive(), "scenario.env.adversary_accel": _positive(),
+    "scenario.env.local_ratio": Range(float, 0.0, 1.0),
+}
+
+
+def check_range(key: str, value) -> None:
+    """ValueError naming `key`, `value` and the valid range when `value` is outside `RANGES[key]`."""
+    valid = RANGES[key]
+    if not valid.contains(value):
+        raise ValueError(f"config {key}={value!r} must be {valid}")
+
+
+def _cli_values(raw: dict, learner_raw: dict) -> dict:
+    """The numeric values of a raw config under their command-line keys (hidden: one entry per layer)."""
+    values = {name: raw[name] for name in RANGES if name in raw}
+    values.update({f"algo.{k}": v for k, v in learner_raw.items() if f"algo.{k}" in RANGES})
+    values.update({f"scenario.env.{k}": v for k, v in raw["env"].items() if f"scenario.env.{k}" in RANGES})
+    return values
+
+
+def _hidden(value) -> tuple:
+    """scenario.hidden: an int (two layers of that width) or a non-empty list of widths -> tuple."""
+    widths = (value, value) if isinstance(value, int) and not isinstance(value, bool) else value
+    if not isinstance(widths, (list, tuple)) or not widths:
+        raise ValueError(f"config scenario.hidden={value!r} must be a width or a non-empty list of widths, "
+                         f"each {RANGES['scenario.hidden']}")
+    for width in widths:
+        if not RANGES["scenario.hidden"].contains(width):
+            raise ValueError(f"config scenario.hidden={value!r}: every width must be {RANGES['scenario.hidden']}")
+    return tuple(widths)
+
+
 _BOOL = ("save_buffer", "tensorboard", "progress")
+_LEARNER_FLOAT = ("lr", "gamma", "tau", "grad_clip", "logit_reg", "explore_std", "reward_scale", "q_reg",
+                  "gumbel_temp", "lr_end_frac")
 
 
 def _check_type(name, value, kind):
@@ -75,12 +173,19 @@ def _check_type(name, value, kind):
         raise ValueError(f"config {name}={value!r} must be of type {kind.__name__}")
 
 
+def _nearest_multiples(value: int, step: int) -> str:
+    low, high = value // step * step, -(-value // step) * step
+    return " or ".join(str(v) for v in dict.fromkeys(v for v in (low, high) if v >= step))
+
+
 def from_dict(raw: dict) -> TrainConfig:
-    """Validate a plain dict (as composed from conf/, or saved beside a run) into a TrainConfig."""
+    """Validate a plain dict (as composed from conf/, or saved beside a run) into a TrainConfig.
+
+    Every check runs on plain Python values before anything is built or compiled; errors are one-line
+    ValueErrors naming the key, the value and what is valid.
+    """
     raw = dict(raw)
     learner_raw = dict(raw.pop("learner"))
-    for name in _INT:
-        _check_type(name, raw[name], int)
     for name in _BOOL:
         _check_type(name, raw[name], bool)
     raw.setdefault("devices", "auto")  # config.json of runs made before the key existed
@@ -94,38 +199,32 @@ def from_dict(raw: dict) -> TrainConfig:
     for team in ("good", "adversary"):
         if raw[team] not in ALGOS:
             raise ValueError(f"{team}={raw[team]!r} is not one of {list(ALGOS)}")
+    if not isinstance(raw["env"], dict):
+        raise ValueError(f"config scenario.env={raw['env']!r} must be a mapping of scenario arguments")
     valid_env = scenario_arguments(raw["scenario"])
     unknown = sorted(set(raw["env"]) - set(valid_env))
     if unknown:
         raise ValueError(f"unknown env argument(s) {unknown} for {raw['scenario']}; valid: {sorted(valid_env)}")
-    make(raw["scenario"], variant=raw["variant"], **raw["env"])  # bad values raise here, before anything is written
-    for name in ("episodes", "num_envs", "num_seeds", "batch_size", "buffer_size", "update_every", "log_every",
-                 "checkpoint_every"):
-        if raw[name] < 1:
-            raise ValueError(f"config {name}={raw[name]} must be >= 1")
-    if raw["warmup"] < 1:
-        raise ValueError(f"config warmup={raw['warmup']} must be >= 1 (the buffer must hold data before sampling)")
-    if raw["episodes"] % raw["num_envs"]:
-        raise ValueError(f"episodes={raw['episodes']} must be a multiple of num_envs={raw['num_envs']} "
-                         "(every env runs the same number of 25-step episodes)")
-    if raw["num_envs"] > raw["buffer_size"]:
-        raise ValueError(f"num_envs={raw['num_envs']} exceeds buffer_size={raw['buffer_size']}")
-    hidden = learner_raw.get("hidden")
-    if isinstance(hidden, int):
-        learner_raw["hidden"] = (hidden, hidden)
-    learner_raw["hidden"] = tuple(learner_raw["hidden"])
     fields = {f.name: f for f in dataclasses.fields(MADDPGConfig)}
     unknown = sorted(set(learner_raw) - set(fields))
     if unknown:
         raise ValueError(f"unknown algo key(s) {unknown}; valid: {sorted(fields)}")
-    for name in ("lr", "gamma", "tau", "grad_clip", "logit_reg", "explore_std", "reward_scale", "q_reg",
-                 "gumbel_temp", "lr_end_frac"):
+    for key, value in _cli_values(raw, learner_raw).items():
+        check_range(key, value)
+    learner_raw["hidden"] = _hidden(learner_raw.get("hidden"))
+    if raw["seed"] + raw["num_seeds"] - 1 > INT32_MAX:
+        raise ValueError(f"config seed={raw['seed']} + num_seeds={raw['num_seeds']} - 1 exceeds {INT32_MAX} "
+                         "(seeds are int32)")
+    if raw["episodes"] % raw["num_envs"]:
+        raise ValueError(f"episodes={raw['episodes']} must be a multiple of num_envs={raw['num_envs']} "
+                         f"(every env runs the same number of 25-step episodes): for example "
+                         f"episodes={_nearest_multiples(raw['episodes'], raw['num_envs'])}")
+    if raw["num_envs"] > raw["buffer_size"]:
+        raise ValueError(f"num_envs={raw['num_envs']} exceeds buffer_size={raw['buffer_size']}")
+    make(raw["scenario"], variant=raw["variant"], **raw["env"])  # the scenario's own checks (no tracing)
+    for name in _LEARNER_FLOAT:
         if name in learner_raw:
-            _check_type(f"algo.{name}", learner_raw[name], float)
             learner_raw[name] = float(learner_raw[name])
-    for name in ("num_critics", "policy_delay"):
-        if name in learner_raw:
-            _check_type(f"algo.{name}", learner_raw[name], int)
     if "hard_gumbel" in learner_raw:
         _check_type("algo.hard_gumbel", learner_raw["hard_gumbel"], bool)
     try:
@@ -135,8 +234,19 @@ def from_dict(raw: dict) -> TrainConfig:
     return TrainConfig(**raw, learner=learner)
 
 
+def _one_line(err) -> str:
+    """A Hydra/OmegaConf error as one line: its first line, plus the options it lists."""
+    lines = [line.strip() for line in str(err).splitlines() if line.strip()]
+    if "Available options" in str(err):
+        start = next(i for i, line in enumerate(lines) if line.startswith("Available options"))
+        options = [line for line in lines[start + 1:] if not line.startswith(("Config search path", "provider="))]
+        options = options[: next((i for i, o in enumerate(options) if ":" in o), len(options))]
+        return f"{lines[0]}; valid: {' | '.join(options)}"
+    return "; ".join(lines[:2]) if len(lines) > 1 and lines[1].startswith("To append") else lines[0]
+
+
 def compose(overrides: list[str]) -> TrainConfig:
-    """Compose conf/train.yaml with Hydra `key=value` overrides and validate. Errors are ValueErrors."""
+    """Compose conf/train.yaml with Hydra `key=value` overrides and validate. Errors are one-line ValueErrors."""
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
     from hydra.errors import HydraException
@@ -147,10 +257,143 @@ def compose(overrides: list[str]) -> TrainConfig:
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
             cfg = hydra_compose("train", overrides=list(overrides))
     except (HydraException, OmegaConfBaseException) as err:
-        raise ValueError(f"bad override: {err}") from None
+        raise ValueError(f"bad override: {_one_line(err)}") from None
     raw = OmegaConf.to_container(cfg, resolve=True)
     scen, algo = raw.pop("scenario"), raw.pop("algo")
     raw["scenario"] = scen["name"]
-    raw["env"] = dict(scen.get("env") or {})
+    raw["env"] = scen.get("env") or {}
     raw["learner"] = dict(algo, hidden=scen["hidden"])
     return from_dict(raw)
+
+
+# --- every key with its default and meaning, from the comments of conf/ ---------------------------
+_LINE = re.compile(r"^(?P<indent>\s*)(?P<item>-\s+)?(?P<key>[A-Za-z_]\w*)\s*:(?P<value>[^#]*?)\s*(?:#\s*(?P<doc>.*))?$")
+
+
+def yaml_comments(path: pathlib.Path) -> dict[str, str]:
+    """{dotted key: comment} of one conf file, from lines `key: value  # comment`.
+
+    Nested mappings give dotted keys (`env.N`); an entry of the defaults list, `- scenario: name  # comment`,
+    gives the group's key (`scenario`). Keys without a comment map to "". Whole-line comments are skipped.
+    """
+    out, stack = {}, []  # stack: (indent, key) of the open mappings
+    for line in path.read_text().splitlines():
+        match = _LINE.match(line)
+        if not match:
+            continue
+        indent = len(match["indent"])
+        while stack and stack[-1][0] >= indent:
+            stack.pop()
+        if match["item"]:
+            out[match["key"]] = (match["doc"] or "").strip()
+            continue
+        dotted = ".".join([k for _, k in stack] + [match["key"]])
+        if dotted != "defaults":
+            out[dotted] = (match["doc"] or "").strip()
+        if not match["value"].strip():
+            stack.append((indent, match["key"]))
+    return out
+
+
+def _header(path: pathlib.Path) -> str:
+    """The first whole-line comment of a conf file (a preset's one-line description)."""
+    for line in path.read_text().splitlines():
+        if line.startswith("#"):
+            return line.lstrip("# ").strip()
+    return ""
+
+
+def _yaml(path: pathlib.Path) -> dict:
+    import yaml
+
+    return yaml.safe_load(path.read_text()) or {}
+
+
+def _flatten(tree: dict, prefix: str = "") -> dict:
+    out = {}
+    for key, value in tree.items():
+        if isinstance(value, dict) and value:
+            out.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class KeyDoc:
+    """One command-line key: `key` as written (`algo.lr`), its `default` as text, its `meaning` from the
+    conf file's comment, and the `section` it is listed under."""
+
+    key: str
+    default: str
+    meaning: str
+    section: str
+
+
+def _text(value) -> str:
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return str(value).lower()
+    return str(value).replace(" ", "")
+
+
+def config_keys() -> list[KeyDoc]:
+    """Every key of conf/: the groups, train.yaml's keys, the learner keys of algo/maddpg.yaml (the presets
+    set a subset) and each scenario file's keys (`scenario.hidden`, `scenario.env.<argument>`)."""
+    train_file = CONF_DIR / "train.yaml"
+    docs = yaml_comments(train_file)
+    keys = []
+    for group in ("scenario", "algo"):
+        options = sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
+        default = next(d[group] for d in _yaml(train_file)["defaults"] if isinstance(d, dict) and group in d)
+        keys.append(KeyDoc(group, default, f"{docs.get(group, '')}: {' | '.join(options)}".lstrip(": "), "groups"))
+    for key, value in _yaml(train_file).items():
+        if key != "defaults":
+            keys.append(KeyDoc(key, _text(value), docs.get(key, ""), "train"))
+    algo_docs = yaml_comments(CONF_DIR / "algo" / "maddpg.yaml")
+    for key, value in _yaml(CONF_DIR / "algo" / "maddpg.yaml").items():
+        if key != "defaults":
+            keys.append(KeyDoc(f"algo.{key}", _text(value), algo_docs.get(key, ""), "algo"))
+    for path in sorted((CONF_DIR / "scenario").glob("*.yaml")):
+        scen_docs = yaml_comments(path)
+        for key, value in _flatten(_yaml(path)).items():
+            if key != "name" and not (key == "env" and value == {}):
+                keys.append(KeyDoc(f"scenario.{key}", _text(value), scen_docs.get(key, ""), path.stem))
+    return keys
+
+
+def _entry(key: str, meaning: str) -> str:
+    return f"  {key:<36} {meaning}" if len(key) < 37 else f"  {key}\n  {'':<36} {meaning}"
+
+
+def _key_entry(doc: KeyDoc) -> str:
+    return _entry(f"{doc.key}={doc.default}", doc.meaning + (f" [{RANGES[doc.key]}]" if doc.key in RANGES else ""))
+
+
+def help_text(extra: dict[str, str] | None = None) -> str:
+    """The usage text of `python -m jaxmarl_pe.train`: every key of conf/ with its default, meaning and valid
+    range. extra: {key: meaning} of keys that are not part of the config (e.g. jax.distributed's)."""
+    keys = config_keys()
+    lines = ["usage: python -m jaxmarl_pe.train [--help] [--check] [key=value ...]",
+             "",
+             "Trains MADDPG/DDPG; key=value pairs are Hydra overrides of src/jaxmarl_pe/conf/. --check validates",
+             "the overrides and the run directory, prints the resolved config and exits (nothing is compiled or",
+             "written). Exit status: 0 done, 2 bad config or run directory, 3 training diverged.",
+             "",
+             "Groups (a file of conf/<group>/):"]
+    lines += [_key_entry(k) for k in keys if k.section == "groups"]
+    lines += [_entry(f"  algo={p.stem}", _header(p)) for p in sorted((CONF_DIR / "algo").glob("*.yaml"))]
+    lines += ["", "Run keys (conf/train.yaml):"]
+    lines += [_key_entry(k) for k in keys if k.section == "train"]
+    lines += ["", "Learner keys (conf/algo/maddpg.yaml, the default algo=maddpg; the presets change some):"]
+    lines += [_key_entry(k) for k in keys if k.section == "algo"]
+    by_entries: dict[tuple, list[str]] = {}  # scenarios with the same keys and defaults share a section
+    for name in sorted({k.section for k in keys} - {"groups", "train", "algo"}):
+        by_entries.setdefault(tuple(_key_entry(k) for k in keys if k.section == name), []).append(name)
+    for entries, names in by_entries.items():
+        lines += ["", f"Scenario keys with scenario={' | '.join(names)} (conf/scenario/<name>.yaml):", *entries]
+    if extra:
+        lines += ["", "Process keys (jax.distributed; not saved in the config):"]
+        lines += [_entry(key, meaning) for key, meaning in extra.items()]
+    return "\n".join(lines)

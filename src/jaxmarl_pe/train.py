@@ -12,7 +12,17 @@
 Seeds are a plain `vmap` axis over all three (no collective), so `jax.jit(jax.vmap(run))` sweeps seeds.
 The host loop (`main`) runs only between iterations: logging, progress, checkpoints, NaN checks.
 
-CLI: `python -m jaxmarl_pe.train scenario=simple_tag num_seeds=3 good=maddpg adversary=ddpg ...`.
+CLI: `python -m jaxmarl_pe.train scenario=simple_tag num_seeds=3 good=maddpg adversary=ddpg ...`;
+`--help` lists every key with its default and meaning (from the comments of conf/), `--check` validates the
+overrides and the run directory and exits without compiling or writing anything.
+
+Run directories: a fresh run never writes into a directory that already holds a run (config.json,
+checkpoints/, metrics/, tb/ or learning_curve.png): `run_dir=<such a dir>` is refused with exit status 2, and
+`resume=<dir>` is the only way to continue one. A default name (no run_dir=) that is already taken gets a
+suffix -2, -3, ... An empty directory, or one holding only other files (a study's lock), is used as it is.
+
+Resuming a run saved with `save_buffer=false` refills the replay buffer: no update round runs until
+`warmup` new transitions are in it again (a note on stderr says so), so such a resume is not exact.
 """
 from __future__ import annotations
 
@@ -33,7 +43,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from jaxmarl_pe import buffer
 from jaxmarl_pe.algos.maddpg import MADDPG, AgentSpec
-from jaxmarl_pe.config import TrainConfig, compose, from_dict
+from jaxmarl_pe.config import TrainConfig, compose, from_dict, help_text
 from jaxmarl_pe.envs import MAX_STEPS, make
 
 
@@ -70,14 +80,16 @@ def agent_specs(env, config: TrainConfig) -> tuple[AgentSpec, ...]:
     return tuple(specs)
 
 
-def update_schedule(config: TrainConfig, t0: int, steps: int) -> np.ndarray:
+def update_schedule(config: TrainConfig, t0: int, steps: int, warmup: int | None = None) -> np.ndarray:
     """Update rounds due after each of `steps` env steps starting at transition t0: int32 [steps].
 
     openai updates after transition t when t % update_every == 0 and t >= warmup; with num_envs
     transitions per env step, every round that falls in (t_before, t_after] runs after that step.
+    warmup: the first transition that may update (default config.warmup; a resume without the saved
+    buffer passes its start + config.warmup, so the buffer refills first).
     """
     u, e = config.update_every, config.num_envs
-    first = -(-config.warmup // u)  # index of the first due multiple of update_every
+    first = -(-(config.warmup if warmup is None else warmup) // u)  # index of the first due multiple of update_every
     t = t0 + e * np.arange(steps + 1, dtype=np.int64)
     due = np.maximum(t // u - first + 1, 0)
     return np.diff(due).astype(np.int32)
@@ -259,10 +271,42 @@ def place(tr: Train, count: int | None = None) -> Placement:
 
 
 def default_run_dir(config: TrainConfig) -> pathlib.Path:
-    """runs/<scenario>-<variant>-<good>-<adversary>-s<seed>x<num_seeds>-<time>."""
+    """runs/<scenario>-<variant>-<good>-<adversary>-s<seed>x<num_seeds>-<time>, with -2, -3, ... appended
+    when that name already holds a run (two runs started in the same second)."""
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
-    return pathlib.Path("runs") / (f"{config.scenario}-{config.variant}-{config.good}-{config.adversary}"
+    base = pathlib.Path("runs") / (f"{config.scenario}-{config.variant}-{config.good}-{config.adversary}"
                                    f"-s{config.seed}x{config.num_seeds}-{stamp}")
+    path, suffix = base, 1
+    while run_files(path):
+        suffix += 1
+        path = base.with_name(f"{base.name}-{suffix}")
+    return path
+
+
+RUN_FILES = ("config.json", "checkpoints", "metrics", "tb", "learning_curve.png")  # what a run writes
+
+
+def run_files(path: pathlib.Path) -> list[str]:
+    """The entries of RUN_FILES that `path` holds (empty when it is no run directory or does not exist)."""
+    return [name for name in RUN_FILES if (path / name).exists()]
+
+
+def run_directory(config: TrainConfig) -> pathlib.Path:
+    """The directory this run writes: `resume`, else `run_dir`, else a new default name.
+
+    A fresh run never writes into a run directory: ValueError when `run_dir` already holds a run's files
+    (continue that run with resume=<dir>, or choose another run_dir).
+    """
+    if config.resume:
+        return pathlib.Path(config.resume)
+    if config.run_dir is None:
+        return default_run_dir(config)
+    path = pathlib.Path(config.run_dir)
+    found = run_files(path)
+    if found:
+        raise ValueError(f"run_dir={config.run_dir!r} already holds a run ({', '.join(found)}); continue it with "
+                         f"resume={config.run_dir}, or choose another run_dir")
+    return path
 
 
 def write_json_atomic(path: pathlib.Path, obj) -> None:
@@ -305,18 +349,21 @@ def _checkpoint_state(runner, config: TrainConfig):
     return runner if config.save_buffer else runner.replace(buffer=None)
 
 
-def train(config: TrainConfig) -> pathlib.Path:
+def train(config: TrainConfig, run_dir: pathlib.Path | None = None) -> pathlib.Path:
     """Run the host loop for `config`; returns the run directory.
 
-    Under jax.distributed every process runs this; process 0 alone writes the config, logs and plots, all of
-    them take part in the checkpoints (each saves and restores its own shard of the seeds).
+    run_dir: where to write, as `run_directory(config)` gave it (default: computed here, which refuses a
+    fresh run into a directory that holds one). Under jax.distributed every process runs this, after `main`
+    has checked the directory in every process before `jax.distributed.initialize` (so that no process sees
+    another's first files); process 0 alone writes the config, logs and plots, all of them take part in the
+    checkpoints (each saves and restores its own shard of the seeds).
     """
     from jaxmarl_pe.checkpoint import Checkpointer
     from jaxmarl_pe.logger import RunLogger
 
     count = device_count(config)  # bad device counts stop here, before anything is written or compiled
     lead = jax.process_index() == 0
-    run_dir = pathlib.Path(config.resume or config.run_dir or default_run_dir(config))
+    run_dir = run_directory(config) if run_dir is None else pathlib.Path(run_dir)
     if lead:
         run_dir.mkdir(parents=True, exist_ok=True)
         write_json_atomic(run_dir / "config.json", config.to_dict())
@@ -324,21 +371,28 @@ def train(config: TrainConfig) -> pathlib.Path:
     placed = place(tr, count)
     runner = placed.init(placed.seeds)
     ckpt = Checkpointer(run_dir / "checkpoints", max_to_keep=2)
-    start = 0
+    start, warmup = 0, config.warmup
+    steps = config.iteration_steps
     if config.resume and ckpt.latest_step() is not None:
         target = _checkpoint_state(runner, config)
         restored, meta = ckpt.restore(target)
         runner = restored if config.save_buffer else restored.replace(buffer=runner.buffer)
         start = int(meta["iteration"])
+        if not config.save_buffer:
+            warmup = start * steps * config.num_envs + config.warmup  # refill the empty buffer first
+            if lead:
+                print(f"note: {run_dir} was saved without its replay buffer (save_buffer=false): updates pause "
+                      f"until the buffer holds warmup={config.warmup} new transitions again (not an exact resume)",
+                      file=sys.stderr)
     seeds = list(range(config.seed, config.seed + config.num_seeds))
+    # resume= of a run with no checkpoint yet starts it again in place (episode 0: earlier rows are dropped)
     log = RunLogger(run_dir, config.num_seeds, seeds, config.episodes, tensorboard=config.tensorboard,
-                    progress=config.progress, resume_from_episode=start * config.iteration_episodes if start else None) \
-        if lead else None
+                    progress=config.progress,
+                    resume_from_episode=start * config.iteration_episodes if config.resume else None) if lead else None
     every = max(1, round(config.checkpoint_every / config.iteration_episodes))
-    steps = config.iteration_steps
     try:
         for it in range(start, config.num_iterations):
-            counts = update_schedule(config, it * steps * config.num_envs, steps)
+            counts = update_schedule(config, it * steps * config.num_envs, steps, warmup)
             before = placed.gather(runner.updates)
             tic = time.perf_counter()
             runner, out = placed.iteration(runner, counts)
@@ -378,16 +432,23 @@ def config_from_argv(argv: list[str]) -> TrainConfig:
             raise ValueError(f"resume={resume[0]!r}: no {path} (not a run directory)")
         raw = json.loads(path.read_text())
         raw.setdefault("devices", "auto")  # runs saved before the key existed
+        saved_buffer = raw["save_buffer"]
         for arg in argv:
             key, _, value = arg.partition("=")
             if key not in raw:
                 raise ValueError(f"unknown override {key!r} with resume; valid: {sorted(raw)}")
             raw[key] = value if key in ("resume", "run_dir") else _parse_value(value)
+        if raw["save_buffer"] != saved_buffer:
+            raise ValueError(f"save_buffer={raw['save_buffer']!r} with resume: the run's checkpoints were saved with "
+                             f"save_buffer={saved_buffer!r}, which a resume cannot change")
         return from_dict(raw)
     return compose(argv)
 
 
 RUNTIME_KEYS = ("coordinator", "num_processes", "process_id")  # jax.distributed; not part of the config
+RUNTIME_HELP = {"coordinator=host:port": "jax.distributed coordinator (process 0's address); needs run_dir=",
+                "num_processes=N": "processes of the run; num_seeds must be a multiple of N",
+                "process_id=i": "this process, in [0, N); process 0 writes the config, metrics and plots"}
 
 
 def split_runtime(argv: list[str]) -> tuple[list[str], dict]:
@@ -416,26 +477,50 @@ def split_runtime(argv: list[str]) -> tuple[list[str], dict]:
     return rest, runtime
 
 
+def check(argv: list[str]) -> TrainConfig:
+    """Everything `main` checks before it starts, with nothing compiled, initialized or written: the overrides,
+    the value ranges, the jax.distributed keys, the device count and the run directory. ValueError otherwise."""
+    argv, runtime = split_runtime(argv)
+    config = config_from_argv(argv)  # builds the env, but runs nothing on JAX's backend
+    if runtime and not (config.run_dir or config.resume):
+        raise ValueError("under jax.distributed every process must name the same run: give "
+                         "run_dir=<dir> (or resume=<dir>)")
+    if not runtime:
+        device_count(config)  # under jax.distributed the devices are known only after initialize
+    run_directory(config)
+    return config
+
+
 def main(argv: list[str] | None = None) -> int:
-    """CLI entry point; returns the exit status (2 bad config, 3 diverged)."""
+    """CLI entry point; returns the exit status (0 done, 2 bad config or run directory, 3 diverged).
+
+    `--help` prints every key (0); `--check` runs `check` and prints the resolved config and directory (0 or 2).
+    """
     argv = sys.argv[1:] if argv is None else argv
+    if "--help" in argv or "-h" in argv:
+        print(help_text(RUNTIME_HELP))
+        return 0
+    dry = "--check" in argv
+    argv = [a for a in argv if a != "--check"]
     try:
-        argv, runtime = split_runtime(argv)
-        config = config_from_argv(argv)  # builds the env, but runs nothing on JAX's backend
+        config = check(argv)
+        if dry:
+            print(json.dumps({"config": config.to_dict(), "run_dir": str(run_directory(config))}, indent=2,
+                             default=list))
+            return 0
+        _, runtime = split_runtime(argv)
+        run_dir = run_directory(config)  # in every process before initialize: none has written yet
         if runtime:
-            if not (config.run_dir or config.resume):
-                raise ValueError("under jax.distributed every process must name the same run: give "
-                                 "run_dir=<dir> (or resume=<dir>)")
             jax.distributed.initialize(coordinator_address=runtime["coordinator"],
                                        num_processes=runtime["num_processes"], process_id=runtime["process_id"])
         device_count(config)
     except ValueError as err:
-        print(f"error: {err}", file=sys.stderr)
+        print("error: " + " ".join(str(err).split()), file=sys.stderr)
         return 2
     try:
-        run_dir = train(config)
+        run_dir = train(config, run_dir)
     except TrainingDiverged as err:
-        print(f"error: {err}", file=sys.stderr)
+        print("error: " + " ".join(str(err).split()), file=sys.stderr)
         return 3
     if jax.process_index() == 0:
         print(f"run directory: {run_dir}")

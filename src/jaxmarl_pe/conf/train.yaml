@@ -1,7 +1,7 @@
 # Defaults of `python -m jaxmarl_pe.train`: the paper's protocol (openai/maddpg experiments/train.py).
 defaults:
-  - scenario: simple_speaker_listener
-  - algo: maddpg
+  - scenario: simple_speaker_listener   # the scenario and its paper defaults (team sizes, MLP width)
+  - algo: maddpg                        # the learner's preset
   - _self_
 
 variant: paper          # paper (openai MPE 83ba4d1) | mpe2 (mpe2 1.1.1)
@@ -18,8 +18,8 @@ update_every: 100       # transitions between update rounds (openai: t % 100 == 
 warmup: 25600           # transitions before the first update (openai: batch_size * max_episode_len)
 log_every: 1000         # episodes per training iteration (one jitted lax.scan), rounded to num_envs
 checkpoint_every: 5000  # episodes between checkpoints (rounded up to whole iterations; the end is always saved)
-save_buffer: true       # include the replay buffer in checkpoints (exact resume)
-run_dir: null           # default: runs/<scenario>-<variant>-<good>-<adversary>-s<seed>x<num_seeds>
-resume: null            # a run directory to continue exactly from its last checkpoint
-tensorboard: true
-progress: true
+save_buffer: true       # include the replay buffer in checkpoints (exact resume); false: a resume refills it to warmup before updating
+run_dir: null           # default: runs/<scenario>-<variant>-<good>-<adversary>-s<seed>x<num_seeds>-<time>; one holding a run is refused
+resume: null            # a run directory to continue from its last checkpoint (the only way to continue a run)
+tensorboard: true       # also write TensorBoard event files under <run_dir>/tb/
+progress: true          # a progress bar on stderr

@@ -103,6 +103,14 @@ def bound_penalty(x):
     return jnp.where(x < 0.9, 0.0, jnp.where(x < 1.0, (x - 0.9) * 10.0, jnp.minimum(jnp.exp(2 * x - 2), 10.0)))
 
 
+def _check_indices(name: str, group: Group, indices: np.ndarray) -> None:
+    """ValueError when a concrete Discrete index of `group` ([group.num] ints) is outside [0, discrete_n)."""
+    bad = indices[(indices < 0) | (indices >= group.discrete_n)]
+    if bad.size:
+        raise ValueError(f"{name}: discrete action {int(bad[0])} of group {group.name!r} is outside "
+                         f"Discrete({group.discrete_n})")
+
+
 class MPEEnv:
     """Base class. A scenario sets the entity constants in `__init__`, calls `_build`, and implements
     `reset_state`, `observations`, `rewards` and `metrics`."""
@@ -177,7 +185,11 @@ class MPEEnv:
         """Group actions -> (move [A, 2] unit-accel forces before accel, message [A, dim_c]).
 
         actions: tuple over groups of [group.num] integers (Discrete indices) or
-        [group.num, group.box_dim] floats. Shapes and dtypes are checked at trace time.
+        [group.num, group.box_dim] floats. Shapes and dtypes are checked at trace time, and concrete
+        (non-traced) Discrete indices outside [0, discrete_n) raise a ValueError, as in the dict API.
+        Traced indices (under jit or vmap) are not checked, at no cost to the jitted step: an out-of-range
+        index then moves by `a % 5` (floor modulo, so -1 moves +y) and sends the message one_hot(a // 5)
+        (message-only agents: one_hot(a)), which is all zeros, i.e. silence, outside [0, msg).
         """
         if not isinstance(actions, (tuple, list)) or len(actions) != len(self.groups):
             raise ValueError(f"{self.name}: actions must be a tuple of {len(self.groups)} arrays, one per group "
@@ -189,6 +201,8 @@ class MPEEnv:
                 if a.shape != (g.num,):
                     raise ValueError(f"{self.name}: discrete actions of group {g.name!r} have shape {a.shape}, "
                                      f"expected ({g.num},) indices in [0, {g.discrete_n})")
+                if not isinstance(a, jax.core.Tracer):
+                    _check_indices(self.name, g, np.asarray(a))
                 mv = a % 5 if g.move else jnp.zeros_like(a)
                 ms = a // 5 if g.move else a
                 move = jnp.stack([(mv == 2).astype(float) - (mv == 1), (mv == 4).astype(float) - (mv == 3)], -1)

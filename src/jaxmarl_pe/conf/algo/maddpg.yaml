@@ -1,15 +1,15 @@
 # openai/maddpg, faithful: every switch at the original's behaviour.
-lr: 0.01
-gamma: 0.95
-tau: 0.01
-grad_clip: 0.5
+lr: 0.01                        # Adam learning rate of actors and critics
+gamma: 0.95                     # discount
+tau: 0.01                       # Polyak rate of the target networks
+grad_clip: 0.5                  # gradient norm bound (see clip_mode)
 clip_mode: per_tensor           # per_tensor (TF clip_by_norm per variable) | global
-logit_reg: 0.001
+logit_reg: 0.001                # weight of mean(logits^2) in the actor loss
 actor_other_actions: replay     # replay (openai) | current (EPyMARL, maddpg-pytorch)
 update_order: sequential        # sequential (openai) | simultaneous
 hard_gumbel: false              # straight-through Gumbel-softmax
 action_mode: discrete           # discrete (Gumbel-softmax) | continuous (sigmoid + Gaussian noise)
-explore_std: 0.1
+explore_std: 0.1                # Gaussian exploration std of action_mode=continuous
 target_init: independent        # independent (openai: targets own random init) | copy
 target_actions: sample          # sample (openai: Gumbel sample of the target actors) | argmax
 target_update: per_agent        # per_agent (openai: right after each agent's step) | after_round
@@ -20,5 +20,5 @@ num_critics: 1                  # 2: MATD3 twin critics (min target)
 policy_delay: 1                 # actor + target updates every k rounds (MATD3: 2)
 gumbel_temp: 1.0                # Gumbel-softmax temperature
 lr_decay: constant              # constant | linear (to lr * lr_end_frac at the last round)
-lr_end_frac: 0.1
-value_transform: none            # none | sqrt (the critic learns h(Q), Pohlen et al. 2018)
+lr_end_frac: 0.1                # final lr of lr_decay=linear, as a fraction of lr
+value_transform: none           # none | sqrt (the critic learns h(Q), Pohlen et al. 2018)

@@ -1,4 +1,4 @@
 name: simple_adversary
-hidden: 64          # MLP width (2 layers)
+hidden: 64          # MLP width of actors and critics: a width (2 layers) or a list of widths
 env: 
-  N: 2
+  N: 2              # good agents (and landmarks)

@@ -1,3 +1,3 @@
 name: simple_reference
-hidden: 64          # MLP width (2 layers)
+hidden: 64          # MLP width of actors and critics: a width (2 layers) or a list of widths
 env: {}

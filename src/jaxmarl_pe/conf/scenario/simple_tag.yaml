@@ -1,7 +1,7 @@
 name: simple_tag
-hidden: 128          # MLP width (2 layers)
+hidden: 128          # MLP width of actors and critics: a width (2 layers) or a list of widths
 env: 
-  num_good: 1
-  num_adversaries: 3
-  num_obstacles: 2
+  num_good: 1          # prey (good agents)
+  num_adversaries: 3   # predators (adversaries)
+  num_obstacles: 2     # obstacles (landmarks); the paper's Table 3: 3
   good_max_speed: 1.3  # the prey's max speed (predators 1.0): the paper's PP1; 2.0 is its PP2

@@ -1,0 +1,240 @@
+"""The rough edges of the command line: value ranges, one-line errors, --help from the conf files, run
+directories that are never reused, resuming without the replay buffer, and Discrete index checks of the
+array API. Nothing here compiles a training program: every check runs before that."""
+from __future__ import annotations
+
+import copy
+import dataclasses
+import functools
+import json
+import math
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxmarl_pe.train as train_mod
+from jaxmarl_pe import make
+from jaxmarl_pe.algos.maddpg import MADDPGConfig
+from jaxmarl_pe.config import CONF_DIR, RANGES, TrainConfig, compose, config_keys, from_dict, help_text
+from jaxmarl_pe.envs import SCENARIOS
+from jaxmarl_pe.envs.registry import scenario_arguments
+
+TINY = ["scenario=simple", "episodes=40", "log_every=20", "warmup=200", "batch_size=32", "buffer_size=2000",
+        "update_every=25", "num_envs=2", "progress=false", "tensorboard=false"]
+
+
+def _fails_cleanly(argv, capsys, needle=""):
+    """main(argv) exits 2 with exactly one line on stderr (containing `needle`) and no traceback."""
+    assert train_mod.main(argv) == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and err.startswith("error:") and "Traceback" not in err, err
+    assert needle in err, err
+    return err
+
+
+# --- ranges ---------------------------------------------------------------------------------------------
+def _outside(valid) -> list:
+    """Values just outside a Range, a non-finite one and one of the wrong kind."""
+    values = [valid.low if valid.low_open else valid.low - 1, math.nan, True, valid.low + 0.5 if valid.kind is int
+              else math.inf]
+    if not math.isinf(valid.high):
+        values.append(valid.high if valid.high_open else valid.high + 1)
+    return values
+
+
+@functools.lru_cache(maxsize=None)
+def _composed(overrides: tuple) -> dict:
+    return compose(list(overrides)).to_dict()
+
+
+def _raw_with(key: str, value) -> dict:
+    """A composed raw config (as config.json holds it) with the command-line `key` set to `value`."""
+    scenario = []
+    if key.startswith("scenario.env."):
+        arg = key.removeprefix("scenario.env.")
+        scenario = [f"scenario={next(n for n in sorted(SCENARIOS) if arg in scenario_arguments(n))}"]
+    raw = copy.deepcopy(_composed(tuple(scenario)))
+    if key.startswith("algo."):
+        raw["learner"][key.removeprefix("algo.")] = value
+    elif key == "scenario.hidden":
+        raw["learner"]["hidden"] = value
+    elif key.startswith("scenario.env."):
+        raw["env"][key.removeprefix("scenario.env.")] = value
+    else:
+        raw[key] = value
+    return raw
+
+
+@pytest.mark.parametrize("key", sorted(RANGES))
+def test_every_range_is_checked_with_its_valid_range(key):
+    for value in _outside(RANGES[key]):
+        with pytest.raises(ValueError) as err:
+            from_dict(_raw_with(key, value))
+        assert key in str(err.value) and str(RANGES[key]) in str(err.value) and "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize("override", ["algo.lr=-0.01", "algo.gamma=1.5", "algo.grad_clip=0", "algo.explore_std=-1",
+                                      "algo.gumbel_temp=0", "scenario.hidden=0", "seed=-1", "episodes=0",
+                                      "scenario=simple_spread scenario.env.N=0", "scenario=simple_spread scenario.env.N=true",
+                                      "scenario=simple_tag scenario.env.num_obstacles=-1"])
+def test_bad_values_end_as_one_line_and_nothing_written(override, tmp_path, capsys):
+    run = tmp_path / "run"
+    key = override.split()[-1].split("=")[0]
+    err = _fails_cleanly(override.split() + [f"run_dir={run}"], capsys, key)
+    assert str(RANGES[key]) in err and not run.exists()
+
+
+@pytest.mark.parametrize("override,needle", [
+    ("scenario.hidden=[]", "scenario.hidden"), ("scenario.hidden=abc", "scenario.hidden"),
+    ("scenario.hidden=[64,abc]", "scenario.hidden"), ("scenario.env=5", "scenario.env"),
+    ("algo=bogus", "maddpg | modern | tuned"), ("scenario=simple_spread +scenario.env.local_ratio=abc", "local_ratio"),
+    ("seed=2147483647 num_seeds=2", "int32"), ("num_envs=64", "episodes=24960 or 25024"),
+])
+def test_structural_errors_are_one_line(override, needle, tmp_path, capsys):
+    _fails_cleanly(override.split() + [f"run_dir={tmp_path / 'run'}"], capsys, needle)
+    assert not (tmp_path / "run").exists()
+
+
+def test_ranges_accept_the_defaults_and_the_edges():
+    cfg = compose(["algo.gamma=1", "algo.tau=1", "algo.explore_std=0", "algo.q_reg=0", "algo.lr_end_frac=1",
+                   "scenario.hidden=[32,16,8]", "seed=0"])
+    assert cfg.learner.hidden == (32, 16, 8) and cfg.learner.gamma == 1.0
+    tag = compose(["scenario=simple_tag", "scenario.env.num_obstacles=0"])
+    assert tag.env["num_obstacles"] == 0
+
+
+# --- --help ---------------------------------------------------------------------------------------------
+def test_help_lists_every_key_with_its_default_and_meaning(capsys):
+    assert train_mod.main(["--help"]) == 0
+    text = capsys.readouterr().out
+    assert text == help_text(train_mod.RUNTIME_HELP) + "\n"
+    keys = config_keys()
+    for doc in keys:
+        assert doc.meaning, f"{doc.key} has no comment in {CONF_DIR} (its meaning in --help)"
+        assert f"{doc.key}={doc.default}" in text
+    listed = {d.key for d in keys}
+    # the help covers the whole config: every field of TrainConfig and MADDPGConfig is a key of conf/
+    for field in dataclasses.fields(TrainConfig):
+        if field.name not in ("scenario", "env", "learner"):
+            assert field.name in listed, field.name
+    for field in dataclasses.fields(MADDPGConfig):
+        assert (f"algo.{field.name}" if field.name != "hidden" else "scenario.hidden") in listed, field.name
+    assert {"scenario", "algo", "scenario.env.N", "scenario.env.num_forests"} <= listed
+    for runtime in train_mod.RUNTIME_KEYS:
+        assert runtime in text
+
+
+def test_check_prints_the_resolved_config_and_compiles_nothing(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(train_mod, "make_train", lambda config: pytest.fail("--check must not build the trainer"))
+    assert train_mod.main(["--check", *TINY, f"run_dir={tmp_path / 'run'}"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["config"]["episodes"] == 40 and out["run_dir"] == str(tmp_path / "run")
+    assert not (tmp_path / "run").exists()
+
+
+# --- run directories ------------------------------------------------------------------------------------
+def _fake_run(path, overrides=()):
+    path.mkdir(parents=True)
+    (path / "config.json").write_text(json.dumps(compose(TINY + list(overrides)).to_dict()))
+    return path
+
+
+@pytest.mark.parametrize("dry", [True, False])
+def test_a_fresh_run_refuses_a_directory_that_holds_a_run(dry, tmp_path, capsys):
+    run = _fake_run(tmp_path / "run")
+    before = sorted(p.name for p in run.iterdir())
+    _fails_cleanly((["--check"] if dry else []) + TINY + [f"run_dir={run}"], capsys, f"resume={run}")
+    assert sorted(p.name for p in run.iterdir()) == before
+
+
+def test_an_empty_or_foreign_directory_is_used(tmp_path):
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "locked").mkdir()
+    (tmp_path / "locked" / ".lock").write_text("123")
+    for name in ("empty", "locked"):
+        config = train_mod.check(TINY + [f"run_dir={tmp_path / name}"])
+        assert train_mod.run_directory(config) == tmp_path / name
+
+
+def test_default_names_take_a_suffix_when_taken(tmp_path, monkeypatch):
+    import datetime
+
+    class Frozen(datetime.datetime):
+        @classmethod
+        def now(cls, tz=None):
+            return cls(2026, 1, 2, 3, 4, 5)
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(train_mod.datetime, "datetime", Frozen)
+    config = compose(TINY)
+    first = train_mod.run_directory(config)
+    assert first.name.endswith("-20260102-030405")
+    _fake_run(first)
+    assert train_mod.run_directory(config) == first.with_name(first.name + "-2")
+
+
+def test_study_relaunch_of_an_unfinished_run_is_accepted(tmp_path, monkeypatch):
+    """study_common.train_and_evaluate clears its own run directory when it has no checkpoint, so the
+    relaunched `run_dir=` passes the fresh-run rule."""
+    import subprocess
+
+    monkeypatch.syspath_prepend(str(CONF_DIR.parents[2] / "experiments"))
+    import study_common
+
+    crashed = _fake_run(tmp_path / "crashed")
+    (crashed / "metrics").mkdir()
+    launched = []
+
+    def fake_run(cmd, **kwargs):
+        if "jaxmarl_pe.train" in cmd:
+            args = cmd[cmd.index("jaxmarl_pe.train") + 1:]
+            train_mod.run_directory(train_mod.check(args))  # raises if the directory still held a run
+            launched.append(args)
+        return subprocess.CompletedProcess(cmd, 0, stdout="", stderr="")
+
+    monkeypatch.setattr(study_common.subprocess, "run", fake_run)
+    study_common.train_and_evaluate(crashed, TINY, evals={}, resume=True)
+    assert launched == [TINY + [f"run_dir={crashed}"]]
+    assert (crashed / "provenance.json").exists() and not (crashed / ".lock").exists()
+
+
+# --- resuming without the replay buffer ------------------------------------------------------------------
+def test_resume_without_buffer_refills_before_updating():
+    config = compose(TINY)  # warmup 200, update_every 25, 2 envs: 2 transitions per step
+    fresh = train_mod.update_schedule(config, 1000, 150)  # transitions 1000 -> 1300
+    refill = train_mod.update_schedule(config, 1000, 150, warmup=1000 + config.warmup)
+    assert fresh.sum() == 12  # the multiples of 25 in (1000, 1300]
+    assert refill.sum() == 5 and np.flatnonzero(refill)[0] == 99  # 1200..1300: none before transition 1200
+
+
+def test_resume_cannot_change_save_buffer(tmp_path, capsys):
+    run = _fake_run(tmp_path / "run", ["save_buffer=false"])
+    _fails_cleanly([f"resume={run}", "save_buffer=true"], capsys, "save_buffer")
+    assert train_mod.check([f"resume={run}", "episodes=80"]).episodes == 80
+
+
+# --- the array API checks concrete Discrete indices -------------------------------------------------------
+@pytest.mark.parametrize("name,bad", [("simple", 5), ("simple", -1), ("simple_speaker_listener", 3)])
+def test_array_api_refuses_concrete_out_of_range_indices(name, bad):
+    env = make(name)
+    state = jax.eval_shape(env.reset_state, jax.random.key(0))  # the check comes before the state is read
+    actions = [jnp.zeros((g.num,), jnp.int32) for g in env.groups]
+    actions[0] = jnp.full((env.groups[0].num,), bad, jnp.int32)
+    with pytest.raises(ValueError, match=f"discrete action {bad} .* outside Discrete"):
+        env.step_arrays(jax.random.key(1), state, tuple(actions))
+    with pytest.raises(ValueError, match="outside Discrete"):
+        env.decode_actions(tuple(np.asarray(a) for a in actions))
+
+
+def test_array_api_traced_indices_are_unchecked_as_documented():
+    env = make("simple")  # movement only, Discrete(5)
+    move, _ = jax.jit(env.decode_actions)((jnp.array([7], jnp.int32),))
+    np.testing.assert_array_equal(move, [[1.0, 0.0]])  # 7 % 5 = 2: +x
+    move, _ = jax.jit(env.decode_actions)((jnp.array([-1], jnp.int32),))
+    np.testing.assert_array_equal(move, [[0.0, 1.0]])  # -1 % 5 = 4: +y
+    sl = make("simple_speaker_listener")  # the speaker only speaks: Discrete(3), message one_hot(a)
+    _, message = jax.jit(sl.decode_actions)((jnp.array([3], jnp.int32), jnp.array([0], jnp.int32)))
+    np.testing.assert_array_equal(message[0], np.zeros(3))  # out of range: silence
