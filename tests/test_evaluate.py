@@ -79,3 +79,31 @@ def test_evaluate_writes_per_seed_and_mean(run_dir, actions, capsys):
 def test_evaluate_errors(args, needle, capsys, run_dir):
     assert evaluate.main([a.replace("RUN", str(run_dir)) for a in args]) == 2
     assert needle in capsys.readouterr().err
+
+
+def test_bootstrap_interval_brackets_the_mean_and_collapses_for_one_value():
+    values = np.array([1.0, 2.0, 3.0, 10.0])
+    low, high = evaluate.bootstrap_ci(values)
+    assert low < values.mean() < high and values.min() <= low and high <= values.max()
+    assert evaluate.bootstrap_ci([0.5]) == (0.5, 0.5)
+    assert evaluate.bootstrap_ci(values) == (low, high)  # seeded
+
+
+def test_plot_seeds_draws_a_panel_per_headline_metric(tmp_path):
+    per_seed = {str(s): {"target_reach_pct": 10.0 * s, "reach_pct@0.1": 1.0, "raw/dist": 0.5, "reward/speaker_0": -s}
+                for s in range(3)}
+    result = {"scenario": "simple_speaker_listener", "variant": "paper", "good": "maddpg", "adversary": "maddpg",
+              "episodes": 10, "actions": "stochastic", "per_seed": per_seed}
+    assert evaluate.headline_metrics(per_seed["0"]) == ["target_reach_pct", "reward/speaker_0"]
+    path = evaluate.plot_seeds(result, tmp_path / "eval_seeds.png")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["eval_seeds.png"]
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_evaluate_writes_the_seed_plot_and_redraws_a_missing_learning_curve(run_dir):
+    (run_dir / "learning_curve.png").unlink(missing_ok=True)
+    rows = (run_dir / "metrics" / "seed_3.jsonl").read_text()
+    assert evaluate.main([f"run={run_dir}", "episodes=64", "out=eval_plot.json"]) == 0
+    assert (run_dir / "eval_plot_seeds.png").stat().st_size > 0
+    assert (run_dir / "learning_curve.png").stat().st_size > 0
+    assert (run_dir / "metrics" / "seed_3.jsonl").read_text() == rows  # the metrics are kept as they were

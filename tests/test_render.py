@@ -9,9 +9,11 @@ import pytest
 from PIL import Image
 
 import jaxmarl_pe
-from jaxmarl_pe.envs import State
+from jaxmarl_pe.envs import MAX_STEPS, State
 from jaxmarl_pe.render import entity_colours, frame, message_lines, to_pixels, write_gif
-from jaxmarl_pe.render.draw import AGENT_ALPHA, SCENARIO_COLOURS
+from jaxmarl_pe.render import cli
+from jaxmarl_pe.render.draw import AGENT_ALPHA, FRAME_MS, HOLD_MS, SCENARIO_COLOURS
+from jaxmarl_pe.render.episodes import episode_frames
 
 SIZE = 200
 
@@ -130,3 +132,53 @@ def test_gif_has_the_frame_count_and_size(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["x.gif"]  # no temporary left
     with Image.open(path) as gif:
         assert gif.n_frames == 7 and gif.size == (64, 64)
+
+
+def test_episode_frames_make_a_gif_of_every_state(tmp_path):
+    env = jaxmarl_pe.make("simple_speaker_listener")
+    steps, episodes = MAX_STEPS + 1, 2
+    one = _state(env)
+    t = np.arange(steps)[:, None]
+    states = State(p_pos=one.p_pos[None, None] + 0.01 * t[..., None, None] * np.ones((steps, episodes, 1, 1)),
+                   p_vel=np.zeros((steps, episodes, env.num_entities, 2)), c=np.zeros((steps, episodes, 2, 3)),
+                   step=np.broadcast_to(t, (steps, episodes)).astype(np.int32), goal=np.zeros((steps, episodes), int))
+    frames, durations = episode_frames(env, states, 48)
+    assert frames.shape == (episodes * steps, 48, 48, 3) and len(durations) == episodes * steps
+    assert durations[steps - 1] == HOLD_MS and durations[0] == FRAME_MS
+    assert (frames[1] != frames[0]).any()  # the entities moved and the step changed
+    with Image.open(write_gif(frames, tmp_path / "e.gif", durations)) as gif:
+        assert gif.n_frames == episodes * steps and gif.size == (48, 48)
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["scenario=simple_spread", "colour=red"], "bad argument 'colour=red'"),
+    (["scenario=simple_nope"], "scenario='simple_nope' is not valid; valid: ['simple', "),
+    (["scenario=simple", "policy=greedy"], "valid: ['random', 'scripted']"),
+    (["scenario=simple", "variant=openai"], "valid: ['paper', 'mpe2']"),
+    (["scenario=simple", "episodes=0"], "episodes=0 is out of range; valid: 1..100"),
+    (["scenario=simple", "size=big"], "size='big' is not an integer; valid: 32..2048"),
+    (["scenario=simple", "out=x.png"], "out='x.png' must end in .gif"),
+    (["scenario=simple", "out=/nonexistent/x.gif"], "does not exist"),
+    (["scenario=simple", "actions=deterministic"], "actions= does not apply with scenario="),
+    (["run=RUN", "policy=random"], "policy= does not apply with run="),
+    (["run=/nonexistent"], "run='/nonexistent' is not a run directory"),
+    (["run=RUN", "actions=greedy"], "valid: ['stochastic', 'deterministic', 'softmax']"),
+    (["run=RUN", "scenario=simple"], "exactly one of run="),
+    ([], "exactly one of run="),
+])
+def test_cli_bad_input_is_one_line_and_exit_2(args, needle, tmp_path, monkeypatch, capsys):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.json").write_text("{}")  # parse_args only looks for it
+    monkeypatch.chdir(tmp_path)
+    assert cli.main([a.replace("RUN", str(run)) for a in args]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and needle in captured.err and captured.err.count("\n") == 1
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["config.json", "run"]  # nothing written
+
+
+def test_cli_module_exits_2_without_a_traceback(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "jaxmarl_pe.render", "scenario=simple_spred"], capture_output=True,
+                          text=True, cwd=tmp_path, timeout=120)
+    assert proc.returncode == 2 and proc.stdout == "" and list(tmp_path.iterdir()) == []
+    assert proc.stderr.startswith("error: scenario='simple_spred' is not valid") and proc.stderr.count("\n") == 1

@@ -2,7 +2,9 @@
 
 Loads the run's last checkpoint, plays `episodes` fresh episodes per seed (all in parallel, one
 jitted scan of 25 steps), and prints and saves `<dir>/eval.json` with the scenario's paper metrics
-per seed and their mean over seeds. Actions are stochastic by default, as openai/maddpg's
+per seed and their mean over seeds, and `<dir>/eval_seeds.png` (for out=<name>.json: <name>_seeds.png),
+one panel per headline metric with a point per seed, the mean and its 95% bootstrap interval. It also
+draws `<dir>/learning_curve.png` from the run's metrics if training left none. Actions are stochastic by default, as openai/maddpg's
 `--benchmark` evaluates its policies (Gumbel-softmax samples); `actions=deterministic` executes
 the one-hot argmax of each chunk instead, and `actions=softmax` softmax(logits) per chunk (openai's
 `mode()` of its soft categorical: a smooth, noiseless action).
@@ -98,27 +100,127 @@ def summarize(scenario: str, m: dict) -> dict:
     return out
 
 
-def make_rollout(tr, episodes: int, deterministic):
-    """(learners, key) -> ({metric: [25, episodes, ...]}, rewards [25, episodes, A]) for one seed.
+def make_play(env, policy, episodes: int):
+    """(params, key) -> (states, metrics, rewards) of `episodes` fresh episodes of `env` played in parallel.
 
-    deterministic: False (Gumbel-softmax samples), True (argmax) or "softmax" (see MADDPG.act).
+    policy(params, key, obs, state) -> actions: obs a tuple over groups of [episodes, n_g, obs_dim_g],
+    state the State batched over [episodes]; returns a tuple over groups of [episodes, n_g] Discrete
+    indices or [episodes, n_g, box_dim] floats. Returns states: State with leading [MAX_STEPS + 1, episodes]
+    (the reset, then every step), metrics {name: [MAX_STEPS, episodes, ...]}, rewards [MAX_STEPS, episodes, A].
     """
-    env, learner = tr.env, tr.learner
-
-    def rollout(learners, key):
+    def play(params, key):
         k_reset, k_steps = jax.random.split(key)
         obs, state = jax.vmap(env.reset_arrays)(jax.random.split(k_reset, episodes))
 
         def body(carry, k):
             obs, state = carry
-            actions = learner.act(k, learners, obs, deterministic=deterministic)
-            obs, state, rew, metrics = jax.vmap(env.step_env)(state, actions)  # one episode: no reset needed
-            return (obs, state), (metrics, jnp.concatenate(rew, -1))
+            actions = policy(params, k, obs, state)
+            obs, next_state, rew, metrics = jax.vmap(env.step_env)(state, actions)  # one episode: no reset needed
+            return (obs, next_state), (next_state, metrics, jnp.concatenate(rew, -1))
 
-        _, (metrics, rewards) = jax.lax.scan(body, (obs, state), jax.random.split(k_steps, MAX_STEPS))
+        _, (states, metrics, rewards) = jax.lax.scan(body, (obs, state), jax.random.split(k_steps, MAX_STEPS))
+        states = jax.tree.map(lambda first, rest: jnp.concatenate([first[None], rest]), state, states)
+        return states, metrics, rewards
+
+    return play
+
+
+def learner_policy(tr, deterministic):
+    """The trained actors of `tr` (a Train) as a `make_play` policy: (learners, key, obs, state) -> actions.
+
+    deterministic: False (Gumbel-softmax samples), True (argmax) or "softmax" (see MADDPG.act).
+    """
+    return lambda learners, key, obs, state: tr.learner.act(key, learners, obs, deterministic=deterministic)
+
+
+def make_rollout(tr, episodes: int, deterministic):
+    """(learners, key) -> ({metric: [25, episodes, ...]}, rewards [25, episodes, A]) for one seed.
+
+    deterministic: False (Gumbel-softmax samples), True (argmax) or "softmax" (see MADDPG.act).
+    """
+    play = make_play(tr.env, learner_policy(tr, deterministic), episodes)
+
+    def rollout(learners, key):
+        _, metrics, rewards = play(learners, key)
         return metrics, rewards
 
     return rollout
+
+
+def eval_keys(seed: int, num_seeds: int):
+    """[num_seeds] evaluation keys fold_in(key(seed), k) for the run's k-th training seed: a stream apart
+    from training's key(config.seed + k)."""
+    return jax.vmap(lambda k: jax.random.fold_in(jax.random.key(seed), k))(jnp.arange(num_seeds))
+
+
+def bootstrap_ci(values, n: int = 10000, seed: int = 0) -> tuple[float, float]:
+    """95% percentile bootstrap interval of the mean. values: [S] (one per seed) -> (low, high)."""
+    values = np.asarray(values, float)
+    draws = np.random.default_rng(seed).integers(0, len(values), (n, len(values)))  # [n, S] resampled seeds
+    means = values[draws].mean(axis=1)
+    return float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
+
+
+def headline_metrics(summary: dict) -> list[str]:
+    """The names to plot per seed: every summary metric but the raw episode means (`raw/...`) and the
+    per-threshold copies (`...@r`)."""
+    return [k for k in summary if not k.startswith("raw/") and "@" not in k]
+
+
+def plot_seeds(result: dict, path) -> pathlib.Path:
+    """One panel per headline metric of an evaluation `result` (evaluate's JSON): a point per training seed,
+    the mean over seeds and its 95% bootstrap interval. Writes the PNG atomically; returns its path."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    seeds = list(result["per_seed"])
+    names = headline_metrics(result["per_seed"][seeds[0]])
+    cols = min(4, len(names))
+    rows = -(-len(names) // cols)
+    fig = Figure(figsize=(3.2 * cols, 2.6 * rows), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(rows, cols, squeeze=False).ravel()
+    for ax in axes[len(names):]:
+        ax.set_axis_off()
+    spread = np.linspace(-0.15, 0.15, len(seeds)) if len(seeds) > 1 else np.zeros(1)
+    for ax, name in zip(axes, names):
+        values = np.array([result["per_seed"][s][name] for s in seeds], float)
+        low, high = bootstrap_ci(values)
+        mean = float(values.mean())
+        ax.scatter(spread, values, s=14, color="C0", alpha=0.7, label="seed")
+        ax.errorbar([0.45], [mean], yerr=[[mean - low], [high - mean]], fmt="o", color="C3", capsize=4,
+                    label="mean, 95% bootstrap CI")
+        ax.set_xlim(-0.5, 0.8)
+        ax.set_xticks([])
+        ax.set_title(name, fontsize=9)
+        ax.grid(alpha=0.3, axis="y")
+    axes[0].legend(fontsize="x-small", loc="best")
+    fig.suptitle(f"{result['scenario']} ({result['variant']}, good={result['good']}, adversary={result['adversary']}):"
+                 f" {len(seeds)} seeds x {result['episodes']} episodes, actions={result['actions']}", fontsize=10)
+    path = pathlib.Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    fig.savefig(tmp, dpi=90, format="png")
+    tmp.replace(path)
+    return path
+
+
+def ensure_learning_curve(run_dir, config) -> pathlib.Path | None:
+    """<run_dir>/learning_curve.png, which training writes when it closes its logger; drawn again from the
+    run's metrics when it is missing (None when the run logged no metrics)."""
+    from jaxmarl_pe.logger import RunLogger, read_metrics
+
+    path = pathlib.Path(run_dir) / "learning_curve.png"
+    if path.exists():
+        return path
+    rows = read_metrics(run_dir)
+    if not any(rows.values()):
+        return None
+    last = max(row["episode"] for seed_rows in rows.values() for row in seed_rows)
+    seeds = [config.seed + k for k in range(config.num_seeds)]
+    # Reopening at the last logged episode keeps every row; close() draws the plot.
+    RunLogger(run_dir, config.num_seeds, seeds, config.episodes, tensorboard=False, progress=False,
+              resume_from_episode=last).close()
+    return path
 
 
 def load_run(run_dir):
@@ -161,7 +263,7 @@ def evaluate(run_dir, episodes: int = 1000, actions: str = "stochastic", seed: i
     run_dir = pathlib.Path(run_dir)
     config, tr, runner, meta = load_run(run_dir)
     rollout = jax.jit(jax.vmap(make_rollout(tr, episodes, ACTIONS[actions])))
-    keys = jax.vmap(lambda s: jax.random.fold_in(jax.random.key(seed), s))(jnp.arange(config.num_seeds))
+    keys = eval_keys(seed, config.num_seeds)
     metrics, rewards = jax.device_get(rollout(runner.learners, keys))
     per_seed = {}
     for k in range(config.num_seeds):
@@ -177,6 +279,8 @@ def evaluate(run_dir, episodes: int = 1000, actions: str = "stochastic", seed: i
     tmp = run_dir / (out + ".tmp")
     tmp.write_text(json.dumps(result, indent=2))
     tmp.replace(run_dir / out)
+    plot_seeds(result, run_dir / (out[: -len(".json")] + "_seeds.png"))
+    ensure_learning_curve(run_dir, config)
     return result
 
 
