@@ -33,6 +33,9 @@ permute the movement chunk: `openai_vector = concat(a[[0, 2, 1, 4, 3]], a[5:])`.
 """
 from __future__ import annotations
 
+import json
+import pathlib
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -97,9 +100,13 @@ def mpe2_policy(run_dir, seed_index: int = 0, deterministic=False, continuous_ac
 
     if deterministic not in DETERMINISTIC:
         raise ValueError(f"deterministic={deterministic!r} is not one of {list(DETERMINISTIC)}")
+    cfg_path = pathlib.Path(run_dir) / "config.json"
+    if not cfg_path.is_file():
+        raise ValueError(f"run_dir={str(run_dir)!r} has no config.json (not a run directory)")
+    num_seeds = json.loads(cfg_path.read_text())["num_seeds"]  # checked before the checkpoint is read
+    if isinstance(seed_index, bool) or not isinstance(seed_index, int) or not 0 <= seed_index < num_seeds:
+        raise ValueError(f"seed_index={seed_index!r} must be an int in [0, {num_seeds}) for this run")
     config, tr, runner, _ = load_run(run_dir)
-    if isinstance(seed_index, bool) or not isinstance(seed_index, int) or not 0 <= seed_index < config.num_seeds:
-        raise ValueError(f"seed_index={seed_index!r} must be an int in [0, {config.num_seeds}) for this run")
     if config.learner.action_mode == "continuous" and not continuous_actions:
         raise ValueError("a run trained with algo.action_mode=continuous acts in Box actions only: "
                          "use continuous_actions=True")
