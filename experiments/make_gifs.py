@@ -68,7 +68,7 @@ def main(argv=None) -> int:
         d = runs / name
         args = render_run(d, OUT / f"{name}.gif")
         record["examples"][name] = {
-            "gif": f"{name}.gif", "train_command": " ".join(["python -m jaxmarl_pe.train"] + BASE + EXAMPLES[name]),
+            "gif": f"{name}_seed0.gif", "train_command": " ".join(["python -m jaxmarl_pe.train"] + BASE + EXAMPLES[name]),
             "render_command": " ".join(["python -m jaxmarl_pe.render"] + args).replace(str(d), "<run dir>"),
             "config": json.loads((d / "config.json").read_text()),
             "provenance": json.loads((d / "provenance.json").read_text())}

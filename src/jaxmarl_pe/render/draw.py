@@ -16,7 +16,6 @@ from __future__ import annotations
 import functools
 import os
 import pathlib
-import tempfile
 
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
@@ -202,8 +201,7 @@ def frame(env, state, *, size: int = 400, messages=None, step=None) -> np.ndarra
 def atomic_write(path, write) -> pathlib.Path:
     """Call write(tmp_path) on a temporary file beside `path`, then os.replace it onto `path`."""
     path = pathlib.Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
+    tmp = str(path.with_name(f".{path.name}.{os.getpid()}.tmp"))  # a plain file: the umask's permissions
     try:
         write(tmp)
         os.replace(tmp, path)
