@@ -242,7 +242,7 @@ def _one_line(err) -> str:
         options = [line for line in lines[start + 1:] if not line.startswith(("Config search path", "provider="))]
         options = options[: next((i for i, o in enumerate(options) if ":" in o), len(options))]
         return f"{lines[0]}; valid: {' | '.join(options)}"
-    return "; ".join(lines[:2]) if len(lines) > 1 and lines[1].startswith("To append") else lines[0]
+    return f"{lines[0].rstrip('.')}; {lines[1]}" if len(lines) > 1 and lines[1].startswith("To append") else lines[0]
 
 
 def compose(overrides: list[str]) -> TrainConfig:

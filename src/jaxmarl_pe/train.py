@@ -354,9 +354,8 @@ def train(config: TrainConfig, run_dir: pathlib.Path | None = None) -> pathlib.P
 
     run_dir: where to write, as `run_directory(config)` gave it (default: computed here, which refuses a
     fresh run into a directory that holds one). Under jax.distributed every process runs this, after `main`
-    has checked the directory in every process before `jax.distributed.initialize` (so that no process sees
-    another's first files); process 0 alone writes the config, logs and plots, all of them take part in the
-    checkpoints (each saves and restores its own shard of the seeds).
+    had process 0 check the directory before `jax.distributed.initialize`; process 0 alone writes the config,
+    logs and plots, all of them take part in the checkpoints (each saves and restores its own shard of the seeds).
     """
     from jaxmarl_pe.checkpoint import Checkpointer
     from jaxmarl_pe.logger import RunLogger
@@ -487,8 +486,16 @@ def check(argv: list[str]) -> TrainConfig:
                          "run_dir=<dir> (or resume=<dir>)")
     if not runtime:
         device_count(config)  # under jax.distributed the devices are known only after initialize
-    run_directory(config)
+    _claim_run_dir(config, runtime)
     return config
+
+
+def _claim_run_dir(config: TrainConfig, runtime: dict) -> pathlib.Path:
+    """`run_directory(config)`, decided by the process that writes the run's files: under jax.distributed
+    process 0 alone checks (before initialize), so that no other process sees its first files and refuses."""
+    if runtime and runtime["process_id"] != 0:
+        return pathlib.Path(config.resume or config.run_dir)
+    return run_directory(config)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -504,12 +511,11 @@ def main(argv: list[str] | None = None) -> int:
     argv = [a for a in argv if a != "--check"]
     try:
         config = check(argv)
-        if dry:
-            print(json.dumps({"config": config.to_dict(), "run_dir": str(run_directory(config))}, indent=2,
-                             default=list))
-            return 0
         _, runtime = split_runtime(argv)
-        run_dir = run_directory(config)  # in every process before initialize: none has written yet
+        run_dir = _claim_run_dir(config, runtime)
+        if dry:
+            print(json.dumps({"config": config.to_dict(), "run_dir": str(run_dir)}, indent=2, default=list))
+            return 0
         if runtime:
             jax.distributed.initialize(coordinator_address=runtime["coordinator"],
                                        num_processes=runtime["num_processes"], process_id=runtime["process_id"])
