@@ -46,10 +46,18 @@ def write_untrained_run(path: pathlib.Path, overrides: list[str]) -> pathlib.Pat
     return path
 
 
+SL_RUN = ["scenario=simple_speaker_listener", "variant=mpe2", "num_seeds=2", "seed=4"]
+
+
+def untrained_run(tmp_path_factory, overrides: list[str]) -> pathlib.Path:
+    """`write_untrained_run` once per test session and overrides (test_interop reuses this module's run)."""
+    path = tmp_path_factory.getbasetemp() / ("untrained-" + "-".join(o.replace("=", "_") for o in overrides))
+    return path if (path / "config.json").exists() else write_untrained_run(path, overrides)
+
+
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
-    return write_untrained_run(tmp_path_factory.mktemp("export") / "run",
-                               ["scenario=simple_speaker_listener", "variant=mpe2", "num_seeds=2", "seed=4"])
+    return untrained_run(tmp_path_factory, SL_RUN)
 
 
 @pytest.fixture(scope="module")
@@ -123,6 +131,7 @@ def test_bad_arguments_are_one_line_and_write_nothing(args, needle, run_dir, tmp
     assert sorted(run_dir.rglob("*")) == before and list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow  # a fresh interpreter importing jax: ~15 s here; main() is tested in-process above
 def test_cli_exits_2_without_traceback(tmp_path):
     (tmp_path / "config.json").write_text("{}")
     env = dict(os.environ, PYTHONPATH=str(SRC), JAX_PLATFORMS="cpu")

@@ -13,14 +13,15 @@ import jaxmarl_pe
 from conftest import SCENARIO_NAMES, inject
 from jaxmarl_pe.interop import mpe2_policy, parallel_env
 from mpe2_oracle import make_zoo, read_state
-from test_export import write_untrained_run
+from test_export import SL_RUN, untrained_run
 
 with warnings.catch_warnings():  # pettingzoo.test imports deprecated classic envs at import time
     warnings.simplefilter("ignore")
     from pettingzoo.test import parallel_api_test, parallel_seed_test
 
+# Discrete with a silent speaker, Box with obstacles, Discrete indices that combine movement and message
 REPRESENTATIVE = [("simple_speaker_listener", {}), ("simple_tag", {"continuous_actions": True}),
-                  ("simple_world_comm", {})]
+                  ("simple_reference", {})]
 SIZES = {"simple_spread": {"N": 4}, "simple_adversary": {"N": 3}, "simple_tag": {"num_good": 2, "num_obstacles": 3},
          "simple_world_comm": {"num_good": 3, "num_adversaries": 3, "num_food": 1}}
 
@@ -122,8 +123,7 @@ def test_bad_actions_name_the_agent():
 
 @pytest.fixture(scope="module")
 def sl_run(tmp_path_factory):
-    return write_untrained_run(tmp_path_factory.mktemp("interop") / "run",
-                               ["scenario=simple_speaker_listener", "variant=mpe2", "num_seeds=2"])
+    return untrained_run(tmp_path_factory, SL_RUN)  # random actors of speaker-listener, mpe2 variant, 2 seeds
 
 
 @pytest.fixture(scope="module")
@@ -203,7 +203,7 @@ JAXMARL_IDS = {"simple": "MPE_simple_v3", "simple_speaker_listener": "MPE_simple
                "simple_world_comm": "MPE_simple_world_comm_v3"}
 
 
-FAST_JAXMARL = ("simple_speaker_listener", "simple_crypto", "simple_world_comm")
+FAST_JAXMARL = ("simple_speaker_listener", "simple_crypto")
 
 
 @pytest.mark.parametrize("name", [n if n in FAST_JAXMARL else pytest.param(n, marks=pytest.mark.slow)
@@ -253,6 +253,7 @@ def test_runs_under_jaxmarls_log_wrappers(adapted):
         np.testing.assert_allclose(returns[49], scale * reward[25:50].sum(), rtol=1e-5)
 
 
+@pytest.mark.slow  # ~20 s here: CTRolloutManager jits a batched reset, step and samplers
 def test_adapter_runs_under_ctrolloutmanager():
     from jaxmarl_pe.interop.jaxmarl import to_jaxmarl
 
