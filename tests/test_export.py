@@ -139,3 +139,10 @@ def test_cli_exits_2_without_traceback(tmp_path):
                           text=True, env=env, timeout=120)
     assert proc.returncode == 2 and proc.stderr.strip() == f"error: run={str(tmp_path)!r} has no checkpoint"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["config.json"]
+
+
+def test_check_is_a_dry_run(tmp_path, capsys):
+    (tmp_path / "config.json").write_text("{}")
+    assert export.check([f"run={tmp_path}", "format=npz"]) == (tmp_path, "npz", tmp_path / "actors.npz")
+    assert export.main([f"run={tmp_path}"]) == 2 and "has no checkpoint" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["config.json"]

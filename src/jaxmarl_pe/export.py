@@ -179,15 +179,14 @@ def numpy_action(logits, chunks, mode: str = "deterministic", rng=None, temperat
     return np.concatenate(out, -1)
 
 
-def check_arguments(opts: dict) -> tuple[pathlib.Path, str, pathlib.Path]:
-    """(run_dir, format, out path) of the CLI options; ValueError naming the bad value and the valid choices."""
+def check_options(opts: dict) -> tuple[pathlib.Path, str, pathlib.Path]:
+    """(run_dir, format, out path) of the CLI options, the run's checkpoint aside; ValueError naming the bad value
+    and the valid choices."""
     if opts["run"] is None:
         raise ValueError("run=<run directory> is required")
     run_dir = pathlib.Path(opts["run"])
     if not (run_dir / "config.json").is_file():
         raise ValueError(f"run={opts['run']!r} has no config.json (not a run directory)")
-    if not (run_dir / "checkpoints").is_dir() or not any((run_dir / "checkpoints").iterdir()):
-        raise ValueError(f"run={opts['run']!r} has no checkpoint")
     fmt = opts["format"]
     if fmt not in FORMATS:
         raise ValueError(f"format={fmt!r} is not one of {list(FORMATS)}")
@@ -203,6 +202,20 @@ def check_arguments(opts: dict) -> tuple[pathlib.Path, str, pathlib.Path]:
     if not out.parent.is_dir():
         raise ValueError(f"out={str(out)!r}: the directory {str(out.parent)!r} does not exist")
     return run_dir, fmt, out
+
+
+def check_arguments(opts: dict) -> tuple[pathlib.Path, str, pathlib.Path]:
+    """`check_options`, and the run has a checkpoint: everything `main` checks before it loads anything."""
+    run_dir, fmt, out = check_options(opts)
+    if not (run_dir / "checkpoints").is_dir() or not any((run_dir / "checkpoints").iterdir()):
+        raise ValueError(f"run={opts['run']!r} has no checkpoint")
+    return run_dir, fmt, out
+
+
+def check(argv: list[str]) -> tuple[pathlib.Path, str, pathlib.Path]:
+    """A dry run of the CLI words (tests/test_readme.py): the options and the run's config.json, with nothing
+    loaded, compiled or written (the checkpoint is looked for by `main`). ValueError otherwise."""
+    return check_options(parse_options(argv))
 
 
 def export(run_dir, fmt: str = "npz", out=None) -> pathlib.Path:
