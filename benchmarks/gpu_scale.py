@@ -112,8 +112,8 @@ def env_scale(batch: int, scan_steps: int, repeats: int, scenarios=None, api: st
     return out
 
 
-def run(tiny: bool = False, api: str = "step_batch", log=print) -> dict:
-    """Both measurements at the full (or tiny) sizes; a JSON-able dict."""
+def run(tiny: bool = False, api: str = "step_batch", log=print, scenarios=None) -> dict:
+    """Both measurements at the full (or tiny) sizes, (b) over `scenarios` (default: all); a JSON-able dict."""
     sizes = TINY if tiny else FULL
     log(device_line())
     result = {"meta": machine_info(), "tiny": tiny, "sizes": sizes, "device_line": device_line()}
@@ -123,8 +123,10 @@ def run(tiny: bool = False, api: str = "step_batch", log=print) -> dict:
     log(f"  compile {seeds['compile_s']:.1f} s, {seeds['env_steps_per_s']:,.0f} env-steps/s, "
         f"{seeds['update_rounds_per_s']:,.1f} update rounds/s (all seeds), memory {seeds['memory_bytes'] / 2**30:.2f} GiB")
     result["seeds"] = seeds
-    log(f"(b) every scenario at batch {sizes['env_batch']:,}, {sizes['scan_steps']} steps per scan ({api})")
-    result["envs"] = env_scale(sizes["env_batch"], sizes["scan_steps"], sizes["env_repeats"], api=api, log=log)
+    log(f"(b) {'every scenario' if not scenarios else ', '.join(scenarios)} at batch {sizes['env_batch']:,}, "
+        f"{sizes['scan_steps']} steps per scan ({api})")
+    result["envs"] = env_scale(sizes["env_batch"], sizes["scan_steps"], sizes["env_repeats"], scenarios, api=api,
+                               log=log)
     result["peak_device_bytes"] = peak_memory_bytes()
     return result
 
@@ -165,8 +167,10 @@ def main(argv=None) -> dict:
     parser.add_argument("--api", choices=("step_batch", "vmap"), default="step_batch",
                         help="env API of (b): env.step_batch or jax.vmap(env.step_arrays)")
     parser.add_argument("--out", type=pathlib.Path, default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
+    parser.add_argument("--scenarios", nargs="+", choices=jaxmarl_pe.SCENARIOS, default=None, metavar="NAME",
+                        help="the scenarios of (b) (default: all); e.g. a quicker smoke run")
     args = parser.parse_args(argv)
-    result = run(args.tiny, args.api)
+    result = run(args.tiny, args.api, scenarios=args.scenarios)
     report = markdown(result)
     print(report, flush=True)
     args.out.mkdir(parents=True, exist_ok=True)

@@ -28,7 +28,9 @@ def test_gpu_scale_tiny_writes_sane_results(tmp_path):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), str(REPO / "src")]), PYTHONUNBUFFERED="1")
     env["XLA_FLAGS"] = " ".join([env.get("XLA_FLAGS", ""), "--xla_backend_optimization_level=0",
                                  "--xla_llvm_disable_expensive_passes=true"]).strip()
-    res = subprocess.run([sys.executable, "-m", "benchmarks.gpu_scale", "--tiny", "--out", str(tmp_path)], cwd=REPO,
+    scenarios = ["simple", "simple_world_comm"]  # the smallest and the largest: (b)'s loop, not every compile
+    res = subprocess.run([sys.executable, "-m", "benchmarks.gpu_scale", "--tiny", "--out", str(tmp_path),
+                          "--scenarios", *scenarios], cwd=REPO,
                          env=env, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     assert "devices: [" in res.stdout and f"default backend: {jax.default_backend()}" in res.stdout
@@ -42,7 +44,7 @@ def test_gpu_scale_tiny_writes_sane_results(tmp_path):
     for key in ("compile_s", "iteration_s", "env_steps_per_s", "update_rounds_per_s", "memory_bytes"):
         assert seeds[key] > 0, key
     assert seeds["env_steps_per_s"] == pytest.approx(seeds["iteration_steps"] * 4 / seeds["iteration_s"])
-    assert set(result["envs"]) == set(jaxmarl_pe.SCENARIOS)
+    assert list(result["envs"]) == scenarios
     for name, e in result["envs"].items():
         assert e["status"] == "ok" and e["steps_per_s"] > 0 and e["batch"] == 256, name
         assert f"| {name} |" in report

@@ -71,7 +71,8 @@ def test_sqrt_value_transform_regresses_h_of_the_target():
     out = {}
     for vt in ("none", "sqrt"):
         learner = MADDPG(SPECS, MADDPGConfig(value_transform=vt))
-        out[vt] = learner.update_agent(jax.random.key(1), SPECS[1], learners, b)[1]["critic_loss"]
+        update = jax.jit(lambda ls, bt, lr=learner: lr.update_agent(jax.random.key(1), SPECS[1], ls, bt)[1])
+        out[vt] = update(learners, b)["critic_loss"]  # jitted: one compile is cheaper than op-by-op dispatch
     # an untrained critic is near 0; the raw targets are near r (in [-1, 0]) and h shrinks them toward 0
     assert 0 < float(out["sqrt"]) < float(out["none"])
 

@@ -122,14 +122,8 @@ def test_two_processes_match_one_and_resume_after_sigkill(tmp_path):
     one = tmp_path / "one"
     p = _cli(common + [f"run_dir={one}"], 2, tmp_path / "one.log")
     _wait([p], [tmp_path / "one.log"])
-    # two processes with one device each, one seed per process
-    two = tmp_path / "two"
-    procs, logs = _two_processes(common + [f"run_dir={two}"], two, "two")
-    _wait(procs, logs)
-    assert _metrics(two) == _metrics(one)  # bit-identical per seed: the same per-device program
-    assert not (two / "metrics" / "seed_0.jsonl.tmp").exists()
-
-    # SIGKILL both processes once a checkpoint is committed, then resume on ONE process (2 devices)
+    # two processes with one device each, one seed per process; SIGKILL both once a checkpoint is committed,
+    # then resume on ONE process (2 devices)
     killed = tmp_path / "killed"
     procs, logs = _two_processes(common + ["episodes=400", f"run_dir={killed}"], killed, "killed")
     deadline = time.time() + TIMEOUT_S
@@ -145,10 +139,14 @@ def test_two_processes_match_one_and_resume_after_sigkill(tmp_path):
                 os.kill(p.pid, signal.SIGKILL)
             p.wait()
     assert any(p.returncode == -signal.SIGKILL for p in procs), "a process ended before it was killed"
+    two_process_rows = _metrics(killed)
+    assert two_process_rows[0] and two_process_rows[1], "no row logged before the kill"
     resumed = _cli([f"resume={killed}", "episodes=80"], 2, tmp_path / "resume.log")
     _wait([resumed], [tmp_path / "resume.log"])
-    assert _metrics(killed)[0][-1] == _metrics(one)[0][-1] and _metrics(killed)[1][-1] == _metrics(one)[1][-1]
-    assert [r["episode"] for r in _metrics(killed)[0]] == [r["episode"] for r in _metrics(one)[0]]
+    # every row bit-identical per seed: those the two processes logged before the checkpoint (the same
+    # per-device program as one process's) and those the resumed single process logged after it
+    assert _metrics(killed) == _metrics(one)
+    assert not (killed / "metrics" / "seed_0.jsonl.tmp").exists()
 
 
 def test_distributed_needs_a_named_run_dir(tmp_path):

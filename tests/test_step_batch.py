@@ -1,4 +1,10 @@
-"""`env.step_batch` (one batch-level reset cond) equals `vmap(env.step_arrays)` for every scenario."""
+"""`env.step_batch` (one batch-level reset cond) equals `vmap(env.step_arrays)` for every scenario.
+
+One rollout per scenario: its groups alternate Discrete indices and Box vectors (the first group's kind flips
+with the scenario's position in the list), so both decodings pass through both paths and each scenario
+compiles once. The action decoding is upstream of the reset cond and shared by the two paths; the parity tests
+cover each decoding against the references.
+"""
 from __future__ import annotations
 
 import jax
@@ -12,16 +18,19 @@ from conftest import SCENARIO_NAMES
 B, STEPS = 8, 30
 
 
-@pytest.mark.parametrize("continuous", [False, True], ids=["disc", "cont"])
 @pytest.mark.parametrize("name", SCENARIO_NAMES)
-def test_step_batch_equals_vmapped_step(name, continuous):
+def test_step_batch_equals_vmapped_step(name):
     env = jaxmarl_pe.make(name)
+    first_box = SCENARIO_NAMES.index(name) % 2
+
+    def action(key, g, box):
+        if box:
+            return jax.random.uniform(key, (B, g.num, g.box_dim))
+        return jax.random.randint(key, (B, g.num), 0, g.discrete_n)
 
     def actions(key):
         keys = jax.random.split(key, len(env.groups))
-        if continuous:
-            return tuple(jax.random.uniform(k, (B, g.num, g.box_dim)) for k, g in zip(keys, env.groups))
-        return tuple(jax.random.randint(k, (B, g.num), 0, g.discrete_n) for k, g in zip(keys, env.groups))
+        return tuple(action(k, g, (i + first_box) % 2) for i, (k, g) in enumerate(zip(keys, env.groups)))
 
     def rollout(step_fn, key):
         _, state = jax.vmap(env.reset_arrays)(jax.random.split(key, B))

@@ -59,19 +59,15 @@ def test_iteration_is_one_scan_and_never_retraces():
     assert [e.primitive.name for e in jaxpr.jaxpr.eqns].count("scan") == 1
 
 
-def test_same_seed_identical_different_seeds_differ():
-    a, out_a = _run([], [3, 4])
-    b, out_b = _run([], [3, 4])
-    assert _leaves_equal(a, b) and _leaves_equal(out_a, out_b)
-    first = jax.tree.map(lambda x: x[0], a)
-    second = jax.tree.map(lambda x: x[1], a)
-    assert not _leaves_equal(first, second)
-    assert int(np.asarray(out_a["num_updates"]).sum()) > 0
-
-
-def test_vmapped_seed_equals_separate_run():
+def test_seeds_are_deterministic_independent_and_equal_alone():
+    # One test, so that the three checks share two compiles (3 seeds vmapped, and 1 seed alone).
     pick = lambda tree, i: jax.tree.map(lambda x: x[i], tree)  # noqa: E731
-    together, _ = _run([], [5, 6, 7])
+    together, out_a = _run([], [5, 6, 7])
+    again, out_b = _run([], [5, 6, 7])
+    # the same config and seeds give bit-identical results; different seeds differ
+    assert _leaves_equal(together, again) and _leaves_equal(out_a, out_b)
+    assert not _leaves_equal(pick(together, 0), pick(together, 1))
+    assert int(np.asarray(out_a["num_updates"]).sum()) > 0
     other_mates, _ = _run([], [9, 6, 5])
     # no interaction along the seed axis: seed 6 is bit-identical whatever runs beside it
     assert _leaves_equal(pick(together, 1), pick(other_mates, 1))
