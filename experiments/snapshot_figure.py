@@ -1,10 +1,11 @@
 """The paper's Fig. `fig:disp`: MADDPG (left) beside DDPG (right) at t = 0, 5 and 25, on cooperative
-communication (simple_speaker_listener, top) and physical deception (simple_adversary, bottom).
+communication (simple_speaker_listener, top: the faithful learner, then the Table 1 preset `algo=tuned`, with
+which MADDPG learns the task within the paper's budget) and physical deception (simple_adversary, bottom).
 
     python experiments/snapshot_figure.py [--runs /tmp/render_runs] [--episode 0] [--seed 12345]
 
 Trains what is missing (one seed each, training seed 0, the paper's protocol of 25,000 episodes, faithful
-learner; in deception both teams use the same algorithm), then plays each run's last checkpoint with the
+learner but for the preset row; in deception both teams use the same algorithm), then plays each run's last checkpoint with the
 evaluator's keys (`evaluate.eval_keys(seed, 1)`, seed 12345 as `jaxmarl_pe.evaluate`, not a training
 seed) and stochastic actions. A column pair shares one evaluation key, so MADDPG and DDPG start from the
 same state. Writes experiments/results/snapshot_fig_disp.png and snapshot_fig_disp.json (command, configs,
@@ -24,9 +25,12 @@ from study_common import ROOT, train_and_evaluate
 OUT = ROOT / "experiments" / "results"
 TIMES = (0, 5, 25)
 ROWS = {  # row label -> {algorithm: (run name, jaxmarl_pe.train overrides)}
-    "cooperative communication": {
+    "cooperative communication\nfaithful": {
         "MADDPG": ("speaker_listener_faithful", ["scenario=simple_speaker_listener"]),
         "DDPG": ("speaker_listener_ddpg", ["scenario=simple_speaker_listener", "good=ddpg"])},
+    "cooperative communication\nTable 1 preset (algo=tuned)": {
+        "MADDPG": ("speaker_listener_tuned", ["scenario=simple_speaker_listener", "algo=tuned"]),
+        "DDPG": ("speaker_listener_tuned_ddpg", ["scenario=simple_speaker_listener", "algo=tuned", "good=ddpg"])},
     "physical deception": {
         "MADDPG": ("adversary_maddpg", ["scenario=simple_adversary"]),
         "DDPG": ("adversary_ddpg", ["scenario=simple_adversary", "good=ddpg", "adversary=ddpg"])},
@@ -85,7 +89,7 @@ def main(argv=None) -> int:
             _, env, states = play_run(d, episodes=opts.episode + 1, seed=opts.seed, actions="stochastic")
             pick = lambda t: jax.tree.map(lambda x: x[0, t, opts.episode], states)  # noqa: E731,B023
             snapshots[row][algo] = [frame(env, pick(t), size=opts.size) for t in TIMES]
-            record["runs"][f"{row} / {algo}"] = {
+            record["runs"][f"{row.replace(chr(10), ', ')} / {algo}"] = {
                 "train_command": " ".join(["python -m jaxmarl_pe.train"] + BASE + overrides),
                 "config": json.loads((d / "config.json").read_text()),
                 "provenance": json.loads((d / "provenance.json").read_text())}
