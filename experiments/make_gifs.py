@@ -31,9 +31,10 @@ RENDER = ["episodes=2", "size=300", "seed=12345", "actions=stochastic"]
 
 
 def git_commit() -> dict:
-    """{"commit": HEAD, "dirty": whether tracked files differ from it} of this checkout."""
+    """{"commit": HEAD, "dirty_code": whether src/ or experiments/*.py differ from it} of this checkout."""
     run = lambda *a: subprocess.run(["git", *a], capture_output=True, text=True, cwd=ROOT).stdout.strip()  # noqa: E731
-    return {"commit": run("rev-parse", "HEAD"), "dirty": bool(run("status", "--porcelain", "--untracked-files=no"))}
+    return {"commit": run("rev-parse", "HEAD"),
+            "dirty_code": bool(run("status", "--porcelain", "--", "src", "experiments/*.py"))}
 
 
 def render_run(run_dir: pathlib.Path, out: pathlib.Path) -> list[str]:
