@@ -64,7 +64,8 @@ def main(argv=None) -> int:
         return 0
     OUT.mkdir(parents=True, exist_ok=True)
     record_path = OUT / "make_gifs.json"
-    record = json.loads(record_path.read_text()) if record_path.exists() else {"examples": {}}
+    earlier = json.loads(record_path.read_text())["examples"] if record_path.exists() else {}
+    record = {"examples": earlier}  # examples not rendered now keep their entries
     for name in names:
         d = runs / name
         args = render_run(d, OUT / f"{name}.gif")
