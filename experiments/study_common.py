@@ -9,17 +9,9 @@ import subprocess
 import sys
 import time
 
-import numpy as np
+from jaxmarl_pe.evaluate import bootstrap_ci  # noqa: F401  (the studies' 95% interval over seeds: one definition)
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-
-
-def bootstrap_ci(values, n: int = 10000, seed: int = 0) -> tuple[float, float]:
-    """95% percentile bootstrap interval of the mean over seeds. values: [S]."""
-    values = np.asarray(values, float)
-    rng = np.random.default_rng(seed)
-    means = values[rng.integers(0, len(values), (n, len(values)))].mean(1)
-    return float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
 
 
 def _alive(pid: int) -> bool:

@@ -74,6 +74,7 @@ def test_evaluate_writes_per_seed_and_mean(run_dir, actions, capsys):
                                          (["run=/nonexistent"], "not a run directory"),
                                          (["run=RUN", "actions=greedy"], "actions='greedy'"),
                                          (["run=RUN", "episodes=0"], "episodes=0"),
+                                         (["run=RUN", "episodes=ten"], "episodes='ten' is not an integer"),
                                          (["run=RUN", "out=../x.json"], "out='../x.json'"),
                                          (["runs=RUN"], "bad argument")])
 def test_evaluate_errors(args, needle, capsys, run_dir):

@@ -1,6 +1,8 @@
 """The Table 1 study's switches: the small loss functions against hand numbers, and what each switch changes."""
 from __future__ import annotations
 
+import re
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -204,14 +206,14 @@ def test_speaker_listener_shared_reward_switch(variant, shared, expected):
     np.testing.assert_allclose(linear.rewards(listener_state()), [2 * expected] * 2, rtol=1e-6)  # -d = -0.5 per agent
 
 
-@pytest.mark.parametrize("override,needle", [("algo.lr=-0.01", "lr=-0.01 must be > 0"),
+@pytest.mark.parametrize("override,needle", [("algo.lr=-0.01", "algo.lr=-0.01 must be a number in (0, inf)"),
                                              ("algo.gamma=1.5", "gamma=1.5"),
                                              ("algo.num_critics=3", "num_critics=3"),
                                              ("algo.target_actions=mode", "target_actions='mode'"),
                                              ("algo.reward_norm=running", "reward_norm='running'"),
                                              ("algo.policy_delay=0", "policy_delay=0")])
 def test_bad_lever_values_rejected(override, needle):
-    with pytest.raises(ValueError, match=needle.replace("(", r"\(").replace(".", r"\.")):
+    with pytest.raises(ValueError, match=re.escape(needle)):
         compose([override])
 
 

@@ -2,7 +2,8 @@
 
 Which lines are commands: in the README's fenced ```bash blocks, every line that starts with
 `python -m jaxmarl_pe.` or `make ` (a trailing `# comment` dropped). Backticked mentions in the prose and
-```python blocks are not commands (the slow tier runs the python blocks as scripts too). Placeholders:
+```python blocks are not commands (the slow tier runs the python blocks as scripts too, with a `runs/<...>` path
+there standing for a tiny exported speaker-listener run with variant=mpe2). Placeholders:
 * `[a|b]` is an optional part: the first alternative is used (`[actions=deterministic|softmax]` ->
   `actions=deterministic`);
 * `run_dir=<any path>` becomes a fresh directory under the test's tmp_path, so no command writes into the
@@ -172,9 +173,25 @@ def test_command_runs(command, trained_run, tmp_path):
     assert done.returncode == 0, f"{command}\n{done.stderr[-3000:]}"
 
 
+@pytest.fixture(scope="module")
+def exported_sl_run(tmp_path_factory):
+    """A tiny speaker-listener run with variant=mpe2, exported (actors.npz): what the python blocks' `runs/<...>`
+    paths stand for (mpe2_policy, numpy_actor)."""
+    run = tmp_path_factory.mktemp("readme_sl") / "sl_mpe2"
+    sl = ["scenario=simple_speaker_listener", "variant=mpe2"] + TINY[1:]
+    for module, args in (("jaxmarl_pe.train", sl + [f"run_dir={run}"]), ("jaxmarl_pe.export", [f"run={run}"])):
+        done = subprocess.run([sys.executable, "-m", module, *args], cwd=ROOT, env=subprocess_env(2),
+                              capture_output=True, text=True, timeout=600)
+        assert done.returncode == 0, done.stderr[-3000:]
+    return run
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("index", range(len(PYTHON_BLOCKS)))
-def test_python_block_runs(index, tmp_path):
-    done = subprocess.run([sys.executable, "-c", PYTHON_BLOCKS[index]], cwd=tmp_path, env=subprocess_env(2),
+def test_python_block_runs(index, tmp_path, request):
+    code = PYTHON_BLOCKS[index]
+    if re.search(r"runs/<[^>]*>", code):  # a path to a run the reader has: a prepared one here
+        code = re.sub(r"runs/<[^>]*>", str(request.getfixturevalue("exported_sl_run")), code)
+    done = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=subprocess_env(2),
                           capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]

@@ -284,21 +284,44 @@ def evaluate(run_dir, episodes: int = 1000, actions: str = "stochastic", seed: i
     return result
 
 
-def main(argv=None) -> int:
-    """CLI entry point; returns the exit status (2 on bad arguments)."""
-    argv = sys.argv[1:] if argv is None else argv
+def parse_options(argv: list[str]) -> dict:
+    """CLI words `key=value` -> {run, episodes (int), actions, seed (int), out}, checked as far as can be without
+    loading the run (its config.json must exist); ValueError naming the bad value and the valid choices."""
     opts = {"run": None, "episodes": "1000", "actions": "stochastic", "seed": "12345", "out": "eval.json"}
     for arg in argv:
         key, sep, value = arg.partition("=")
         if not sep or key not in opts:
-            print(f"error: bad argument {arg!r}; valid: {[f'{k}=...' for k in opts]}", file=sys.stderr)
-            return 2
+            raise ValueError(f"bad argument {arg!r}; valid: {[f'{k}=...' for k in opts]}")
         opts[key] = value
     if opts["run"] is None:
-        print("error: run=<run directory> is required", file=sys.stderr)
-        return 2
+        raise ValueError("run=<run directory> is required")
+    for key, low in (("episodes", 1), ("seed", 0)):
+        try:
+            opts[key] = int(opts[key])
+        except ValueError:
+            raise ValueError(f"{key}={opts[key]!r} is not an integer >= {low}") from None
+        if opts[key] < low:
+            raise ValueError(f"{key}={opts[key]} must be >= {low}")
+    if opts["actions"] not in ACTIONS:
+        raise ValueError(f"actions={opts['actions']!r} is not one of {list(ACTIONS)}")
+    if not opts["out"].endswith(".json") or "/" in opts["out"]:
+        raise ValueError(f"out={opts['out']!r} must be a file name ending in .json (written inside the run directory)")
+    if not (pathlib.Path(opts["run"]) / "config.json").is_file():
+        raise ValueError(f"run={opts['run']!r} has no config.json (not a run directory)")
+    return opts
+
+
+def check(argv: list[str]) -> dict:
+    """A dry run of the CLI words (tests/test_readme.py): `parse_options`, nothing loaded, compiled or written."""
+    return parse_options(argv)
+
+
+def main(argv=None) -> int:
+    """CLI entry point; returns the exit status (2 on bad arguments)."""
+    argv = sys.argv[1:] if argv is None else argv
     try:
-        result = evaluate(opts["run"], int(opts["episodes"]), opts["actions"], int(opts["seed"]), opts["out"])
+        opts = parse_options(argv)
+        result = evaluate(opts["run"], opts["episodes"], opts["actions"], opts["seed"], opts["out"])
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

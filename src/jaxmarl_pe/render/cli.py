@@ -98,6 +98,11 @@ def parse_args(argv) -> dict:
     return opts
 
 
+def check(argv) -> dict:
+    """A dry run of the CLI words (tests/test_readme.py): `parse_args`, nothing built or written."""
+    return parse_args(argv)
+
+
 def main(argv=None) -> int:
     """CLI entry point; returns the exit status (2 on bad arguments, before anything is built)."""
     argv = sys.argv[1:] if argv is None else argv
