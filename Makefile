@@ -19,7 +19,7 @@ test: $(STAMP)
 	$(PY) -m pytest -q -n 2 --dist worksteal -m "not slow" tests
 
 test-all: $(STAMP)
-	$(PY) -m pytest -q -n 2 --dist load tests
+	$(PY) -m pytest -q -n 2 --dist worksteal tests
 
 demo: $(STAMP)
 	$(PY) -m jaxmarl_pe.demo

@@ -72,11 +72,11 @@ def ours(run_dir, episodes: int, deterministic) -> dict:
     """Our evaluator's episodes of training seed 0: (per-episode metrics, evaluate's summary, checkpoint episode)."""
     import jax
 
-    from jaxmarl_pe.evaluate import load_run, make_rollout, summarize
+    from jaxmarl_pe.evaluate import eval_keys, load_run, make_rollout, summarize
 
     config, tr, runner, meta = load_run(run_dir)
     rollout = jax.jit(jax.vmap(make_rollout(tr, episodes, deterministic)))
-    keys = jax.vmap(lambda s: jax.random.fold_in(jax.random.key(EVAL_SEED), s))(jax.numpy.arange(config.num_seeds))
+    keys = eval_keys(EVAL_SEED, config.num_seeds)
     metrics, rewards = jax.device_get(rollout(runner.learners, keys))
     m0 = {k: np.asarray(v[0]) for k, v in metrics.items()}
     summary = summarize(config.scenario, m0)  # what `python -m jaxmarl_pe.evaluate` reports for this seed

@@ -5,7 +5,7 @@
 Each example trains one seed (training seed 0) with `python -m jaxmarl_pe.train` (the paper's protocol,
 25,000 episodes; `study_common.train_and_evaluate` skips a run that is already trained), then renders two
 evaluation episodes with `python -m jaxmarl_pe.render run=<dir> episodes=2 size=300` (evaluation keys come
-from `seed=12345`, the evaluator's stream, apart from training's). Writes `<name>.gif` and, beside them,
+from `seed=12345`, the evaluator's stream, apart from training's). Writes `<name>_seed0.gif` (one training seed) and, beside them,
 `make_gifs.json` with the command, each run's resolved config, its training provenance and the commit.
 """
 from __future__ import annotations

@@ -9,9 +9,10 @@ import subprocess
 import sys
 import time
 
-from jaxmarl_pe.evaluate import bootstrap_ci  # noqa: F401  (the studies' 95% interval over seeds: one definition)
-
 ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))  # this checkout's jaxmarl_pe, as the runs' PYTHONPATH=src
+
+from jaxmarl_pe.evaluate import bootstrap_ci  # noqa: E402,F401  (the studies' 95% interval over seeds: one definition)
 
 
 def _alive(pid: int) -> bool:

@@ -56,7 +56,8 @@ def to_action(a):
 
 
 # The subprocess tests check plumbing (placement, processes, checkpoints) on tiny configs, so their time is
-# XLA's compile: its cheapest backend settings cut it by 30-40% (two-process test 204 -> 145 s under load), and each comparison runs under the same flags.
+# XLA's compile: its cheapest backend settings cut it by 30-40% (measured under load in the speed issue's session),
+# and each comparison runs under the same flags.
 CHEAP_COMPILE = "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true"
 
 

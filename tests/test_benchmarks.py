@@ -16,6 +16,7 @@ REPO = pathlib.Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:  # `benchmarks` is a top-level folder of the repo, not an installed package
     sys.path.insert(0, str(REPO))
 
+from conftest import CHEAP_COMPILE  # noqa: E402  (tests/ is on sys.path)
 import benchmarks  # noqa: E402  (first: it notes XLA_FLAGS before jaxmarl_pe's import adds to them)
 import jaxmarl_pe  # noqa: E402
 from benchmarks import protocol  # noqa: E402
@@ -26,8 +27,7 @@ from benchmarks import train_throughput as tt  # noqa: E402
 def test_gpu_scale_tiny_writes_sane_results(tmp_path):
     # A fresh process at XLA's lowest backend optimisation: this checks the plumbing, not the speed.
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), str(REPO / "src")]), PYTHONUNBUFFERED="1")
-    env["XLA_FLAGS"] = " ".join([env.get("XLA_FLAGS", ""), "--xla_backend_optimization_level=0",
-                                 "--xla_llvm_disable_expensive_passes=true"]).strip()
+    env["XLA_FLAGS"] = " ".join([env.get("XLA_FLAGS", ""), CHEAP_COMPILE]).strip()
     scenarios = ["simple", "simple_world_comm"]  # the smallest and the largest: (b)'s loop, not every compile
     res = subprocess.run([sys.executable, "-m", "benchmarks.gpu_scale", "--tiny", "--out", str(tmp_path),
                           "--scenarios", *scenarios], cwd=REPO,

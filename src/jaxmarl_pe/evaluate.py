@@ -206,21 +206,15 @@ def plot_seeds(result: dict, path) -> pathlib.Path:
 
 def ensure_learning_curve(run_dir, config) -> pathlib.Path | None:
     """<run_dir>/learning_curve.png, which training writes when it closes its logger; drawn again from the
-    run's metrics when it is missing (None when the run logged no metrics)."""
-    from jaxmarl_pe.logger import RunLogger, read_metrics
+    run's metrics when it is missing (None when the run logged no metrics). Writes nothing else."""
+    from jaxmarl_pe.logger import plot_metrics, read_metrics
 
     path = pathlib.Path(run_dir) / "learning_curve.png"
     if path.exists():
         return path
-    rows = read_metrics(run_dir)
-    if not any(rows.values()):
+    if not (pathlib.Path(run_dir) / "metrics").is_dir() or not any(read_metrics(run_dir).values()):
         return None
-    last = max(row["episode"] for seed_rows in rows.values() for row in seed_rows)
-    seeds = [config.seed + k for k in range(config.num_seeds)]
-    # Reopening at the last logged episode keeps every row; close() draws the plot.
-    RunLogger(run_dir, config.num_seeds, seeds, config.episodes, tensorboard=False, progress=False,
-              resume_from_episode=last).close()
-    return path
+    return plot_metrics(run_dir, [config.seed + k for k in range(config.num_seeds)], path)
 
 
 def load_run(run_dir):

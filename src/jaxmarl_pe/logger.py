@@ -319,48 +319,56 @@ class RunLogger:
         self.close()
 
     def plot(self, path=None, key_prefix: str = _REWARD_PREFIX) -> pathlib.Path:
-        """Plot every metric starting with `key_prefix` (read back from the JSONL files), one panel each.
-
-        Each panel shows the mean over seeds against the episode with a shaded min-max band over seeds.
-
-        Args:
-          path: where to write the PNG; default run_dir/learning_curve.png.
-          key_prefix: which metrics to plot, e.g. "episode/reward/" (teams and agents) or "eval/".
-
-        Returns:
-          The path of the PNG written.
-        """
-        # Figure + the Agg canvas directly: no pyplot global state, no GUI backend, nothing to leak between calls.
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-
+        """`plot_metrics` of this run (its files flushed first); default path run_dir/learning_curve.png."""
         for f in self._files:
             if not f.closed:
                 f.flush()
-        path = self.run_dir / "learning_curve.png" if path is None else pathlib.Path(path)
-        metrics = read_metrics(self.run_dir)
-        metrics = {seed: metrics.get(seed, []) for seed in self.seeds}
-        curves = learning_curves(metrics, key_prefix)
-        num_cols = max(1, min(3, len(curves)))
-        num_rows = max(1, math.ceil(len(curves) / num_cols))
-        fig = Figure(figsize=(4.5 * num_cols, 3.2 * num_rows), layout="constrained")
-        FigureCanvasAgg(fig)
-        axes = fig.subplots(num_rows, num_cols, squeeze=False).ravel()
-        for ax in axes[len(curves):]:
-            ax.set_axis_off()
-        if not curves:
-            axes[0].text(0.5, 0.5, f"no metrics named {key_prefix}* yet", ha="center", va="center")
-        for ax, (name, curve) in zip(axes, curves.items()):
-            ax.plot(curve["episode"], curve["mean"], color="C0", label=f"mean over {self.num_seeds} seeds")
-            ax.fill_between(curve["episode"], curve["low"], curve["high"], color="C0", alpha=0.25, linewidth=0,
-                            label="min-max over seeds")
-            ax.set_title(name[len(key_prefix):] or name)
-            ax.set_xlabel("episode")
-            ax.set_ylabel(key_prefix.strip("/"))
-            ax.grid(alpha=0.3)
-        if curves:
-            axes[0].legend(loc="best", fontsize="small")
-        fig.suptitle(self.run_dir.name)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=100)
-        return path
+        return plot_metrics(self.run_dir, self.seeds, path, key_prefix)
+
+
+def plot_metrics(run_dir, seeds, path=None, key_prefix: str = _REWARD_PREFIX) -> pathlib.Path:
+    """Plot every metric of a run starting with `key_prefix` (read back from its JSONL files), one panel each.
+
+    Each panel shows the mean over `seeds` against the episode with a shaded min-max band over seeds.
+
+    Args:
+      run_dir: the run directory (its metrics/ folder is read, nothing else is touched).
+      seeds: the training seeds to plot.
+      path: where to write the PNG; default run_dir/learning_curve.png.
+      key_prefix: which metrics to plot, e.g. "episode/reward/" (teams and agents) or "eval/".
+
+    Returns:
+      The path of the PNG written.
+    """
+    # Figure + the Agg canvas directly: no pyplot global state, no GUI backend, nothing to leak between calls.
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    run_dir = pathlib.Path(run_dir)
+    path = run_dir / "learning_curve.png" if path is None else pathlib.Path(path)
+    metrics = read_metrics(run_dir)
+    metrics = {seed: metrics.get(seed, []) for seed in seeds}
+    curves = learning_curves(metrics, key_prefix)
+    num_cols = max(1, min(3, len(curves)))
+    num_rows = max(1, math.ceil(len(curves) / num_cols))
+    fig = Figure(figsize=(4.5 * num_cols, 3.2 * num_rows), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(num_rows, num_cols, squeeze=False).ravel()
+    for ax in axes[len(curves):]:
+        ax.set_axis_off()
+    if not curves:
+        axes[0].text(0.5, 0.5, f"no metrics named {key_prefix}* yet", ha="center", va="center")
+    for ax, (name, curve) in zip(axes, curves.items()):
+        ax.plot(curve["episode"], curve["mean"], color="C0", label=f"mean over {len(seeds)} seeds")
+        ax.fill_between(curve["episode"], curve["low"], curve["high"], color="C0", alpha=0.25, linewidth=0,
+                        label="min-max over seeds")
+        ax.set_title(name[len(key_prefix):] or name)
+        ax.set_xlabel("episode")
+        ax.set_ylabel(key_prefix.strip("/"))
+        ax.grid(alpha=0.3)
+    if curves:
+        axes[0].legend(loc="best", fontsize="small")
+    fig.suptitle(run_dir.name)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    return path
