@@ -1,6 +1,7 @@
 """Shared test helpers: fixture loading, state injection, tolerance per precision."""
 from __future__ import annotations
 
+import functools
 import os
 import pathlib
 import socket
@@ -18,6 +19,8 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
+import jaxmarl_pe  # noqa: E402
+
 FIXTURES = pathlib.Path(__file__).parent / "fixtures"
 SCENARIO_NAMES = ["simple", "simple_speaker_listener", "simple_spread", "simple_push", "simple_adversary",
                   "simple_tag", "simple_crypto", "simple_reference", "simple_world_comm"]
@@ -27,13 +30,55 @@ ATOL = {False: 1e-5, True: 1e-9}
 
 @pytest.fixture(params=[False, True], ids=["f32", "x64"])
 def x64(request):
-    """Run the test body in float32 and again with jax_enable_x64."""
-    # jax 0.10.2 can mis-lower a function traced in float32 when it is traced again under x64 in the same
-    # process; clearing the caches around each precision switch avoids it.
-    jax.clear_caches()
+    """Run the test body in float32 and again with jax_enable_x64 (caches: see `pytest_runtest_setup`)."""
     with jax.enable_x64(request.param):
         yield request.param
-    jax.clear_caches()
+
+
+# jax 0.10.2 can mis-lower a function traced in float32 when it is traced again under x64 in the same process,
+# so every test that takes the `x64` fixture starts and ends with cleared caches, except between two
+# consecutive tests of the same precision: a run of those shares its compiled programs (its eager primitives
+# and the jitted steps of `jitted_step`). `_LEFT` is the precision whose caches were kept, or None.
+_LEFT = [None]
+
+
+def _precision(item):
+    """The `x64` fixture's parameter of a collected test, or None when the test does not take it."""
+    callspec = getattr(item, "callspec", None)
+    return callspec.params.get("x64") if callspec is not None and "x64" in item.fixturenames else None
+
+
+def pytest_runtest_setup(item):
+    """Clear the caches before a test unless the previous test left them in this test's precision."""
+    precision = _precision(item)
+    if _LEFT[0] is not None and _LEFT[0] != precision or _LEFT[0] is None and precision is not None:
+        jax.clear_caches()
+    _LEFT[0] = None
+
+
+def pytest_runtest_teardown(item, nextitem):
+    """Clear the caches after an `x64` test unless the next test runs in the same precision."""
+    precision = _precision(item)
+    if precision is None:
+        return
+    if nextitem is not None and _precision(nextitem) == precision:
+        _LEFT[0] = precision
+    else:
+        jax.clear_caches()
+
+
+@functools.lru_cache(maxsize=None)
+def _cached_step(name, variant, x64, sizes):
+    env = jaxmarl_pe.make(name, variant=variant, **dict(sizes))
+    return env, jax.jit(env.step)
+
+
+def jitted_step(name, variant, **sizes):
+    """(env, jax.jit(env.step)) for a scenario in the current precision, shared by the tests of that precision.
+
+    One env object per precision: the same method is never traced under both (see `_LEFT`).
+    """
+    return _cached_step(name, variant, bool(jax.config.jax_enable_x64), tuple(sorted(sizes.items())))
 
 
 def inject(env, fields: dict):

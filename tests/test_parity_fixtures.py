@@ -10,8 +10,7 @@ import jax
 import numpy as np
 import pytest
 
-import jaxmarl_pe
-from conftest import ATOL, FIXTURES, SCENARIO_NAMES, inject, to_action
+from conftest import ATOL, FIXTURES, SCENARIO_NAMES, inject, jitted_step, to_action
 
 CASES = [("paper", f"openai_mpe/openai_{n}_{kind}.npz", n) for n in SCENARIO_NAMES for kind in ("onehot", "soft")
          if (FIXTURES / f"openai_mpe/openai_{n}_{kind}.npz").exists()]
@@ -25,8 +24,7 @@ def test_every_scenario_has_both_fixture_sets():
 @pytest.mark.parametrize("variant,path,name", CASES, ids=[c[1].split("/")[1][:-4] for c in CASES])
 def test_fixture_trajectory(variant, path, name, x64):
     data = np.load(FIXTURES / path)
-    env = jaxmarl_pe.make(name, variant=variant)
-    step = jax.jit(env.step)
+    env, step = jitted_step(name, variant)
     atol = ATOL[x64]
     for ep in ("ep0", "ep1"):
         fields = {k.split("/")[-1]: data[k] for k in data.files if k.startswith(f"{ep}/init/")}

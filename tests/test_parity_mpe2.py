@@ -11,8 +11,7 @@ import jax
 import numpy as np
 import pytest
 
-import jaxmarl_pe
-from conftest import ATOL, SCENARIO_NAMES, inject, to_action
+from conftest import ATOL, SCENARIO_NAMES, inject, jitted_step, to_action
 from mpe2_oracle import make_zoo, observations64, read_state
 
 SIZES = [(n, {}) for n in SCENARIO_NAMES] + [
@@ -54,8 +53,7 @@ def test_parity_with_mpe2(name, sizes, continuous, mode, x64, request):
         # match; strict, so this fails loudly if the gap ever closes.
         request.applymarker(pytest.mark.xfail(strict=True, reason="float32 drift amplified by the boundary penalty"))
     zoo = make_zoo(name, continuous, **sizes)
-    env = jaxmarl_pe.make(name, variant="mpe2", **sizes)
-    step = jax.jit(env.step)
+    env, step = jitted_step(name, "mpe2", **sizes)
     rng = np.random.default_rng(1234)
     float_dtype = np.float64 if x64 else np.float32
     atol = ATOL[x64]
