@@ -80,6 +80,17 @@ def test_seeds_are_deterministic_independent_and_equal_alone():
         np.testing.assert_allclose(x, y, rtol=0, atol=1e-5)
 
 
+def test_placed_init_is_the_one_program_init_bit_for_bit():
+    # place() compiles the learners' init with INIT_COMPILER_OPTIONS (XLA's unoptimised backend) apart from the
+    # rest; the state must be exactly what one default-compiled program gives (here simple, the cheapest to
+    # compile; all nine scenarios at the paper protocol: benchmarks/init_compile.py)
+    cfg = compose(SMALL + ["num_seeds=2"])
+    tr = make_train(cfg)
+    placed = train_mod.place(tr, 1)
+    one = jax.jit(jax.vmap(lambda s: tr.init(jax.random.key(s))))(placed.seeds)
+    assert _leaves_equal(jax.device_get(placed.init(placed.seeds)), jax.device_get(one))
+
+
 def test_truncation_bootstraps_and_stores_the_real_next_obs():
     cfg = compose(SMALL + ["warmup=100000"])  # collect only
     tr = make_train(cfg)

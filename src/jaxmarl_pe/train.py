@@ -63,6 +63,7 @@ class RunnerState:
 @dataclasses.dataclass(frozen=True)
 class Train:
     init: Callable
+    init_learners: Callable
     iteration: Callable
     run: Callable
     env: object
@@ -116,10 +117,16 @@ def make_train(config: TrainConfig) -> Train:
         return {"obs": obs, "act": act, "rew": rew, "next_obs": obs,
                 "terminated": jax.ShapeDtypeStruct((), jnp.bool_)}
 
-    def init(key) -> RunnerState:
+    def init_learners(key):
+        """The learners of `init(key)` alone (their own program: see `place`)."""
+        return learner.init(jax.random.split(key, 3)[0])
+
+    def init(key, learners=None) -> RunnerState:
+        """A fresh RunnerState from `key`; `learners` may be passed in, precomputed by `init_learners(key)`."""
         k_learn, k_env, k_run = jax.random.split(key, 3)
         obs, env_state = reset_batch(jax.random.split(k_env, num_envs))
-        return RunnerState(learners=learner.init(k_learn), buffer=buffer.init(example_item(), config.buffer_size),
+        learners = learner.init(k_learn) if learners is None else learners
+        return RunnerState(learners=learners, buffer=buffer.init(example_item(), config.buffer_size),
                            env_state=env_state, obs=obs, key=k_run, t=jnp.zeros((), jnp.int32),
                            updates=jnp.zeros((), jnp.int32))
 
@@ -182,7 +189,8 @@ def make_train(config: TrainConfig) -> Train:
                            for i in range(config.num_iterations)])
         return jax.lax.scan(iteration, init(key), jnp.asarray(counts))
 
-    return Train(init=init, iteration=iteration, run=run, env=env, learner=learner, config=config)
+    return Train(init=init, init_learners=init_learners, iteration=iteration, run=run, env=env, learner=learner,
+                 config=config)
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -232,7 +240,8 @@ def seed_mesh(count: int) -> Mesh:
 class Placement:
     """How a run's `num_seeds` runs sit on devices: the jitted init and iteration, and the host gathers.
 
-    init(seeds [S] int32) -> RunnerState [S, ...]; iteration(runner, update_counts [steps] numpy) ->
+    init(seeds [S] int32) -> RunnerState [S, ...] (two programs: the learners, compiled with
+    INIT_COMPILER_OPTIONS, then the rest); iteration(runner, update_counts [steps] numpy) ->
     (runner, metrics); both vmap the seed axis, split over `mesh` by `shard_map` (every device runs the
     one-seed program vmapped over its own seeds, with no collective) when the mesh has more than one device.
     """
@@ -251,23 +260,35 @@ class Placement:
         return multihost_utils.process_allgather(tree, tiled=True)
 
 
+# The learners' initial parameters are random integer bits turned into floats by exact operations and scaled by
+# constants, so XLA's unoptimised backend computes them bit for bit as the default one does (tests/test_train.py
+# compares them) and compiles them several times faster: the learner init is a chain of threefry fusions that
+# LLVM optimises for nothing, and it was most of a run's compile (benchmarks/init_compile.py). The env reset and
+# everything else keep the default compile: their float arithmetic may round differently without it.
+INIT_COMPILER_OPTIONS = {"xla_backend_optimization_level": 0}
+
+
 def place(tr: Train, count: int | None = None) -> Placement:
     """The Placement of `tr` over `count` devices (default: `device_count(tr.config)`)."""
     config = tr.config
     count = device_count(config) if count is None else count
     mesh = seed_mesh(count)
-    init = jax.vmap(lambda s: tr.init(jax.random.key(s)))
+    learners = jax.vmap(lambda s: tr.init_learners(jax.random.key(s)))
+    rest = jax.vmap(lambda s, lg: tr.init(jax.random.key(s), lg))
     iteration = jax.vmap(tr.iteration, in_axes=(0, None))
     seeds = np.arange(config.seed, config.seed + config.num_seeds, dtype=np.int32)
-    if mesh.size == 1 and jax.process_count() == 1:
-        return Placement(mesh, jax.jit(init), jax.jit(iteration, donate_argnums=0), jnp.asarray(seeds))
-    spec = PartitionSpec("seed")
-    # check_vma=False: the per-device program has no collective, so nothing needs the varying-axis types
-    init = jax.shard_map(init, mesh=mesh, in_specs=spec, out_specs=spec, check_vma=False)
-    iteration = jax.shard_map(iteration, mesh=mesh, in_specs=(spec, PartitionSpec()), out_specs=spec,
-                              check_vma=False)
-    global_seeds = jax.make_array_from_callback(seeds.shape, NamedSharding(mesh, spec), lambda index: seeds[index])
-    return Placement(mesh, jax.jit(init), jax.jit(iteration, donate_argnums=0), global_seeds)
+    if mesh.size > 1 or jax.process_count() > 1:
+        spec = PartitionSpec("seed")
+        # check_vma=False: the per-device program has no collective, so nothing needs the varying-axis types
+        learners = jax.shard_map(learners, mesh=mesh, in_specs=spec, out_specs=spec, check_vma=False)
+        rest = jax.shard_map(rest, mesh=mesh, in_specs=(spec, spec), out_specs=spec, check_vma=False)
+        iteration = jax.shard_map(iteration, mesh=mesh, in_specs=(spec, PartitionSpec()), out_specs=spec,
+                                  check_vma=False)
+        seeds = jax.make_array_from_callback(seeds.shape, NamedSharding(mesh, spec), lambda index: seeds[index])
+    else:
+        seeds = jnp.asarray(seeds)
+    learners, rest = jax.jit(learners, compiler_options=INIT_COMPILER_OPTIONS), jax.jit(rest)
+    return Placement(mesh, lambda s: rest(s, learners(s)), jax.jit(iteration, donate_argnums=0), seeds)
 
 
 def default_run_dir(config: TrainConfig) -> pathlib.Path:

@@ -1,0 +1,104 @@
+"""First-call time of a run's initial state: one default-compiled program against `train.place`'s two programs.
+
+`train.place` compiles the learners' initialisation with `train.INIT_COMPILER_OPTIONS` (XLA's unoptimised
+backend) and the env reset and replay buffer with the default settings. Before, all of it was one program compiled
+with the default settings. For each scenario's paper protocol (`devices=1`, `--seeds` vmapped seeds) two fresh
+processes, each with an empty compilation cache, time the first call (trace, lower, compile, run) of one way each
+and save the resulting state; the parent checks that the two states are bit-identical.
+Results: benchmarks/results/init_compile.{json,md}.
+
+    python -m benchmarks.init_compile [--scenarios simple simple_tag ...] [--seeds 1] [--out DIR]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pathlib
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+SCENARIOS = ("simple", "simple_speaker_listener", "simple_spread", "simple_push", "simple_adversary", "simple_tag",
+             "simple_crypto", "simple_reference", "simple_world_comm")
+CHILD = """
+import sys, time
+import jax, jax.numpy as jnp, numpy as np
+import jaxmarl_pe
+from jaxmarl_pe.config import compose
+from jaxmarl_pe.train import make_train, place
+scenario, seeds, way, out = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4]
+tr = make_train(compose([f"scenario={scenario}", "devices=1", f"num_seeds={seeds}"]))
+p = place(tr, 1)
+init = p.init if way == "place" else jax.jit(jax.vmap(lambda s: tr.init(jax.random.key(s))))
+tic = time.perf_counter()
+state = jax.block_until_ready(init(p.seeds))
+wall = time.perf_counter() - tic
+leaves = [np.asarray(jax.random.key_data(x) if jnp.issubdtype(x.dtype, jax.dtypes.prng_key) else x)
+          for x in jax.tree.leaves(state)]
+np.savez(out, *leaves)
+print(wall)
+"""
+
+
+def measure(scenario: str, seeds: int) -> dict:
+    """{one_program_s, place_s, identical} for one scenario: first-call seconds of each way, fresh processes."""
+    out = {}
+    with tempfile.TemporaryDirectory(prefix="jaxmarl_pe_init_") as tmp:
+        for way in ("one_program", "place"):
+            cache = os.path.join(tmp, f"cache_{way}")
+            env = dict(os.environ, PYTHONPATH=str(REPO / "src"), JAX_COMPILATION_CACHE_DIR=cache)
+            done = subprocess.run([sys.executable, "-c", CHILD, scenario, str(seeds), way, os.path.join(tmp, way)],
+                                  env=env, capture_output=True, text=True, check=True)
+            out[f"{way}_s"] = float(done.stdout.strip().splitlines()[-1])
+        a, b = np.load(os.path.join(tmp, "one_program.npz")), np.load(os.path.join(tmp, "place.npz"))
+        out["identical"] = a.files == b.files and all(np.array_equal(a[k], b[k]) for k in a.files)
+    return out
+
+
+def run(scenarios=SCENARIOS, seeds: int = 1) -> dict:
+    """Both ways for each scenario; a JSON-able dict with the machine and commit."""
+    from benchmarks import machine_info
+
+    result = {"meta": machine_info(), "command": " ".join(["python -m benchmarks.init_compile", *sys.argv[1:]]),
+              "seeds": seeds, "cases": {}}
+    for s in scenarios:
+        result["cases"][s] = measure(s, seeds)
+        print(s, result["cases"][s], flush=True)
+    return result
+
+
+def markdown(result: dict) -> str:
+    """The report of `run`'s result."""
+    lines = ["## First call of a run's initial state: one default-compiled program against `train.place`", "",
+             f"{result['meta']['date']}, jax {result['meta']['jax']}, commit {result['meta'].get('commit', '?')}. "
+             f"Paper protocol, {result['seeds']} seed(s), `devices=1`, an empty compilation cache per process "
+             f"(`{result['command']}`). Seconds of the first call: trace, lower, compile and run.", "",
+             "| scenario | one program s | place s | ratio | bit-identical |", "|---|---:|---:|---:|---|"]
+    for s, c in result["cases"].items():
+        lines.append(f"| {s} | {c['one_program_s']:.1f} | {c['place_s']:.1f} | "
+                     f"{c['one_program_s'] / c['place_s']:.1f}x | {'yes' if c['identical'] else 'NO'} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> dict:
+    """CLI: run, print the report, write init_compile.{json,md} under --out."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=SCENARIOS)
+    parser.add_argument("--seeds", type=int, default=1)
+    parser.add_argument("--out", type=pathlib.Path, default=REPO / "benchmarks" / "results")
+    args = parser.parse_args(argv)
+    result = run(tuple(args.scenarios), args.seeds)
+    report = markdown(result)
+    print(report)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "init_compile.json").write_text(json.dumps(result, indent=1) + "\n")
+    (args.out / "init_compile.md").write_text(report)
+    return result
+
+
+if __name__ == "__main__":
+    main()
