@@ -74,7 +74,8 @@ def run(scenarios=SCENARIOS, seeds: int = 1) -> dict:
 def markdown(result: dict) -> str:
     """The report of `run`'s result."""
     lines = ["## First call of a run's initial state: one default-compiled program against `train.place`", "",
-             f"{result['meta']['date']}, jax {result['meta']['jax']}, commit {result['meta'].get('commit', '?')}. "
+             f"{result['meta']['date']}, jax {result['meta']['jax']}, commit {result['meta']['git_commit']}"
+             f"{' (with uncommitted changes)' if result['meta']['git_dirty'] else ''}. "
              f"Paper protocol, {result['seeds']} seed(s), `devices=1`, an empty compilation cache per process "
              f"(`{result['command']}`). Seconds of the first call: trace, lower, compile and run.", "",
              "| scenario | one program s | place s | ratio | bit-identical |", "|---|---:|---:|---:|---|"]

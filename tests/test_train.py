@@ -33,9 +33,15 @@ def _leaves_equal(a, b) -> bool:
     return all(np.array_equal(_raw(x), _raw(y)) for x, y in zip(la, lb))
 
 
+def _sweep(tr, keys):
+    """jit(vmap(tr.run)) over `keys` [S], with the learners' init compiled apart as train.place does."""
+    learners = jax.jit(jax.vmap(tr.init_learners), compiler_options=train_mod.INIT_COMPILER_OPTIONS)(keys)
+    return jax.jit(jax.vmap(tr.run))(keys, learners)
+
+
 def _run(overrides, seeds):
     tr = make_train(compose(SMALL + overrides))
-    runner, out = jax.jit(jax.vmap(tr.run))(jax.vmap(jax.random.key)(jnp.asarray(seeds)))
+    runner, out = _sweep(tr, jax.vmap(jax.random.key)(jnp.asarray(seeds)))
     return jax.device_get(runner.learners), jax.device_get(out)
 
 
@@ -49,7 +55,9 @@ def test_iteration_is_one_scan_and_never_retraces():
         return tr.iteration(runner, counts)
 
     it = jax.jit(jax.vmap(counted, in_axes=(0, None)))
-    runner = jax.jit(jax.vmap(tr.init))(jax.vmap(jax.random.key)(jnp.arange(2)))
+    keys = jax.vmap(jax.random.key)(jnp.arange(2))
+    learners = jax.jit(jax.vmap(tr.init_learners), compiler_options=train_mod.INIT_COMPILER_OPTIONS)(keys)
+    runner = jax.jit(jax.vmap(tr.init))(keys, learners)
     steps = cfg.iteration_steps
     for i in range(3):
         runner, out = it(runner, jnp.asarray(update_schedule(cfg, i * steps * cfg.num_envs, steps)))
@@ -74,21 +82,24 @@ def test_seeds_are_deterministic_independent_and_equal_alone():
     # alone (no vmap at all): XLA picks other matmul kernels for unbatched shapes, so values agree to
     # float32 rounding (measured max 1.1e-6 on this config) rather than bit for bit
     tr = make_train(compose(SMALL))
-    runner, _ = jax.jit(tr.run)(jax.random.key(6))
+    key = jax.random.key(6)
+    learners = jax.jit(tr.init_learners, compiler_options=train_mod.INIT_COMPILER_OPTIONS)(key)
+    runner, _ = jax.jit(tr.run)(key, learners)
     alone = jax.device_get(runner.learners)
     for x, y in zip(jax.tree.leaves(pick(together, 1)), jax.tree.leaves(alone)):
         np.testing.assert_allclose(x, y, rtol=0, atol=1e-5)
 
 
-def test_placed_init_is_the_one_program_init_bit_for_bit():
-    # place() compiles the learners' init with INIT_COMPILER_OPTIONS (XLA's unoptimised backend) apart from the
-    # rest; the state must be exactly what one default-compiled program gives (here simple, the cheapest to
-    # compile; all nine scenarios at the paper protocol: benchmarks/init_compile.py)
+def test_placed_init_learners_are_the_default_compile_bit_for_bit():
+    # place() compiles the learners' init with INIT_COMPILER_OPTIONS (XLA's unoptimised backend), apart from the
+    # env reset and buffer; its parameters must be those of the default compile. Here simple, the cheapest to
+    # compile; the whole initial state against one default-compiled program, all nine scenarios at the paper
+    # protocol: benchmarks/init_compile.py
     cfg = compose(SMALL + ["num_seeds=2"])
     tr = make_train(cfg)
     placed = train_mod.place(tr, 1)
-    one = jax.jit(jax.vmap(lambda s: tr.init(jax.random.key(s))))(placed.seeds)
-    assert _leaves_equal(jax.device_get(placed.init(placed.seeds)), jax.device_get(one))
+    default = jax.jit(jax.vmap(lambda s: tr.init_learners(jax.random.key(s))))(placed.seeds)
+    assert _leaves_equal(jax.device_get(placed.init(placed.seeds).learners), jax.device_get(default))
 
 
 def test_truncation_bootstraps_and_stores_the_real_next_obs():
@@ -190,7 +201,7 @@ def test_nan_loss_stops_and_keeps_last_good_checkpoint(tmp_path, monkeypatch, ca
 def test_learning_beats_a_random_policy(scenario, overrides, random_return, threshold):
     cfg = compose([f"scenario={scenario}"] + overrides)
     tr = make_train(cfg)
-    _, out = jax.jit(jax.vmap(tr.run))(jax.vmap(jax.random.key)(jnp.arange(2)))
+    _, out = _sweep(tr, jax.vmap(jax.random.key)(jnp.arange(2)))
     reward = np.asarray(out["reward"]).mean(-1)  # [seed, iteration], mean over agents
     first, last = reward[:, 0], reward[:, -1]
     assert np.all(first < threshold), first  # the untrained policy does not already pass

@@ -184,10 +184,15 @@ def make_train(config: TrainConfig) -> Train:
                "num_updates": stats["num_updates"].sum()}
         return runner, out
 
-    def run(key):
+    def run(key, learners=None):
+        """The whole run in one scan of iterations: (final RunnerState, metrics [num_iterations, ...]).
+
+        learners: optional, `init_learners(key)` computed beforehand (its own program compiles several times
+        faster with INIT_COMPILER_OPTIONS; see `place`); the result is the same either way.
+        """
         counts = np.stack([update_schedule(config, i * steps * num_envs, steps)
                            for i in range(config.num_iterations)])
-        return jax.lax.scan(iteration, init(key), jnp.asarray(counts))
+        return jax.lax.scan(iteration, init(key, learners), jnp.asarray(counts))
 
     return Train(init=init, init_learners=init_learners, iteration=iteration, run=run, env=env, learner=learner,
                  config=config)
@@ -262,9 +267,10 @@ class Placement:
 
 # The learners' initial parameters are random integer bits turned into floats by exact operations and scaled by
 # constants, so XLA's unoptimised backend computes them bit for bit as the default one does (tests/test_train.py
-# compares them) and compiles them several times faster: the learner init is a chain of threefry fusions that
-# LLVM optimises for nothing, and it was most of a run's compile (benchmarks/init_compile.py). The env reset and
-# everything else keep the default compile: their float arithmetic may round differently without it.
+# compares them) and compiles them faster: the learner init is chains of random-number fusions, run once. The
+# initial state's first call takes 1.5-2.5x less time than as one default-compiled program
+# (benchmarks/init_compile.py). The env reset and the buffer keep the default compile: their float arithmetic
+# may round differently without it.
 INIT_COMPILER_OPTIONS = {"xla_backend_optimization_level": 0}
 
 
