@@ -59,12 +59,14 @@ def measure(scenario: str, seeds: int) -> dict:
     return out
 
 
-def run(scenarios=SCENARIOS, seeds: int = 1) -> dict:
-    """Both ways for each scenario; a JSON-able dict with the machine and commit."""
+def run(quick: bool = False, scenarios=SCENARIOS, seeds: int = 1) -> dict:
+    """Both ways for each scenario (quick: simple and speaker-listener); a JSON-able dict with the machine and
+    commit."""
     from benchmarks import machine_info
 
-    result = {"meta": machine_info(), "command": " ".join(["python -m benchmarks.init_compile", *sys.argv[1:]]),
-              "seeds": seeds, "cases": {}}
+    scenarios = tuple(scenarios)[:2] if quick else tuple(scenarios)
+    command = f"python -m benchmarks.init_compile --scenarios {' '.join(scenarios)} --seeds {seeds}"
+    result = {"meta": machine_info(), "command": command, "seeds": seeds, "cases": {}}
     for s in scenarios:
         result["cases"][s] = measure(s, seeds)
         print(s, result["cases"][s], flush=True)
@@ -92,7 +94,7 @@ def main(argv=None) -> dict:
     parser.add_argument("--seeds", type=int, default=1)
     parser.add_argument("--out", type=pathlib.Path, default=REPO / "benchmarks" / "results")
     args = parser.parse_args(argv)
-    result = run(tuple(args.scenarios), args.seeds)
+    result = run(False, tuple(args.scenarios), args.seeds)
     report = markdown(result)
     print(report)
     args.out.mkdir(parents=True, exist_ok=True)

@@ -239,3 +239,15 @@ def test_compile_cache_report():
     from benchmarks.run import SECTIONS
 
     assert SECTIONS["compile_cache"] == "compile_cache"
+
+
+def test_init_compile_report():
+    from benchmarks import init_compile
+    from benchmarks.run import SECTIONS
+
+    fake = {"meta": {"date": "d", "jax": "j", "git_commit": "abc", "git_dirty": False}, "command": "c", "seeds": 1,
+            "cases": {"simple_tag": {"one_program_s": 44.0, "place_s": 22.0, "identical": True},
+                      "simple": {"one_program_s": 10.0, "place_s": 5.0, "identical": False}}}
+    report = init_compile.markdown(fake)
+    assert "| simple_tag | 44.0 | 22.0 | 2.0x | yes |" in report and "| simple | 10.0 | 5.0 | 2.0x | NO |" in report
+    assert SECTIONS["init_compile"] == "init_compile"
