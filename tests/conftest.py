@@ -51,7 +51,7 @@ def _precision(item):
 def pytest_runtest_setup(item):
     """Clear the caches before a test unless the previous test left them in this test's precision."""
     precision = _precision(item)
-    if _LEFT[0] is not None and _LEFT[0] != precision or _LEFT[0] is None and precision is not None:
+    if _LEFT[0] != precision:  # None == None: neither this test nor the last left x64-fixture caches
         jax.clear_caches()
     _LEFT[0] = None
 

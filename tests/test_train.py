@@ -33,10 +33,15 @@ def _leaves_equal(a, b) -> bool:
     return all(np.array_equal(_raw(x), _raw(y)) for x, y in zip(la, lb))
 
 
+def _learners(tr, keys):
+    """tr.init_learners over `keys` ([S], vmapped, or one key), compiled apart as train.place does."""
+    fn = jax.vmap(tr.init_learners) if keys.ndim else tr.init_learners
+    return jax.jit(fn, compiler_options=train_mod.INIT_COMPILER_OPTIONS)(keys)
+
+
 def _sweep(tr, keys):
     """jit(vmap(tr.run)) over `keys` [S], with the learners' init compiled apart as train.place does."""
-    learners = jax.jit(jax.vmap(tr.init_learners), compiler_options=train_mod.INIT_COMPILER_OPTIONS)(keys)
-    return jax.jit(jax.vmap(tr.run))(keys, learners)
+    return jax.jit(jax.vmap(tr.run))(keys, _learners(tr, keys))
 
 
 def _run(overrides, seeds):
@@ -56,8 +61,7 @@ def test_iteration_is_one_scan_and_never_retraces():
 
     it = jax.jit(jax.vmap(counted, in_axes=(0, None)))
     keys = jax.vmap(jax.random.key)(jnp.arange(2))
-    learners = jax.jit(jax.vmap(tr.init_learners), compiler_options=train_mod.INIT_COMPILER_OPTIONS)(keys)
-    runner = jax.jit(jax.vmap(tr.init))(keys, learners)
+    runner = jax.jit(jax.vmap(tr.init))(keys, _learners(tr, keys))
     steps = cfg.iteration_steps
     for i in range(3):
         runner, out = it(runner, jnp.asarray(update_schedule(cfg, i * steps * cfg.num_envs, steps)))
@@ -83,8 +87,7 @@ def test_seeds_are_deterministic_independent_and_equal_alone():
     # float32 rounding (measured max 1.1e-6 on this config) rather than bit for bit
     tr = make_train(compose(SMALL))
     key = jax.random.key(6)
-    learners = jax.jit(tr.init_learners, compiler_options=train_mod.INIT_COMPILER_OPTIONS)(key)
-    runner, _ = jax.jit(tr.run)(key, learners)
+    runner, _ = jax.jit(tr.run)(key, _learners(tr, key))
     alone = jax.device_get(runner.learners)
     for x, y in zip(jax.tree.leaves(pick(together, 1)), jax.tree.leaves(alone)):
         np.testing.assert_allclose(x, y, rtol=0, atol=1e-5)

@@ -123,9 +123,9 @@ def make_train(config: TrainConfig) -> Train:
 
     def init(key, learners=None) -> RunnerState:
         """A fresh RunnerState from `key`; `learners` may be passed in, precomputed by `init_learners(key)`."""
-        k_learn, k_env, k_run = jax.random.split(key, 3)
+        _, k_env, k_run = jax.random.split(key, 3)
         obs, env_state = reset_batch(jax.random.split(k_env, num_envs))
-        learners = learner.init(k_learn) if learners is None else learners
+        learners = init_learners(key) if learners is None else learners
         return RunnerState(learners=learners, buffer=buffer.init(example_item(), config.buffer_size),
                            env_state=env_state, obs=obs, key=k_run, t=jnp.zeros((), jnp.int32),
                            updates=jnp.zeros((), jnp.int32))
@@ -187,8 +187,8 @@ def make_train(config: TrainConfig) -> Train:
     def run(key, learners=None):
         """The whole run in one scan of iterations: (final RunnerState, metrics [num_iterations, ...]).
 
-        learners: optional, `init_learners(key)` computed beforehand (its own program compiles several times
-        faster with INIT_COMPILER_OPTIONS; see `place`); the result is the same either way.
+        learners: optional, `init_learners(key)` computed beforehand (as its own program it compiles faster
+        with INIT_COMPILER_OPTIONS; see `place`); the result is the same either way.
         """
         counts = np.stack([update_schedule(config, i * steps * num_envs, steps)
                            for i in range(config.num_iterations)])
