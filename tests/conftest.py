@@ -14,6 +14,21 @@ import tempfile
 _RUN = os.environ.get("PYTEST_XDIST_TESTRUNUID") or f"pid{os.getpid()}"
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(tempfile.gettempdir(), f"jaxmarl_pe_test_xla_{_RUN}"))
 
+# The suite's programs are small and run for milliseconds, so its time is XLA's compile. It therefore compiles
+# with XLA's cheapest CPU backend settings (LLVM at -O0, no expensive passes): the same HLO programs, built
+# 2.5-3x faster (a 30-step simple_tag rollout: 10.1 s -> 4.0 s), whose results differ from the default build's
+# only by float32 rounding. `make test` took 988 s at XLA's defaults and 500 s with these (819 passed, 1 xfailed),
+# within the same hour on this machine. The users' build keeps its coverage: the float32 golden-trajectory parity
+# cases and the learners' init identity compile with DEFAULT_COMPILE explicitly, and JAXMARL_PE_TEST_COMPILE=default
+# runs the whole suite at XLA's defaults. Set before jax is imported (XLA reads XLA_FLAGS when the backend
+# starts); the xdist workers and the subprocesses inherit it.
+CHEAP_COMPILE = "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true"
+DEFAULT_COMPILE = {"xla_backend_optimization_level": 3, "xla_llvm_disable_expensive_passes": False}
+TEST_COMPILE = os.environ.get("JAXMARL_PE_TEST_COMPILE", "cheap")
+SESSION_XLA_FLAGS = CHEAP_COMPILE if TEST_COMPILE == "cheap" else ""
+if SESSION_XLA_FLAGS and SESSION_XLA_FLAGS not in os.environ.get("XLA_FLAGS", ""):  # xdist workers inherit it
+    os.environ["XLA_FLAGS"] = " ".join([os.environ.get("XLA_FLAGS", ""), SESSION_XLA_FLAGS]).strip()
+
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
@@ -33,6 +48,13 @@ def x64(request):
     """Run the test body in float32 and again with jax_enable_x64 (caches: see `pytest_runtest_setup`)."""
     with jax.enable_x64(request.param):
         yield request.param
+
+
+def pytest_configure(config):
+    """Refuse an unknown JAXMARL_PE_TEST_COMPILE before any test runs (exit status 2)."""
+    if TEST_COMPILE not in ("cheap", "default"):
+        pytest.exit(f"JAXMARL_PE_TEST_COMPILE={TEST_COMPILE!r} is not a valid choice; choose cheap or default",
+                    returncode=2)
 
 
 # jax 0.10.2 can mis-lower a function traced in float32 when it is traced again under x64 in the same process,
@@ -68,17 +90,19 @@ def pytest_runtest_teardown(item, nextitem):
 
 
 @functools.lru_cache(maxsize=None)
-def _cached_step(name, variant, x64, sizes):
+def _cached_step(name, variant, x64, sizes, default_compile):
     env = jaxmarl_pe.make(name, variant=variant, **dict(sizes))
-    return env, jax.jit(env.step)
+    return env, jax.jit(env.step, compiler_options=DEFAULT_COMPILE if default_compile else None)
 
 
-def jitted_step(name, variant, **sizes):
+def jitted_step(name, variant, default_compile=False, **sizes):
     """(env, jax.jit(env.step)) for a scenario in the current precision, shared by the tests of that precision.
 
-    One env object per precision: the same method is never traced under both (see `_LEFT`).
+    One env object per precision: the same method is never traced under both (see `_LEFT`). default_compile:
+    build the step with XLA's default backend settings (DEFAULT_COMPILE), not the session's.
     """
-    return _cached_step(name, variant, bool(jax.config.jax_enable_x64), tuple(sorted(sizes.items())))
+    return _cached_step(name, variant, bool(jax.config.jax_enable_x64), tuple(sorted(sizes.items())),
+                        bool(default_compile))
 
 
 def inject(env, fields: dict):
@@ -100,16 +124,11 @@ def to_action(a):
     return jnp.asarray(a, jnp.int32) if np.issubdtype(a.dtype, np.integer) else jnp.asarray(a)
 
 
-# The subprocess tests check plumbing (placement, processes, checkpoints) on tiny configs, so their time is
-# XLA's compile: its cheapest backend settings cut it by 30-40% (measured under load in the speed issue's session),
-# and each comparison runs under the same flags.
-CHEAP_COMPILE = "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true"
-
-
 def subprocess_env(devices: int) -> dict:
-    """Environment for a fresh python subprocess on the CPU with `devices` forced host devices (and CHEAP_COMPILE)."""
+    """Environment for a fresh python subprocess on the CPU with `devices` forced host devices (and the session's
+    compile settings, SESSION_XLA_FLAGS)."""
     env = dict(os.environ, JAX_PLATFORMS="cpu",
-               XLA_FLAGS=f"--xla_force_host_platform_device_count={devices} {CHEAP_COMPILE}")
+               XLA_FLAGS=f"--xla_force_host_platform_device_count={devices} {SESSION_XLA_FLAGS}".strip())
     env.pop("JAX_NUM_CPU_DEVICES", None)
     return env
 

@@ -24,7 +24,8 @@ def test_every_scenario_has_both_fixture_sets():
 @pytest.mark.parametrize("variant,path,name", CASES, ids=[c[1].split("/")[1][:-4] for c in CASES])
 def test_fixture_trajectory(variant, path, name, x64):
     data = np.load(FIXTURES / path)
-    env, step = jitted_step(name, variant)
+    # float32, what users run, is built with XLA's default backend settings; x64 with the session's (conftest)
+    env, step = jitted_step(name, variant, default_compile=not x64)
     atol = ATOL[x64]
     for ep in ("ep0", "ep1"):
         fields = {k.split("/")[-1]: data[k] for k in data.files if k.startswith(f"{ep}/init/")}

@@ -51,4 +51,6 @@ def test_step_batch_equals_vmapped_step(name):
     for x, y in zip(jax.tree.leaves(state_b), jax.tree.leaves(state_v)):
         np.testing.assert_array_equal(x, y)  # states bit for bit
     for x, y in zip(jax.tree.leaves((obs_b, rew_b, real_b)), jax.tree.leaves((obs_v, rew_v, real_v))):
-        np.testing.assert_allclose(x, y, rtol=0, atol=1e-6)  # XLA may fuse the two programs differently
+        # XLA may fuse the two programs differently: a few float32 roundings apart, so relative to the value
+        # (at XLA's cheapest backend, world_comm's reward -6.152828 against -6.152830: 3 ulps)
+        np.testing.assert_allclose(x, y, rtol=1e-6, atol=1e-6)

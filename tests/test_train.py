@@ -15,6 +15,7 @@ from jaxmarl_pe.checkpoint import Checkpointer
 from jaxmarl_pe.config import compose, from_dict
 from jaxmarl_pe.logger import read_metrics
 from jaxmarl_pe.train import make_train, update_schedule
+from conftest import DEFAULT_COMPILE
 
 SMALL = ["scenario=simple", "episodes=40", "log_every=20", "warmup=200", "batch_size=32", "buffer_size=2000",
          "update_every=25", "num_envs=2", "progress=false", "tensorboard=false"]
@@ -101,7 +102,8 @@ def test_placed_init_learners_are_the_default_compile_bit_for_bit():
     cfg = compose(SMALL + ["num_seeds=2"])
     tr = make_train(cfg)
     placed = train_mod.place(tr, 1)
-    default = jax.jit(jax.vmap(lambda s: tr.init_learners(jax.random.key(s))))(placed.seeds)
+    default = jax.jit(jax.vmap(lambda s: tr.init_learners(jax.random.key(s))),
+                      compiler_options=DEFAULT_COMPILE)(placed.seeds)  # XLA's defaults, whatever the session's
     assert _leaves_equal(jax.device_get(placed.init(placed.seeds).learners), jax.device_get(default))
 
 
