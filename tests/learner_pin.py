@@ -1,0 +1,70 @@
+"""A short training run whose every output is pinned: `tests/fixtures/learner_pin.npz`.
+
+The learner interface of issue 9 moves MADDPG and DDPG behind a protocol without changing them; this run pins
+what they computed before the move. simple_tag with DDPG predators against a MADDPG prey covers both critics, two
+groups and the sequential order; 2 seeds vmapped, 4 iterations of 20 episodes, 10 update rounds each after the
+warm-up. The file holds every leaf of the final learners, the per-iteration outputs, and the fingerprint of the
+machine and the compile that made it (`fingerprint()`): where the fingerprint matches, the test demands every bit.
+
+Regenerate (only when a change of results is intended, and say so in the commit):
+    .venv/bin/python tests/learner_pin.py --write
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import pathlib
+import platform
+import sys
+
+sys.path.insert(0, str(pathlib.Path(__file__).parent))
+import conftest  # noqa: E402,F401  (the session's compile settings, before jax starts its backend)
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+from jaxmarl_pe.config import compose  # noqa: E402
+from jaxmarl_pe.train import INIT_COMPILER_OPTIONS, make_train  # noqa: E402
+
+PATH = pathlib.Path(__file__).parent / "fixtures" / "learner_pin.npz"
+OVERRIDES = ["scenario=simple_tag", "good=maddpg", "adversary=ddpg", "episodes=80", "log_every=20", "warmup=200",
+             "batch_size=32", "buffer_size=2000", "update_every=50", "num_envs=2", "scenario.hidden=[16,16]",
+             "progress=false", "tensorboard=false"]
+SEEDS = (3, 4)
+
+
+def fingerprint() -> str:
+    """What decides the bits: the CPU (model and instruction-set flags), jax and jaxlib, and the XLA flags."""
+    cpu, flags = platform.processor() or platform.machine(), ""
+    try:
+        info = pathlib.Path("/proc/cpuinfo").read_text().splitlines()
+        cpu = next((line.split(":", 1)[1].strip() for line in info if line.startswith("model name")), cpu)
+        flags = next((line.split(":", 1)[1].strip() for line in info if line.startswith("flags")), "")
+    except OSError:
+        pass
+    import jaxlib
+    isa = hashlib.sha256(" ".join(sorted(flags.split())).encode()).hexdigest()[:12]
+    return (f"{cpu} (isa {isa}) | jax {jax.__version__} jaxlib {jaxlib.__version__} | "
+            f"XLA_FLAGS={os.environ.get('XLA_FLAGS', '')}")
+
+
+def run_pin() -> dict[str, np.ndarray]:
+    """{name: array}: every leaf of the final learners ([2 seeds, ...]) and of the per-iteration outputs."""
+    tr = make_train(compose(OVERRIDES))
+    keys = jax.vmap(jax.random.key)(jnp.asarray(SEEDS))
+    learners = jax.jit(jax.vmap(tr.init_learners), compiler_options=INIT_COMPILER_OPTIONS)(keys)
+    runner, out = jax.jit(jax.vmap(tr.run))(keys, learners)
+    arrays = {}
+    for prefix, tree in (("learners", runner.learners), ("out", out)):
+        for path, leaf in jax.tree_util.tree_leaves_with_path(jax.device_get(tree)):
+            arrays[prefix + jax.tree_util.keystr(path)] = np.asarray(leaf)
+    return arrays
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] != ["--write"]:
+        sys.exit("usage: python tests/learner_pin.py --write")
+    arrays = run_pin()
+    np.savez_compressed(PATH, __fingerprint__=np.asarray(fingerprint()), **arrays)
+    print(f"wrote {PATH} ({len(arrays)} arrays): {fingerprint()}")
