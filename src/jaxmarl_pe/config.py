@@ -14,7 +14,7 @@ import math
 import pathlib
 import re
 
-from jaxmarl_pe.algos.maddpg import ALGOS, MADDPGConfig
+from jaxmarl_pe.algos.learner import FAMILIES, algo_names, family_of
 from jaxmarl_pe.envs import MAX_STEPS, SCENARIOS, VARIANTS, make
 from jaxmarl_pe.envs.registry import scenario_arguments
 
@@ -47,7 +47,7 @@ class TrainConfig:
     resume: str | None
     tensorboard: bool
     progress: bool
-    learner: MADDPGConfig
+    learner: object  # the config class of the teams' algorithm family (algos.learner.FAMILIES), e.g. MADDPGConfig
 
     # --- derived values (one place) -----------------------------------------------------------
     @property
@@ -163,8 +163,6 @@ def _hidden(value) -> tuple:
 
 
 _BOOL = ("save_buffer", "tensorboard", "progress")
-_LEARNER_FLOAT = ("lr", "gamma", "tau", "grad_clip", "logit_reg", "explore_std", "reward_scale", "q_reg",
-                  "gumbel_temp", "lr_end_frac")
 
 
 def _check_type(name, value, kind):
@@ -197,15 +195,16 @@ def from_dict(raw: dict) -> TrainConfig:
     if raw["variant"] not in VARIANTS:
         raise ValueError(f"variant={raw['variant']!r} is not one of {list(VARIANTS)}")
     for team in ("good", "adversary"):
-        if raw[team] not in ALGOS:
-            raise ValueError(f"{team}={raw[team]!r} is not one of {list(ALGOS)}")
+        if raw[team] not in algo_names():
+            raise ValueError(f"{team}={raw[team]!r} is not one of {list(algo_names())}")
     if not isinstance(raw["env"], dict):
         raise ValueError(f"config scenario.env={raw['env']!r} must be a mapping of scenario arguments")
     valid_env = scenario_arguments(raw["scenario"])
     unknown = sorted(set(raw["env"]) - set(valid_env))
     if unknown:
         raise ValueError(f"unknown env argument(s) {unknown} for {raw['scenario']}; valid: {sorted(valid_env)}")
-    fields = {f.name: f for f in dataclasses.fields(MADDPGConfig)}
+    learner_cls = FAMILIES[family_of((raw["good"], raw["adversary"]))].config  # algo= fills this family's config
+    fields = {f.name: f for f in dataclasses.fields(learner_cls)}
     unknown = sorted(set(learner_raw) - set(fields))
     if unknown:
         raise ValueError(f"unknown algo key(s) {unknown}; valid: {sorted(fields)}")
@@ -222,13 +221,13 @@ def from_dict(raw: dict) -> TrainConfig:
     if raw["num_envs"] > raw["buffer_size"]:
         raise ValueError(f"num_envs={raw['num_envs']} exceeds buffer_size={raw['buffer_size']}")
     make(raw["scenario"], variant=raw["variant"], **raw["env"])  # the scenario's own checks (no tracing)
-    for name in _LEARNER_FLOAT:
-        if name in learner_raw:
-            learner_raw[name] = float(learner_raw[name])
-    if "hard_gumbel" in learner_raw:
-        _check_type("algo.hard_gumbel", learner_raw["hard_gumbel"], bool)
+    for name, field in fields.items():  # by the config class's annotations (strings, postponed evaluation)
+        if name in learner_raw and field.type == "float":
+            learner_raw[name] = float(learner_raw[name])  # a number: range-checked above
+        elif name in learner_raw and field.type == "bool":
+            _check_type(f"algo.{name}", learner_raw[name], bool)
     try:
-        learner = MADDPGConfig(**learner_raw)
+        learner = learner_cls(**learner_raw)
     except ValueError as err:
         raise ValueError(f"algo.{err}") from None
     return TrainConfig(**raw, learner=learner)

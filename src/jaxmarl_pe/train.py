@@ -1,4 +1,6 @@
-"""Composition root: environment + replay buffer + MADDPG/DDPG, fused into jitted pure functions.
+"""Composition root: environment + replay buffer + a learner (`jaxmarl_pe.algos.learner`), fused into jitted
+pure functions. The learner comes from the registry of algorithm families, and the trainer uses only its protocol
+(init, act, update, item_spec, zero_metrics, reward_moments): no algorithm is special-cased here.
 
 `make_train(config)` returns `Train(init, iteration, run)`:
 * `init(key) -> RunnerState` (one seed);
@@ -42,7 +44,8 @@ from flax import struct
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from jaxmarl_pe import buffer
-from jaxmarl_pe.algos.maddpg import MADDPG, AgentSpec
+from jaxmarl_pe.algos.learner import Learner, make_learner
+from jaxmarl_pe.algos.maddpg import AgentSpec
 from jaxmarl_pe.config import TrainConfig, compose, from_dict, help_text
 from jaxmarl_pe.envs import MAX_STEPS, make
 
@@ -67,7 +70,7 @@ class Train:
     iteration: Callable
     run: Callable
     env: object
-    learner: MADDPG
+    learner: Learner
     config: TrainConfig
 
 
@@ -101,21 +104,22 @@ def total_update_rounds(config: TrainConfig) -> int:
     return int(update_schedule(config, 0, config.num_iterations * config.iteration_steps).sum())
 
 
+ITEM_FIELDS = ("obs", "act", "rew", "next_obs", "terminated")  # what the trainer can put in a replay item
+
+
 def make_train(config: TrainConfig) -> Train:
     """Build the env and learner for `config` and return its jittable pure functions."""
     env = make(config.scenario, variant=config.variant, **config.env)
-    learner = MADDPG(agent_specs(env, config), config.learner, total_rounds=total_update_rounds(config))
+    learner = make_learner(agent_specs(env, config), config.learner, total_rounds=total_update_rounds(config))
     num_envs, steps = config.num_envs, config.iteration_steps
     float_dtype = jax.dtypes.canonicalize_dtype(jnp.float64)  # float32 unless jax_enable_x64
     reset_batch = jax.vmap(env.reset_arrays)
     step_batch = jax.vmap(env.step_env)
 
-    def example_item():
-        obs = tuple(jax.ShapeDtypeStruct((g.num, g.obs_dim), float_dtype) for g in env.groups)
-        act = tuple(jax.ShapeDtypeStruct((g.num, g.box_dim), float_dtype) for g in env.groups)
-        rew = tuple(jax.ShapeDtypeStruct((g.num,), float_dtype) for g in env.groups)
-        return {"obs": obs, "act": act, "rew": rew, "next_obs": obs,
-                "terminated": jax.ShapeDtypeStruct((), jnp.bool_)}
+    item_spec = learner.item_spec(float_dtype)
+    if set(item_spec) - set(ITEM_FIELDS):
+        raise ValueError(f"the learner's replay item asks for {sorted(set(item_spec) - set(ITEM_FIELDS))}; "
+                         f"the trainer fills {ITEM_FIELDS}")
 
     def init_learners(key):
         """The learners of `init(key)` alone (their own program: see `place`)."""
@@ -126,13 +130,13 @@ def make_train(config: TrainConfig) -> Train:
         _, k_env, k_run = jax.random.split(key, 3)
         obs, env_state = reset_batch(jax.random.split(k_env, num_envs))
         learners = init_learners(key) if learners is None else learners
-        return RunnerState(learners=learners, buffer=buffer.init(example_item(), config.buffer_size),
+        return RunnerState(learners=learners, buffer=buffer.init(item_spec, config.buffer_size),
                            env_state=env_state, obs=obs, key=k_run, t=jnp.zeros((), jnp.int32),
                            updates=jnp.zeros((), jnp.int32))
 
     def learn(key, learners, buf, n_updates, rounds_before):
         extra = {}
-        if config.learner.reward_norm == "buffer":
+        if learner.reward_moments:
             # The replay's reward statistics, behind a real cond on the (unbatched) round count: inside the
             # loop XLA hoists the loop-invariant pass over the whole buffer and runs it at every env step.
             zeros = jax.tree.map(lambda x: jnp.zeros(x.shape[1:], x.dtype), buf.data["rew"])
@@ -145,7 +149,7 @@ def make_train(config: TrainConfig) -> Train:
             learners, m = learner.update(jax.random.fold_in(key, i), learners, sample, rounds_before + i)
             return learners, jax.tree.map(jnp.add, loss_sum, m)
 
-        zeros = {k: jnp.zeros((len(learner.specs),)) for k in ("critic_loss", "actor_loss", "q")}
+        zeros = learner.zero_metrics()
         # Most env steps have no round due: a real cond on the (unbatched) count skips the loop's set-up and
         # the copies of its carry at those steps (env-only iteration 0.51 -> 0.44 s, bit-identical results).
         return jax.lax.cond(n_updates > 0, lambda c: jax.lax.fori_loop(0, n_updates, one_round, c), lambda c: c,
@@ -161,8 +165,9 @@ def make_train(config: TrainConfig) -> Train:
         # per-env done would turn the reset into a select evaluated at every step.
         obs, env_state = jax.lax.cond(episode_ends, lambda s: reset_batch(jax.random.split(k_env, num_envs)),
                                       lambda s: (next_obs, s), env_state)
-        item = {"obs": runner.obs, "act": actions, "rew": rewards, "next_obs": next_obs,
-                "terminated": jnp.zeros((num_envs,), bool)}  # MPE never terminates: truncation bootstraps
+        known = {"obs": runner.obs, "act": actions, "rew": rewards, "next_obs": next_obs,
+                 "terminated": jnp.zeros((num_envs,), bool)}  # MPE never terminates: truncation bootstraps
+        item = {name: known[name] for name in item_spec}  # the fields the learner asked for
         buf = buffer.add(runner.buffer, item)
         learners, loss_sum = learn(k_learn, runner.learners, buf, n_updates, runner.updates)
         runner = runner.replace(learners=learners, buffer=buf, env_state=env_state, obs=obs, key=key,

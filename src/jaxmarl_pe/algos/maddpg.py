@@ -214,7 +214,8 @@ def normalize_rewards(reward, mode: str, scale: float, stats=None):
 
 
 class MADDPG:
-    """Learner for a set of agents. `init(key)`, `act(key, learners, obs)`, `update(key, learners, sample_batch)`."""
+    """Learner for a set of agents, implementing `jaxmarl_pe.algos.learner.Learner`: `init(key)`,
+    `act(key, learners, obs)`, `update(key, learners, sample_batch)`, `item_spec`, `zero_metrics`."""
 
     def __init__(self, specs: tuple[AgentSpec, ...], config: MADDPGConfig, total_rounds: int = 1):
         """total_rounds: update rounds of the whole run (the horizon of `lr_decay="linear"`)."""
@@ -241,6 +242,24 @@ class MADDPG:
 
         self.critic_tx = optax.chain(clip, optax.adam(lr(total_rounds)))
         self.actor_tx = optax.chain(clip, optax.adam(lr(total_rounds // config.policy_delay)))
+
+    # --- what the trainer composes (the Learner protocol) ---------------------------------------------
+    @property
+    def reward_moments(self) -> bool:
+        """True when minibatches must carry the replay's reward statistics (`reward_norm="buffer"`)."""
+        return self.config.reward_norm == "buffer"
+
+    def item_spec(self, float_dtype) -> dict:
+        """One env step's replay item: obs and next_obs, tuples over groups of [n_g, obs_dim_g]; act [n_g, act_dim_g];
+        rew [n_g]; terminated [] bool. Leaves are jax.ShapeDtypeStructs of `float_dtype` (terminated: bool)."""
+        obs = tuple(jax.ShapeDtypeStruct((len(gs), gs[0].obs_dim), float_dtype) for gs in self.group_specs)
+        act = tuple(jax.ShapeDtypeStruct((len(gs), gs[0].act_dim), float_dtype) for gs in self.group_specs)
+        rew = tuple(jax.ShapeDtypeStruct((len(gs),), float_dtype) for gs in self.group_specs)
+        return {"obs": obs, "act": act, "rew": rew, "next_obs": obs, "terminated": jax.ShapeDtypeStruct((), jnp.bool_)}
+
+    def zero_metrics(self) -> dict:
+        """{critic_loss, actor_loss, q}: float32 zeros [num_agents], the metrics of a round that did not run."""
+        return {k: jnp.zeros((len(self.specs),)) for k in ("critic_loss", "actor_loss", "q")}
 
     # --- construction --------------------------------------------------------------------------
     def init(self, key) -> tuple[GroupLearner, ...]:
