@@ -40,7 +40,7 @@ class CountingLearner:
     """A test-only learner: uniform soft actions, and an update that only counts its rounds per agent. Its replay
     item asks for obs and act alone, and its metric is not one of MADDPG's."""
 
-    reward_moments = False
+    reward_moments, recent_window = False, 0
 
     def __init__(self, specs, config, total_rounds=1):
         self.specs, self.config, self.total_rounds = specs, config, total_rounds

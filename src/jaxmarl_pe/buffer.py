@@ -10,8 +10,9 @@ Semantics
   (saturating at `capacity`); the valid slots are always `[0, size)`.
 * Uniform sampling with replacement over `[0, size)` (as openai/maddpg's `random.randint`):
   a minibatch may hold the same item twice. The order of items in the ring is irrelevant.
-* `sample_recent` draws the same way from the `window` most recently added items only (the "latest
-  samples" of a policy-inference step): the one place where the ring's order matters.
+* `sample_recent` draws the same way from the `window` most recently added items only, and
+  `latest_indices` names exactly those items (the "latest samples" of a policy-inference step):
+  the one place where the ring's order matters.
 * One index set for the whole pytree: `sample` draws indices once and `gather` applies them to
   every leaf, so the i-th row of every leaf (every agent's obs, action, reward) comes from the
   same transition.
@@ -222,6 +223,19 @@ def sample_recent_indices(state: BufferState, key: jax.Array, batch_size: int, w
         raise ValueError(f"sample_recent_indices: window must be a positive int, got {window!r}")
     span = jnp.maximum(jnp.minimum(jnp.asarray(window, jnp.int32), state.size), 1)
     back = jax.random.randint(key, (batch_size,), 0, span, dtype=jnp.int32)
+    return (state.insert - 1 - back) % _capacity(state)
+
+
+def latest_indices(state: BufferState, n: int) -> jax.Array:
+    """The slots of the `n` most recently added items, newest first: (insert - 1 - k) % capacity, k = 0..n-1.
+
+    n: static positive int. While fewer than n items are stored, the valid ones repeat in the same order (so
+    every index is valid once anything was added). Returns [n] int32; on an empty buffer every index is
+    capacity - 1 (zeroed).
+    """
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"latest_indices: n must be a positive int (static), got {n!r}")
+    back = jnp.arange(n, dtype=jnp.int32) % jnp.maximum(state.size, 1)
     return (state.insert - 1 - back) % _capacity(state)
 
 

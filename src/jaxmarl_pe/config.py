@@ -125,7 +125,7 @@ RANGES: dict[str, Range] = {
     "algo.grad_clip": _positive(), "algo.logit_reg": Range(float, 0.0), "algo.explore_std": Range(float, 0.0),
     "algo.reward_scale": _positive(), "algo.q_reg": Range(float, 0.0), "algo.gumbel_temp": _positive(),
     "algo.lr_end_frac": Range(float, 0.0, 1.0, low_open=True), "algo.num_critics": _count(1, 2),
-    "algo.policy_delay": _count(),
+    "algo.policy_delay": _count(), "algo.infer_entropy": Range(float, 0.0), "algo.infer_window": _count(),
     "scenario.hidden": _count(),  # every layer's width
     "scenario.env.N": _count(), "scenario.env.num_good": _count(), "scenario.env.num_adversaries": _count(),
     "scenario.env.num_obstacles": _count(0), "scenario.env.num_food": _count(), "scenario.env.num_forests": _count(0),

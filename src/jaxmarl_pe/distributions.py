@@ -51,3 +51,29 @@ def squashed(logits):
 def gaussian_explore(key, action, std: float):
     """Continuous mode exploration: action + N(0, std^2), clipped to [0, 1]. action: [..., d]."""
     return jnp.clip(action + std * jax.random.normal(key, action.shape, action.dtype), 0.0, 1.0)
+
+
+def log_softmax_chunks(logits, chunks: tuple[int, ...]):
+    """log softmax(logits) per chunk. logits: [..., sum(chunks)] -> [..., sum(chunks)]."""
+    return jnp.concatenate([jax.nn.log_softmax(p, axis=-1) for p in _split(logits, chunks)], axis=-1)
+
+
+def soft_log_likelihood(logits, action, chunks: tuple[int, ...]):
+    """log-likelihood of a stored action under the soft categorical of `logits`: sum_k a_k log softmax(logits)_k,
+    summed over chunks (openai's `SoftCategoricalPd.logp`, the negative softmax cross-entropy with the action as
+    a soft label; for a one-hot action it is the categorical log-probability of its index).
+    logits, action: [..., sum(chunks)] -> [...]."""
+    return jnp.sum(action * log_softmax_chunks(logits, chunks), axis=-1)
+
+
+def entropy(logits, chunks: tuple[int, ...]):
+    """Entropy of the categorical softmax(logits), summed over chunks. logits: [..., sum(chunks)] -> [...]."""
+    logp = log_softmax_chunks(logits, chunks)
+    return -jnp.sum(jnp.exp(logp) * logp, axis=-1)
+
+
+def kl(p_logits, q_logits, chunks: tuple[int, ...]):
+    """KL(p || q) of the categoricals softmax(p_logits) and softmax(q_logits), summed over chunks.
+    p_logits, q_logits: [..., sum(chunks)] -> [...]."""
+    logp, logq = log_softmax_chunks(p_logits, chunks), log_softmax_chunks(q_logits, chunks)
+    return jnp.sum(jnp.exp(logp) * (logp - logq), axis=-1)

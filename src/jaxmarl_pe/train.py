@@ -1,6 +1,6 @@
 """Composition root: environment + replay buffer + a learner (`jaxmarl_pe.algos.learner`), fused into jitted
 pure functions. The learner comes from the registry of algorithm families, and the trainer uses only its protocol
-(init, act, update, item_spec, zero_metrics, reward_moments): no algorithm is special-cased here.
+(init, act, update, item_spec, zero_metrics, reward_moments, recent_window): no algorithm is special-cased here.
 
 `make_train(config)` returns `Train(init, iteration, run)`:
 * `init(key) -> RunnerState` (one seed);
@@ -143,17 +143,23 @@ def make_train(config: TrainConfig) -> Train:
             extra["rew_stats"] = jax.lax.cond(n_updates > 0, lambda: buffer.moments(buf, lambda data: data["rew"]),
                                               lambda: (zeros, zeros))
 
-        def one_round(i, carry):
-            learners, loss_sum = carry
-            sample = lambda k: dict(buffer.sample(buf, k, config.batch_size), **extra)  # noqa: E731
-            learners, m = learner.update(jax.random.fold_in(key, i), learners, sample, rounds_before + i)
-            return learners, jax.tree.map(jnp.add, loss_sum, m)
+        def rounds(carry):
+            more = dict(extra)
+            if learner.recent_window:  # the newest transitions, the same for every round of this env step
+                more["recent"] = buffer.gather(buf, buffer.latest_indices(buf, learner.recent_window))
+
+            def one_round(i, carry):
+                learners, loss_sum = carry
+                sample = lambda k: dict(buffer.sample(buf, k, config.batch_size), **more)  # noqa: E731
+                learners, m = learner.update(jax.random.fold_in(key, i), learners, sample, rounds_before + i)
+                return learners, jax.tree.map(jnp.add, loss_sum, m)
+
+            return jax.lax.fori_loop(0, n_updates, one_round, carry)
 
         zeros = learner.zero_metrics()
         # Most env steps have no round due: a real cond on the (unbatched) count skips the loop's set-up and
         # the copies of its carry at those steps (env-only iteration 0.51 -> 0.44 s, bit-identical results).
-        return jax.lax.cond(n_updates > 0, lambda c: jax.lax.fori_loop(0, n_updates, one_round, c), lambda c: c,
-                            (learners, zeros))
+        return jax.lax.cond(n_updates > 0, rounds, lambda c: c, (learners, zeros))
 
     def env_step(runner: RunnerState, xs):
         n_updates, episode_ends = xs

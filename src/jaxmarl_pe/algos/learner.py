@@ -14,7 +14,9 @@ the `Learner` protocol only, so a new algorithm plugs in without a special case 
   [n_g, obs_dim_g], [n_g, act_dim_g], [n_g]) and terminated ([] bool);
 * `zero_metrics() -> {name: zeros [num_agents]}`, the metrics of a round that did not run;
 * `reward_moments: bool`: the minibatch also needs the replay's reward mean and std per agent
-  (`batch["rew_stats"]`, each a tuple over groups of [n_g]).
+  (`batch["rew_stats"]`, each a tuple over groups of [n_g]);
+* `recent_window: int`: when > 0, the minibatch also carries the `recent_window` newest replay items
+  (`batch["recent"]`, like an item with a leading [recent_window] axis), for steps on the latest samples.
 
 Families: `FAMILIES[name]` gives the config class that `algo=` fills, the learner class, and the per-team
 algorithm names (`good=`, `adversary=`) it implements. MADDPG's family implements "maddpg" and "ddpg".
@@ -32,6 +34,7 @@ class Learner(Protocol):
 
     specs: tuple[AgentSpec, ...]
     reward_moments: bool
+    recent_window: int
 
     def init(self, key) -> Any:
         """The learner's state for one seed."""

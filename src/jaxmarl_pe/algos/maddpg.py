@@ -90,6 +90,9 @@ class MADDPGConfig:
     lr_decay: str = "constant"  # "constant" (openai) | "linear" from lr to lr * lr_end_frac over the run
     lr_end_frac: float = 0.1  # final learning rate of lr_decay="linear", as a fraction of lr
     value_transform: str = "none"  # "none" | "sqrt": the critic learns h(Q), h(x) = sign(x)(sqrt(|x|+1)-1)+1e-3 x
+    infer_policies: bool = False  # Sec. 4.2: each MADDPG agent fits the others' policies; y uses those fits' targets
+    infer_entropy: float = 1e-3  # lambda of the fits' entropy bonus (paper: 1e-3)
+    infer_window: int = 100  # each fit step uses the infer_window newest transitions (pre-release code: 100)
 
     CHOICES = {"clip_mode": ("per_tensor", "global"), "actor_other_actions": ("replay", "current", "argmax"),
                "update_order": ("sequential", "simultaneous"), "action_mode": ("discrete", "continuous"),
@@ -101,13 +104,17 @@ class MADDPGConfig:
         for name, valid in self.CHOICES.items():
             if getattr(self, name) not in valid:
                 raise ValueError(f"{name}={getattr(self, name)!r} is not one of {valid}")
-        for name in ("num_critics", "policy_delay"):
+        for name in ("num_critics", "policy_delay", "infer_window"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1 or (name == "num_critics" and value > 2):
                 raise ValueError(f"{name}={value!r} must be an int in {[1, 2] if name == 'num_critics' else '[1, ...)'}")
         for name in ("lr", "gumbel_temp", "reward_scale", "lr_end_frac"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}={getattr(self, name)!r} must be > 0")
+        if not self.infer_entropy >= 0:
+            raise ValueError(f"infer_entropy={self.infer_entropy!r} must be >= 0")
+        if self.infer_policies and self.action_mode == "continuous":
+            raise ValueError("infer_policies=True fits categorical policies; it needs action_mode='discrete'")
         if not 0 <= self.gamma <= 1 or not 0 < self.tau <= 1:
             raise ValueError(f"gamma={self.gamma!r} must be in [0, 1] and tau={self.tau!r} in (0, 1]")
 
@@ -122,6 +129,11 @@ class GroupLearner:
     target_critic: dict
     actor_opt: optax.OptState
     critic_opt: optax.OptState
+    # infer_policies (MADDPG groups only): per group h, this group's fits of group h's policies, leaves
+    # [n_g, n_h, ...] (agent k's fit of agent j at [k, j]; its fit of itself is kept but never used or trained)
+    approx: tuple | None = None
+    target_approx: tuple | None = None
+    approx_opt: tuple | None = None
 
 
 def clip_per_tensor(max_norm: float) -> optax.GradientTransformation:
@@ -199,6 +211,17 @@ def actor_loss_fn(q, logits, logit_reg: float):
     return -jnp.mean(q) + logit_reg * jnp.mean(jnp.square(logits))
 
 
+def approx_loss_fn(logits, action, chunks: tuple[int, ...], entropy_weight: float):
+    """The policy fit's loss (Eq. 7): -mean(log mu_hat(a_j | o_j)) - entropy_weight mean(H(mu_hat)).
+
+    logits: [W, act] of the fit on o_j; action: [W, act], agent j's stored actions; the log-likelihood of a
+    stored soft Gumbel-softmax sample is sum_k a_k log softmax(logits)_k (`distributions.soft_log_likelihood`).
+    Returns [].
+    """
+    ll = distributions.soft_log_likelihood(logits, action, chunks)
+    return -jnp.mean(ll) - entropy_weight * jnp.mean(distributions.entropy(logits, chunks))
+
+
 def normalize_rewards(reward, mode: str, scale: float, stats=None):
     """The reward the critic learns. reward: [B]; stats: (mean, std) scalars for mode "buffer".
 
@@ -249,6 +272,18 @@ class MADDPG:
         """True when minibatches must carry the replay's reward statistics (`reward_norm="buffer"`)."""
         return self.config.reward_norm == "buffer"
 
+    @property
+    def recent_window(self) -> int:
+        """Transitions of `batch["recent"]` (the newest, for the policy fits), or 0 when no agent fits others."""
+        return self.config.infer_window if self.config.infer_policies and self._any_infers() else 0
+
+    def _infers(self, spec: AgentSpec) -> bool:
+        """Whether agent `spec` fits the others' policies (MADDPG critics only: DDPG's never sees their actions)."""
+        return self.config.infer_policies and spec.algo == "maddpg"
+
+    def _any_infers(self) -> bool:
+        return any(self._infers(s) for s in self.specs)
+
     def item_spec(self, float_dtype) -> dict:
         """One env step's replay item: obs and next_obs, tuples over groups of [n_g, obs_dim_g]; act [n_g, act_dim_g];
         rew [n_g]; terminated [] bool. Leaves are jax.ShapeDtypeStructs of `float_dtype` (terminated: bool)."""
@@ -259,7 +294,8 @@ class MADDPG:
 
     def zero_metrics(self) -> dict:
         """{critic_loss, actor_loss, q}: float32 zeros [num_agents], the metrics of a round that did not run."""
-        return {k: jnp.zeros((len(self.specs),)) for k in ("critic_loss", "actor_loss", "q")}
+        names = ("critic_loss", "actor_loss", "q") + (("approx_loss", "approx_kl") if self._any_infers() else ())
+        return {k: jnp.zeros((len(self.specs),)) for k in names}
 
     # --- construction --------------------------------------------------------------------------
     def init(self, key) -> tuple[GroupLearner, ...]:
@@ -276,10 +312,24 @@ class MADDPG:
             else:
                 target_actor = init_actor(jax.random.split(jax.random.fold_in(k_actor, 1), n))
                 target_critic = init_critic(jax.random.split(jax.random.fold_in(k_critic, 1), n))
+            fits = self._init_fits(jax.random.fold_in(k_actor, 2), n) if self._infers(gs[0]) else {}
             learners.append(GroupLearner(actor=actor, critic=critic, target_actor=target_actor,
                                          target_critic=target_critic, actor_opt=jax.vmap(self.actor_tx.init)(actor),
-                                         critic_opt=jax.vmap(self.critic_tx.init)(critic)))
+                                         critic_opt=jax.vmap(self.critic_tx.init)(critic), **fits))
         return tuple(learners)
+
+    def _init_fits(self, key, n: int) -> dict:
+        """approx, target_approx, approx_opt of a group of n agents: per group h, leaves [n, n_h, ...]."""
+        approx, target, opt = [], [], []
+        for h, hs in enumerate(self.group_specs):
+            k = jax.random.fold_in(key, h)
+            init = jax.vmap(jax.vmap(lambda kk: self.actors[h].init(kk, jnp.zeros((hs[0].obs_dim,)))))
+            keys = lambda base: jax.random.split(base, n * len(hs)).reshape(n, len(hs))  # noqa: E731
+            params = init(keys(k))
+            approx.append(params)
+            target.append(params if self.config.target_init == "copy" else init(keys(jax.random.fold_in(k, 1))))
+            opt.append(jax.vmap(jax.vmap(self.critic_tx.init))(params))
+        return {"approx": tuple(approx), "target_approx": tuple(target), "approx_opt": tuple(opt)}
 
     # --- acting -----------------------------------------------------------------------------------
     def logits(self, g: int, params, obs_g):
@@ -350,7 +400,12 @@ class MADDPG:
         cfg = self.config
         k_next, k_act, k_other = jax.random.split(key, 3)
         me = take(learners[spec.group], spec.slot)
-        next_act = self._target_actions(k_next, learners, batch["next_obs"])
+        if self._infers(spec):  # Sec. 4.2: one fit step on the newest transitions, then y from the fits' targets
+            me, fit_metrics = self.fit_policies(spec, me, learners, batch)
+            next_act = self._fitted_target_actions(jax.random.fold_in(key, 7), spec, me, batch["next_obs"])
+        else:
+            fit_metrics = {"approx_loss": jnp.zeros(()), "approx_kl": jnp.zeros(())} if self._any_infers() else {}
+            next_act = self._target_actions(k_next, learners, batch["next_obs"])
         q_next = self.q_values(spec, me.target_critic, batch["next_obs"], next_act)
         stats = None if cfg.reward_norm != "buffer" else \
             tuple(x[spec.group][spec.slot] for x in batch["rew_stats"])
@@ -393,7 +448,60 @@ class MADDPG:
         new = me.replace(actor=actor, critic=critic, actor_opt=actor_opt, critic_opt=critic_opt)
         if cfg.target_update == "per_agent":
             new = self.soft_update(new, actor_step)
-        return new, {"critic_loss": c_loss, "actor_loss": a_loss, "q": jnp.mean(q[:, 0])}
+        return new, {"critic_loss": c_loss, "actor_loss": a_loss, "q": jnp.mean(q[:, 0]), **fit_metrics}
+
+    def fit_policies(self, spec: AgentSpec, me: GroupLearner, learners, batch):
+        """Agent `spec`'s fit step (Eq. 7) of every other agent's policy, then the fits' Polyak target updates.
+
+        me: the agent's slice (fits: per group h, leaves [n_h, ...]); batch["recent"]: the newest transitions
+        (obs, act: tuples of [W, n_h, dim]). Its fit of itself is left as it is. Returns (me with new fits,
+        {approx_loss: the mean fit loss, approx_kl: the mean KL(fit's target || the agent's target policy)
+        on the minibatch's observations}), means over the other agents.
+        """
+        cfg, recent = self.config, batch["recent"]
+        approx, target, opt, losses, kls = [], [], [], [], []
+        for h, hs in enumerate(self.group_specs):
+            chunks = hs[0].chunks
+
+            def loss_one(params, obs, act, h=h, chunks=chunks):  # one fitted agent: obs [W, obs_h], act [W, act_h]
+                return approx_loss_fn(self.actors[h].apply(params, obs), act, chunks, cfg.infer_entropy)
+
+            loss, grads = jax.vmap(jax.value_and_grad(loss_one), in_axes=(0, 1, 1))(
+                me.approx[h], recent["obs"][h], recent["act"][h])
+            updates, new_opt = jax.vmap(self.critic_tx.update)(grads, me.approx_opt[h], me.approx[h])
+            new_params = optax.apply_updates(me.approx[h], updates)
+            new_target = polyak(me.target_approx[h], new_params, cfg.tau)
+            other = jnp.arange(len(hs)) != spec.slot if h == spec.group else jnp.ones((len(hs),), bool)
+            keep = lambda new, old: jax.tree.map(  # noqa: E731
+                lambda a, b: jnp.where(other.reshape((-1,) + (1,) * (a.ndim - 1)), a, b), new, old)
+            approx.append(keep(new_params, me.approx[h]))
+            opt.append(keep(new_opt, me.approx_opt[h]))
+            target.append(keep(new_target, me.target_approx[h]))
+            fit_logits = self.logits(h, target[-1], batch["obs"][h])  # [B, n_h, act]
+            true_logits = self.logits(h, learners[h].target_actor, batch["obs"][h])
+            kl = jnp.mean(distributions.kl(fit_logits, true_logits, chunks), axis=0)  # [n_h]
+            losses.append(jnp.where(other, loss, 0.0))
+            kls.append(jnp.where(other, kl, 0.0))
+        others = max(1, len(self.specs) - 1)
+        me = me.replace(approx=tuple(approx), target_approx=tuple(target), approx_opt=tuple(opt))
+        return me, {"approx_loss": sum(x.sum() for x in losses) / others, "approx_kl": sum(x.sum() for x in kls) / others}
+
+    def _fitted_target_actions(self, key, spec: AgentSpec, me: GroupLearner, next_obs) -> tuple:
+        """a' of Eq. 8: the fits' target policies for the other agents, the agent's own target actor for itself.
+
+        A Gumbel-softmax sample of each, or the one-hot argmax under `target_actions="argmax"`.
+        next_obs: tuple of [B, n_h, obs_dim] -> tuple of [B, n_h, act_dim].
+        """
+        keys = jax.random.split(key, self.num_groups + 1)
+        argmax = self.config.target_actions == "argmax"
+        out = []
+        for h, hs in enumerate(self.group_specs):
+            logits = self.logits(h, me.target_approx[h], next_obs[h])
+            out.append(distributions.mode(logits, hs[0].chunks) if argmax else self._gumbel(keys[h], logits, hs[0].chunks))
+        own_logits = self.actors[spec.group].apply(me.target_actor, next_obs[spec.group][:, spec.slot])
+        own = distributions.mode(own_logits, spec.chunks) if argmax else self._gumbel(keys[-1], own_logits, spec.chunks)
+        out[spec.group] = out[spec.group].at[:, spec.slot].set(own)
+        return tuple(out)
 
     def soft_update(self, learner: GroupLearner, actor_step=True) -> GroupLearner:
         """Polyak-average the targets of one agent (or a stacked group) towards its online networks."""
