@@ -1,0 +1,31 @@
+"""experiments/infer_policies.py (fig:approx): the convergence episode, the difference interval and the report's
+refusal to overwrite results when nothing has finished."""
+from __future__ import annotations
+
+import pathlib
+import sys
+
+import numpy as np
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "experiments"))
+import infer_policies as study  # noqa: E402
+
+
+def test_convergence_episode_is_the_first_logged_episode_below_the_threshold():
+    episodes = np.asarray([1000, 2000, 3000, 4000])
+    dist = np.asarray([[0.5, 0.19, 0.3, 0.1], [0.5, 0.4, 0.3, 0.25]])
+    conv = study.converged_episode(episodes, dist)
+    assert conv[0] == 2000 and np.isnan(conv[1])
+
+
+def test_difference_interval_covers_the_difference_of_means():
+    lo, hi = study._diff_ci([90, 92, 94, 96], [50, 52, 54, 56])
+    assert 36 < lo < 40 < hi < 44  # the means differ by 40; each row spans +-3
+    lo, hi = study._diff_ci([90, 92, 94, 96], [90, 92, 94, 96])
+    assert lo < 0 < hi
+
+
+def test_report_with_nothing_finished_writes_nothing(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(study, "RESULTS", tmp_path / "results")
+    assert study.report(tmp_path / "runs", "python experiments/infer_policies.py report") == 0
+    assert "no finished row" in capsys.readouterr().out and not (tmp_path / "results").exists()
