@@ -136,7 +136,7 @@ def report(runs: pathlib.Path, command: str) -> int:
                "rows": rows, "claims": claims}
     (RESULTS / "infer_policies.json").write_text(json.dumps(payload, indent=2))
 
-    lines = ["# Inferring other agents' policies (fig:approx): cooperative communication, 10 seeds", "",
+    lines = [f"# Inferring other agents' policies (fig:approx): cooperative communication, {SEEDS} seeds", "",
              f"Command: `{command}`. {__doc__.split('Rows: ')[1].split('Output:')[0].strip()}", "",
              "| row | reach % (stoch.) | reach % (det.) | final d | converged at episode (mean) | train wall s | "
              "reach per seed (stoch.) |", "|---|---:|---:|---:|---:|---:|---|"]
