@@ -14,8 +14,9 @@ The paper's claim checked: "learning with approximated policies is able to achie
 the true policy, without a significant slowdown in convergence". Success = target reach % (the listener ends within
 0.115 of the goal, stochastic actions, as Table 1 here). Same success: the 95% bootstrap interval of the difference
 in mean reach (inferred - true, seeds resampled within each row) contains 0. Convergence: the episode at which a
-seed's logged listener distance first falls below 0.2 (training curve); no significant slowdown: the interval of
-the difference in mean episodes contains 0 or lies below it. Output: experiments/results/infer_policies.{json,md,png}.
+seed's logged episode-mean listener distance (over all 25 steps) first falls below 0.35 (it plateaus near 0.29);
+no significant slowdown: the interval of the difference in mean episodes contains 0 or lies below it. Training
+wall times are reported but not compared: the two rows ran under different machine loads. Output: experiments/results/infer_policies.{json,md,png}.
 """
 from __future__ import annotations
 
@@ -31,7 +32,7 @@ from study_common import ROOT, bootstrap_ci, train_and_evaluate
 
 RESULTS = ROOT / "experiments" / "results"
 SEEDS, EPISODES, EVAL_EPISODES, EVAL_SEED = 10, 25000, 1000, 12345
-CONVERGED_DIST = 0.2
+CONVERGED_DIST = 0.35  # the episode-mean distance (all 25 steps) plateaus near 0.29 once the task is learnt
 BASE = ["scenario=simple_speaker_listener", f"num_seeds={SEEDS}", "seed=0", f"episodes={EPISODES}", "progress=false",
         "tensorboard=false", "save_buffer=false", f"checkpoint_every={EPISODES}", "algo=tuned"]
 ROWS = {"true": ([], "the other agent's true target policy in y (algo=tuned)"),
@@ -126,8 +127,6 @@ def report(runs: pathlib.Path, command: str) -> int:
         else:
             claims["no significant slowdown"] = {"reproduced": False, "note": f"seeds that never reached d < "
                                                  f"{CONVERGED_DIST}: true {SEEDS - len(ct)}, inferred {SEEDS - len(ci)}"}
-        wall = {n: rows[n]["provenance"]["train_wall_s"] for n in ROWS}
-        claims["wall time ratio (inferred / true)"] = wall["inferred"] / wall["true"]
     RESULTS.mkdir(parents=True, exist_ok=True)
     payload = {"command": command, "protocol": {"episodes": EPISODES, "training_seeds": list(range(SEEDS)),
                                                 "eval_episodes": EVAL_EPISODES, "eval_seed": EVAL_SEED,

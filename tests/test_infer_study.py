@@ -13,7 +13,7 @@ import infer_policies as study  # noqa: E402
 
 def test_convergence_episode_is_the_first_logged_episode_below_the_threshold():
     episodes = np.asarray([1000, 2000, 3000, 4000])
-    dist = np.asarray([[0.5, 0.19, 0.3, 0.1], [0.5, 0.4, 0.3, 0.25]])
+    dist = np.asarray([[0.5, 0.34, 0.3, 0.1], [0.5, 0.4, 0.38, 0.36]])  # the threshold is 0.35
     conv = study.converged_episode(episodes, dist)
     assert conv[0] == 2000 and np.isnan(conv[1])
 
