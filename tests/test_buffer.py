@@ -326,46 +326,13 @@ def test_memory_bytes_rejects_bad_num_seeds():
         buffer.memory_bytes(_item_spec(), 5, num_seeds=0)
 
 
-# --- sample_recent: the latest items only -----------------------------------------------------------------
-@pytest.mark.parametrize("window,expected", [(1, {17}), (3, {15, 16, 17}), (10, set(range(8, 18))),
-                                             (50, set(range(8, 18)))])
-def test_sample_recent_draws_only_the_latest_items_across_the_wrap(window, expected):
-    # ids 0..17 into 10 slots: the ring holds 8..17, the newest (17) at slot 7, and the window wraps past slot 0
-    state = buffer.init(_item_spec(), 10)
-    for start in (0, 6, 12):
-        state = buffer.add(state, _items(range(start, start + 6)))
-    batch = buffer.sample_recent(state, jax.random.key(2), 400, window)
-    assert set(np.asarray(batch["x"]).tolist()) == expected  # 400 draws reach every id of a window of <= 10
-    _assert_rows_consistent(batch)
-
-
-def test_sample_recent_window_beyond_size_covers_the_valid_items_only():
-    state = buffer.add(buffer.init(_item_spec(), 10), _items(range(4)))
-    assert set(np.asarray(buffer.sample_recent(state, jax.random.key(3), 200, 8)["x"]).tolist()) == {0, 1, 2, 3}
-
-
-def test_sample_recent_is_uniform_over_its_window():
-    state = buffer.init(_item_spec(), 10)
-    for start in (0, 6, 12):
-        state = buffer.add(state, _items(range(start, start + 6)))
-    n, window = 20000, 5
-    ids = np.asarray(buffer.sample_recent(state, jax.random.key(4), n, window)["x"])
-    counts = np.bincount(ids - 13, minlength=window)
-    assert counts.sum() == n and len(counts) == window
-    assert ((counts - n / window) ** 2 / (n / window)).sum() < 18.467  # chi-square, 4 degrees of freedom, p = 0.001
-
-
-def test_sample_recent_with_a_traced_window_under_jit_and_vmap():
-    state = buffer.init(_item_spec(), 6)
-    states = jax.vmap(lambda s: buffer.add(state, _items(range(4))))(jnp.arange(2))  # two seeds, 4 items each
-    draw = jax.jit(jax.vmap(lambda st, k, w: buffer.sample_recent_indices(st, k, 64, w)))
-    idx = np.asarray(draw(states, jax.random.split(jax.random.key(5), 2), jnp.asarray([1, 2])))
-    assert set(idx[0].tolist()) == {3} and set(idx[1].tolist()) == {2, 3}  # slots of the newest 1 and 2 items
-
-
-def test_sample_recent_on_an_empty_buffer_and_bad_windows():
-    state = buffer.init(_item_spec(), 4)
-    np.testing.assert_array_equal(np.asarray(buffer.sample_recent_indices(state, jax.random.key(6), 5, 3)), [3] * 5)
-    for bad in (0, -2, True):
-        with pytest.raises(ValueError, match="window must be a positive int"):
-            buffer.sample_recent_indices(state, jax.random.key(7), 5, bad)
+# --- latest_indices: the newest items, in the ring's order ----------------------------------------------
+def test_latest_indices_newest_first_across_the_wrap_and_while_filling():
+    item = {"x": jax.ShapeDtypeStruct((), jnp.int32)}
+    state = buffer.add(buffer.init(item, 5), {"x": jnp.arange(7, dtype=jnp.int32)[:5]})
+    state = buffer.add(state, {"x": jnp.asarray([5, 6], jnp.int32)})  # ring: 5 6 2 3 4, insert 2
+    np.testing.assert_array_equal(buffer.gather(state, buffer.latest_indices(state, 4))["x"], [6, 5, 4, 3])
+    small = buffer.add(buffer.init(item, 5), {"x": jnp.asarray([10, 11], jnp.int32)})
+    np.testing.assert_array_equal(buffer.gather(small, buffer.latest_indices(small, 5))["x"], [11, 10, 11, 10, 11])
+    with pytest.raises(ValueError, match="n must be a positive int"):
+        buffer.latest_indices(state, 0)

@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxmarl_pe import buffer, distributions
+from jaxmarl_pe import distributions
 from jaxmarl_pe.algos.maddpg import MADDPG, AgentSpec, MADDPGConfig, approx_loss_fn, take
 from jaxmarl_pe.config import compose
 from jaxmarl_pe.train import make_train
@@ -51,17 +51,6 @@ def test_fit_loss_hand_numbers():
     # rows: -ll = 1.935600 and -(ln 3/4 + ln 1/3) = 1.386294; entropy 1.660947 both
     expected = (1.935600 + 1.386294) / 2 - 0.1 * 1.660947
     np.testing.assert_allclose(approx_loss_fn(logits, action, (2, 3), 0.1), expected, atol=1e-5)
-
-
-def test_latest_indices_newest_first_across_the_wrap_and_while_filling():
-    item = {"x": jax.ShapeDtypeStruct((), jnp.int32)}
-    state = buffer.add(buffer.init(item, 5), {"x": jnp.arange(7, dtype=jnp.int32)[:5]})
-    state = buffer.add(state, {"x": jnp.asarray([5, 6], jnp.int32)})  # ring: 5 6 2 3 4, insert 2
-    np.testing.assert_array_equal(buffer.gather(state, buffer.latest_indices(state, 4))["x"], [6, 5, 4, 3])
-    small = buffer.add(buffer.init(item, 5), {"x": jnp.asarray([10, 11], jnp.int32)})
-    np.testing.assert_array_equal(buffer.gather(small, buffer.latest_indices(small, 5))["x"], [11, 10, 11, 10, 11])
-    with pytest.raises(ValueError, match="n must be a positive int"):
-        buffer.latest_indices(state, 0)
 
 
 # --- the fit step and the target ------------------------------------------------------------------------------

@@ -10,9 +10,8 @@ Semantics
   (saturating at `capacity`); the valid slots are always `[0, size)`.
 * Uniform sampling with replacement over `[0, size)` (as openai/maddpg's `random.randint`):
   a minibatch may hold the same item twice. The order of items in the ring is irrelevant.
-* `sample_recent` draws the same way from the `window` most recently added items only, and
-  `latest_indices` names exactly those items (the "latest samples" of a policy-inference step):
-  the one place where the ring's order matters.
+* `latest_indices` names the n most recently added items (the "latest samples" of a
+  policy-inference step): the one place where the ring's order matters.
 * One index set for the whole pytree: `sample` draws indices once and `gather` applies them to
   every leaf, so the i-th row of every leaf (every agent's obs, action, reward) comes from the
   same transition.
@@ -210,22 +209,6 @@ def sample(state: BufferState, key: jax.Array, batch_size: int):
     return gather(state, sample_indices(state, key, batch_size))
 
 
-def sample_recent_indices(state: BufferState, key: jax.Array, batch_size: int, window) -> jax.Array:
-    """`batch_size` slots drawn uniformly with replacement from the `window` most recently added items.
-
-    state: BufferState ([] counters). key: PRNG key. batch_size: static positive int. window: positive int
-    (static or traced); a window larger than `size` covers every valid item.
-    The k-th most recent item (k = 0 the newest) is at slot (insert - 1 - k) % capacity, so the draw follows the
-    ring across its wrap. Returns [batch_size] int32. On an empty buffer every index is capacity - 1 (zeroed).
-    """
-    batch_size = _check_batch_size(batch_size, "sample_recent_indices")
-    if isinstance(window, (bool, int, np.integer)) and (isinstance(window, bool) or window < 1):
-        raise ValueError(f"sample_recent_indices: window must be a positive int, got {window!r}")
-    span = jnp.maximum(jnp.minimum(jnp.asarray(window, jnp.int32), state.size), 1)
-    back = jax.random.randint(key, (batch_size,), 0, span, dtype=jnp.int32)
-    return (state.insert - 1 - back) % _capacity(state)
-
-
 def latest_indices(state: BufferState, n: int) -> jax.Array:
     """The slots of the `n` most recently added items, newest first: (insert - 1 - k) % capacity, k = 0..n-1.
 
@@ -237,14 +220,6 @@ def latest_indices(state: BufferState, n: int) -> jax.Array:
         raise ValueError(f"latest_indices: n must be a positive int (static), got {n!r}")
     back = jnp.arange(n, dtype=jnp.int32) % jnp.maximum(state.size, 1)
     return (state.insert - 1 - back) % _capacity(state)
-
-
-def sample_recent(state: BufferState, key: jax.Array, batch_size: int, window):
-    """A minibatch of the `window` latest items (uniform, with replacement): gather(state, sample_recent_indices(...)).
-
-    Returns a pytree like one item with each leaf [batch_size, *item_shape].
-    """
-    return gather(state, sample_recent_indices(state, key, batch_size, window))
 
 
 def moments(state: BufferState, select=lambda data: data):
