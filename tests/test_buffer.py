@@ -336,3 +336,24 @@ def test_latest_indices_newest_first_across_the_wrap_and_while_filling():
     np.testing.assert_array_equal(buffer.gather(small, buffer.latest_indices(small, 5))["x"], [11, 10, 11, 10, 11])
     with pytest.raises(ValueError, match="n must be a positive int"):
         buffer.latest_indices(state, 0)
+
+
+def test_masked_add_appends_only_the_flagged_items_packed_in_order_across_the_wrap():
+    item = {"x": jax.ShapeDtypeStruct((), jnp.int32)}
+    state = buffer.add(buffer.init(item, 5), {"x": jnp.asarray([1, 2, 3, 4], jnp.int32)},
+                       mask=jnp.asarray([True, False, True, False]))  # keeps 1 and 3
+    assert int(state.size) == 2 and int(state.insert) == 2
+    np.testing.assert_array_equal(state.data["x"][:2], [1, 3])
+    state = buffer.add(state, {"x": jnp.asarray([5, 6, 7, 8], jnp.int32)},
+                       mask=jnp.asarray([True, True, False, True]))  # 5 6 8 at slots 2 3 4
+    state = buffer.add(state, {"x": jnp.asarray([9, 10], jnp.int32)}, mask=jnp.asarray([False, True]))  # wraps
+    np.testing.assert_array_equal(state.data["x"], [10, 3, 5, 6, 8])
+    assert int(state.size) == 5 and int(state.insert) == 1
+    none = buffer.add(state, {"x": jnp.asarray([11, 12], jnp.int32)}, mask=jnp.zeros((2,), bool))
+    np.testing.assert_array_equal(none.data["x"], state.data["x"])
+    assert int(none.insert) == 1 and int(none.size) == 5
+    full = buffer.add(buffer.init(item, 5), {"x": jnp.asarray([1, 2], jnp.int32)}, mask=jnp.ones((2,), bool))
+    plain = buffer.add(buffer.init(item, 5), {"x": jnp.asarray([1, 2], jnp.int32)})
+    assert jax.tree.all(jax.tree.map(lambda a, b: bool(jnp.array_equal(a, b)), full, plain))
+    with pytest.raises(ValueError, match="mask must have shape"):
+        buffer.add(state, {"x": jnp.asarray([1, 2], jnp.int32)}, mask=jnp.ones((3,), bool))

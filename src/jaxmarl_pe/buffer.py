@@ -153,17 +153,29 @@ def _check_items(state: BufferState, items) -> int:
     return batch
 
 
-def add(state: BufferState, items) -> BufferState:
+def add(state: BufferState, items, mask=None) -> BufferState:
     """Append a batch of items, overwriting the oldest ones once the buffer is full.
 
     state: BufferState with data leaves [capacity, *item_shape].
     items: pytree with the buffer's structure, each leaf [B, *item_shape] with the stored dtype;
         B is static, 1 <= B <= capacity. Checked at trace time (ValueError naming the leaf).
-    Returns the new state: items[i] written at slot (insert + i) % capacity,
-    insert <- (insert + B) % capacity, size <- min(size + B, capacity).
+    mask: optional [B] bool; only the items where it holds are appended, in order and packed
+        (n = mask.sum() of them), e.g. the transitions of one sub-policy's episodes.
+    Returns the new state: the i-th appended item written at slot (insert + i) % capacity,
+    insert <- (insert + n) % capacity, size <- min(size + n, capacity), n = B without a mask.
     """
     batch = _check_items(state, items)
     capacity = _capacity(state)
+    if mask is not None:
+        if jnp.shape(mask) != (batch,):
+            raise ValueError(f"add: mask must have shape ({batch},) (one flag per item), got {jnp.shape(mask)}")
+        mask = jnp.asarray(mask, bool)
+        rank = jnp.cumsum(mask.astype(jnp.int32)) - 1  # position of each kept item among the kept ones
+        # Dropped items get the out-of-range slot `capacity`, which the scatter's mode="drop" discards.
+        slots = jnp.where(mask, (state.insert + rank) % capacity, capacity)
+        data = jax.tree.map(lambda leaf, x: leaf.at[slots].set(x, mode="drop"), state.data, items)
+        n = rank[-1] + 1
+        return BufferState(data=data, insert=(state.insert + n) % capacity, size=jnp.minimum(state.size + n, capacity))
     # B <= capacity makes the slots distinct, so the scatter is a plain in-place write.
     slots = (state.insert + jnp.arange(batch, dtype=jnp.int32)) % capacity
     data = jax.tree.map(lambda leaf, x: leaf.at[slots].set(x, unique_indices=True, mode="promise_in_bounds"),

@@ -31,6 +31,8 @@ class TrainConfig:
     variant: str
     good: str
     adversary: str
+    good_ensemble: int
+    adversary_ensemble: int
     episodes: int
     num_envs: int
     num_seeds: int
@@ -120,7 +122,7 @@ RANGES: dict[str, Range] = {
     "episodes": _count(1, INT32_MAX // MAX_STEPS),
     "num_envs": _count(), "num_seeds": _count(), "seed": _count(0, INT32_MAX), "batch_size": _count(),
     "buffer_size": _count(), "update_every": _count(), "warmup": _count(), "log_every": _count(),
-    "checkpoint_every": _count(),
+    "checkpoint_every": _count(), "good_ensemble": _count(), "adversary_ensemble": _count(),
     "algo.lr": _positive(), "algo.gamma": Range(float, 0.0, 1.0), "algo.tau": Range(float, 0.0, 1.0, low_open=True),
     "algo.grad_clip": _positive(), "algo.logit_reg": Range(float, 0.0), "algo.explore_std": Range(float, 0.0),
     "algo.reward_scale": _positive(), "algo.q_reg": Range(float, 0.0), "algo.gumbel_temp": _positive(),
@@ -187,6 +189,8 @@ def from_dict(raw: dict) -> TrainConfig:
     for name in _BOOL:
         _check_type(name, raw[name], bool)
     raw.setdefault("devices", "auto")  # config.json of runs made before the key existed
+    raw.setdefault("good_ensemble", 1)
+    raw.setdefault("adversary_ensemble", 1)
     devices = raw["devices"]
     if devices != "auto" and (isinstance(devices, bool) or not isinstance(devices, int) or devices < 1):
         raise ValueError(f"config devices={devices!r} must be 'auto' or an int >= 1")
@@ -220,7 +224,11 @@ def from_dict(raw: dict) -> TrainConfig:
                          f"episodes={_nearest_multiples(raw['episodes'], raw['num_envs'])}")
     if raw["num_envs"] > raw["buffer_size"]:
         raise ValueError(f"num_envs={raw['num_envs']} exceeds buffer_size={raw['buffer_size']}")
-    make(raw["scenario"], variant=raw["variant"], **raw["env"])  # the scenario's own checks (no tracing)
+    env = make(raw["scenario"], variant=raw["variant"], **raw["env"])  # the scenario's own checks (no tracing)
+    for team in ("good", "adversary"):
+        if raw[f"{team}_ensemble"] > 1 and team not in {g.team for g in env.groups}:
+            raise ValueError(f"{team}_ensemble={raw[f'{team}_ensemble']} but {raw['scenario']} has no {team} team; "
+                             f"valid: 1")
     for name, field in fields.items():  # by the config class's annotations (strings, postponed evaluation)
         if name in learner_raw and field.type == "float":
             learner_raw[name] = float(learner_raw[name])  # a number: range-checked above
@@ -230,6 +238,13 @@ def from_dict(raw: dict) -> TrainConfig:
         learner = learner_cls(**learner_raw)
     except ValueError as err:
         raise ValueError(f"algo.{err}") from None
+    if max(raw["good_ensemble"], raw["adversary_ensemble"]) > 1:  # one replay per sub-policy (train.replay_streams)
+        if getattr(learner, "infer_policies", False):
+            raise ValueError("algo.infer_policies=true is not supported with policy ensembles (good_ensemble / "
+                             "adversary_ensemble > 1); valid: infer_policies=false")
+        if getattr(learner, "reward_norm", "none") == "buffer":
+            raise ValueError("algo.reward_norm='buffer' is not supported with policy ensembles (one replay per "
+                             "sub-policy); valid: none | batch")
     return TrainConfig(**raw, learner=learner)
 
 

@@ -1,5 +1,8 @@
 """Evaluate a trained run: `python -m jaxmarl_pe.evaluate run=<dir> episodes=1000 [actions=stochastic|deterministic]`.
 
+Cross-play: `adversary_run=<dir2>` plays run's good team against dir2's adversaries (same scenario; seed k with
+seed k), written to `<dir>/eval_vs_<dir2 name>.json` unless out= names another file (Table 6).
+
 Loads the run's last checkpoint, plays `episodes` fresh episodes per seed (all in parallel, one
 jitted scan of 25 steps), and prints and saves `<dir>/eval.json` with the scenario's paper metrics
 per seed and their mean over seeds, and `<dir>/eval_seeds.png` (for out=<name>.json: <name>_seeds.png),
@@ -133,15 +136,63 @@ def learner_policy(tr, deterministic):
     return lambda learners, key, obs, state: tr.learner.act(key, learners, obs, deterministic=deterministic)
 
 
+def ensemble_policy(tr, deterministic):
+    """Like `learner_policy` for a run whose learner may hold policy ensembles: params are (learners, policy_index),
+    policy_index per group [episodes] int32, each episode's sub-policy (None without ensembles)."""
+    def policy(params, key, obs, state):
+        learners, index = params
+        if index is None:
+            return tr.learner.act(key, learners, obs, deterministic=deterministic)
+        return tr.learner.act(key, learners, obs, deterministic=deterministic, policy_index=index)
+
+    return policy
+
+
+def draw_index(tr, key, episodes: int):
+    """Each episode's sub-policies of `tr`'s ensemble teams (uniform, shared by a team, as in training), or None."""
+    return None if tr.draw_policy_index is None else tr.draw_policy_index(jax.random.fold_in(key, 3), episodes)
+
+
 def make_rollout(tr, episodes: int, deterministic):
     """(learners, key) -> ({metric: [25, episodes, ...]}, rewards [25, episodes, A]) for one seed.
 
-    deterministic: False (Gumbel-softmax samples), True (argmax) or "softmax" (see MADDPG.act).
+    deterministic: False (Gumbel-softmax samples), True (argmax) or "softmax" (see MADDPG.act). A team with a
+    policy ensemble plays one uniformly drawn sub-policy per episode, the same for all of its agents.
     """
-    play = make_play(tr.env, learner_policy(tr, deterministic), episodes)
+    if tr.draw_policy_index is None:
+        play = make_play(tr.env, learner_policy(tr, deterministic), episodes)
+    else:
+        play = make_play(tr.env, ensemble_policy(tr, deterministic), episodes)
 
     def rollout(learners, key):
-        _, metrics, rewards = play(learners, key)
+        params = learners if tr.draw_policy_index is None else (learners, draw_index(tr, key, episodes))
+        _, metrics, rewards = play(params, key)
+        return metrics, rewards
+
+    return rollout
+
+
+def make_cross_rollout(tr_good, tr_adv, episodes: int, deterministic):
+    """Cross-play: the good team of one run against the adversaries of another, on the same scenario.
+
+    Returns (learners_good, learners_adv, key) -> ({metric: [25, episodes, ...]}, rewards [25, episodes, A]) for
+    one pair of seeds. Each run acts for every group and only its team's actions are executed; each run's
+    ensemble draws its own sub-policy per episode.
+    """
+    teams = [g.team for g in tr_good.env.groups]
+    pol_g, pol_a = ensemble_policy(tr_good, deterministic), ensemble_policy(tr_adv, deterministic)
+
+    def policy(params, key, obs, state):
+        k_g, k_a = jax.random.split(key)
+        good, adv = pol_g(params[0], k_g, obs, state), pol_a(params[1], k_a, obs, state)
+        return tuple(good[g] if team == "good" else adv[g] for g, team in enumerate(teams))
+
+    play = make_play(tr_good.env, policy, episodes)
+
+    def rollout(learners_good, learners_adv, key):
+        params = ((learners_good, draw_index(tr_good, jax.random.fold_in(key, 1), episodes)),
+                  (learners_adv, draw_index(tr_adv, jax.random.fold_in(key, 2), episodes)))
+        _, metrics, rewards = play(params, key)
         return metrics, rewards
 
     return rollout
@@ -267,7 +318,8 @@ def evaluate(run_dir, episodes: int = 1000, actions: str = "stochastic", seed: i
         per_seed[str(config.seed + k)] = s
     mean = {name: float(np.mean([s[name] for s in per_seed.values()])) for name in next(iter(per_seed.values()))}
     result = {"scenario": config.scenario, "variant": config.variant, "good": config.good,
-              "adversary": config.adversary, "episodes": episodes, "actions": actions,
+              "adversary": config.adversary, "good_ensemble": config.good_ensemble,
+              "adversary_ensemble": config.adversary_ensemble, "episodes": episodes, "actions": actions,
               "checkpoint_episode": meta["episode"], "per_seed": per_seed, "mean": mean}
     result["eval_seed"] = seed
     tmp = run_dir / (out + ".tmp")
@@ -278,10 +330,44 @@ def evaluate(run_dir, episodes: int = 1000, actions: str = "stochastic", seed: i
     return result
 
 
+def cross_play(good_run, adversary_run, episodes: int = 1000, actions: str = "stochastic", seed: int = 12345) -> dict:
+    """The good team of `good_run` against the adversary team of `adversary_run` (Table 6: single against
+    ensemble policies). Seed k of one is paired with seed k of the other, over min(num_seeds) pairs.
+
+    Returns {"per_seed": {"<good seed>/<adversary seed>": summary}, "mean": {...}, ...}; writes nothing.
+    ValueError when the runs differ in scenario, variant or env arguments.
+    """
+    if actions not in ACTIONS:
+        raise ValueError(f"actions={actions!r} is not one of {list(ACTIONS)}")
+    cfg_g, tr_g, run_g, meta_g = load_run(good_run)
+    cfg_a, tr_a, run_a, meta_a = load_run(adversary_run)
+    for name in ("scenario", "variant", "env"):
+        if getattr(cfg_g, name) != getattr(cfg_a, name):
+            raise ValueError(f"cross-play needs the same {name}: {getattr(cfg_g, name)!r} in {good_run}, "
+                             f"{getattr(cfg_a, name)!r} in {adversary_run}")
+    n = min(cfg_g.num_seeds, cfg_a.num_seeds)
+    first = lambda tree: jax.tree.map(lambda x: x[:n], tree)  # noqa: E731
+    rollout = jax.jit(jax.vmap(make_cross_rollout(tr_g, tr_a, episodes, ACTIONS[actions])))
+    metrics, rewards = jax.device_get(rollout(first(run_g.learners), first(run_a.learners), eval_keys(seed, n)))
+    per_seed = {}
+    for k in range(n):
+        out = summarize(cfg_g.scenario, {name: np.asarray(v[k]) for name, v in metrics.items()})
+        ret = np.asarray(rewards[k]).sum(0).mean(0)
+        out.update({f"reward/{a}": float(ret[i]) for i, a in enumerate(tr_g.env.agents)})
+        per_seed[f"{cfg_g.seed + k}/{cfg_a.seed + k}"] = out
+    mean = {name: float(np.mean([s[name] for s in per_seed.values()])) for name in next(iter(per_seed.values()))}
+    return {"scenario": cfg_g.scenario, "good_run": str(good_run), "adversary_run": str(adversary_run),
+            "good": cfg_g.good, "adversary": cfg_a.adversary, "good_ensemble": cfg_g.good_ensemble,
+            "adversary_ensemble": cfg_a.adversary_ensemble, "episodes": episodes, "actions": actions,
+            "checkpoint_episode": [meta_g["episode"], meta_a["episode"]], "eval_seed": seed,
+            "per_seed": per_seed, "mean": mean}
+
+
 def parse_options(argv: list[str]) -> dict:
     """CLI words `key=value` -> {run, episodes (int), actions, seed (int), out}, checked as far as can be without
     loading the run (its config.json must exist); ValueError naming the bad value and the valid choices."""
-    opts = {"run": None, "episodes": "1000", "actions": "stochastic", "seed": "12345", "out": "eval.json"}
+    opts = {"run": None, "episodes": "1000", "actions": "stochastic", "seed": "12345", "out": None,
+            "adversary_run": None}
     for arg in argv:
         key, sep, value = arg.partition("=")
         if not sep or key not in opts:
@@ -289,6 +375,11 @@ def parse_options(argv: list[str]) -> dict:
         opts[key] = value
     if opts["run"] is None:
         raise ValueError("run=<run directory> is required")
+    if opts["out"] is None:  # cross-play (adversary_run=) never overwrites the run's own eval.json
+        opts["out"] = "eval.json" if opts["adversary_run"] is None else \
+            f"eval_vs_{pathlib.Path(opts['adversary_run']).resolve().name}.json"
+    if opts["adversary_run"] is not None and not (pathlib.Path(opts["adversary_run"]) / "config.json").is_file():
+        raise ValueError(f"adversary_run={opts['adversary_run']!r} has no config.json (not a run directory)")
     for key, low in (("episodes", 1), ("seed", 0)):
         try:
             opts[key] = int(opts[key])
@@ -315,7 +406,13 @@ def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     try:
         opts = parse_options(argv)
-        result = evaluate(opts["run"], opts["episodes"], opts["actions"], opts["seed"], opts["out"])
+        if opts["adversary_run"] is None:
+            result = evaluate(opts["run"], opts["episodes"], opts["actions"], opts["seed"], opts["out"])
+        else:
+            result = cross_play(opts["run"], opts["adversary_run"], opts["episodes"], opts["actions"], opts["seed"])
+            tmp = pathlib.Path(opts["run"]) / (opts["out"] + ".tmp")
+            tmp.write_text(json.dumps(result, indent=2))
+            tmp.replace(pathlib.Path(opts["run"]) / opts["out"])
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

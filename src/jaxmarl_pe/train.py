@@ -55,12 +55,13 @@ class RunnerState:
     """Everything one seed's run carries between env steps."""
 
     learners: tuple  # GroupLearner per group, leaves [n_g, ...]
-    buffer: buffer.BufferState
+    buffer: buffer.BufferState  # a tuple of BufferStates, one per replay stream, when a team holds an ensemble
     env_state: object  # envs.State with leading [num_envs] axis
     obs: tuple  # per group [num_envs, n_g, obs_dim]
     key: jax.Array  # PRNG key
     t: jax.Array  # [] int32 transitions collected so far
     updates: jax.Array  # [] int32 update rounds done so far
+    policy_index: tuple = ()  # with ensembles: per group [num_envs] int32, the episode's sub-policy of its team
 
 
 @dataclasses.dataclass(frozen=True)
@@ -72,6 +73,8 @@ class Train:
     env: object
     learner: Learner
     config: TrainConfig
+    draw_policy_index: Callable | None = None  # with ensembles: (key, n) -> per group [n] int32 sub-policy draws
+    streams: tuple = ()  # with ensembles: the replay streams, None (every transition) or (team, k) (D^(k))
 
 
 def agent_specs(env, config: TrainConfig) -> tuple[AgentSpec, ...]:
@@ -80,7 +83,9 @@ def agent_specs(env, config: TrainConfig) -> tuple[AgentSpec, ...]:
     for gi, g in enumerate(env.groups):
         chunks = ((5,) if g.move else ()) + ((g.msg,) if g.msg else ())
         algo = config.good if g.team == "good" else config.adversary
-        specs += [AgentSpec(group=gi, slot=k, obs_dim=g.obs_dim, chunks=chunks, algo=algo) for k in range(g.num)]
+        ensemble = config.good_ensemble if g.team == "good" else config.adversary_ensemble
+        specs += [AgentSpec(group=gi, slot=k, obs_dim=g.obs_dim, chunks=chunks, algo=algo, ensemble=ensemble)
+                  for k in range(g.num)]
     return tuple(specs)
 
 
@@ -104,7 +109,24 @@ def total_update_rounds(config: TrainConfig) -> int:
     return int(update_schedule(config, 0, config.num_iterations * config.iteration_steps).sum())
 
 
-ITEM_FIELDS = ("obs", "act", "rew", "next_obs", "terminated")  # what the trainer can put in a replay item
+ITEM_FIELDS = ("obs", "act", "rew", "next_obs", "terminated", "policy_index")  # what a replay item may hold
+
+
+def replay_streams(env, config: TrainConfig) -> tuple:
+    """The replay streams of a run with policy ensembles (Sec. 4.3), () without.
+
+    A team with K > 1 sub-policies keeps one replay D^(k) per sub-policy, (team, k), each of buffer_size: the
+    transitions of the episodes its team played with sub-policy k (its agents share the index, so they share
+    these buffers). A single-policy team in the same run learns from every transition, stream None. Memory:
+    (number of streams) x one buffer.
+    """
+    teams = {g.team for g in env.groups}
+    sizes = {team: (config.good_ensemble if team == "good" else config.adversary_ensemble) for team in teams}
+    if all(k == 1 for k in sizes.values()):
+        return ()
+    whole = (None,) if any(k == 1 for k in sizes.values()) else ()
+    return whole + tuple((team, k) for team in ("good", "adversary") if team in teams and sizes[team] > 1
+                         for k in range(sizes[team]))
 
 
 def make_train(config: TrainConfig) -> Train:
@@ -120,6 +142,23 @@ def make_train(config: TrainConfig) -> Train:
     if set(item_spec) - set(ITEM_FIELDS):
         raise ValueError(f"the learner's replay item asks for {sorted(set(item_spec) - set(ITEM_FIELDS))}; "
                          f"the trainer fills {ITEM_FIELDS}")
+    streams = replay_streams(env, config)
+    team_sizes = {"good": config.good_ensemble, "adversary": config.adversary_ensemble}
+    if streams and (learner.reward_moments or learner.recent_window):
+        raise ValueError("policy ensembles keep one replay per sub-policy: the learner's reward moments or recent "
+                         "window over one replay are not supported with them")
+
+    def draw_policy_index(key, n: int) -> tuple:
+        """Each team's sub-policy for n episodes, uniform in [0, K) and shared by its groups: per group [n] int32
+        (zeros for single-policy teams)."""
+        draws = {team: jax.random.randint(jax.random.fold_in(key, t), (n,), 0, team_sizes[team], dtype=jnp.int32)
+                 for t, team in enumerate(("good", "adversary"))}
+        return tuple(draws[g.team] if team_sizes[g.team] > 1 else jnp.zeros((n,), jnp.int32) for g in env.groups)
+
+    def stream_of(group: int | None, k: int | None) -> int:
+        """The stream a group's sub-policy k learns from: its team's D^(k), or every transition."""
+        team = env.groups[group].team if group is not None else None
+        return streams.index((team, k)) if team is not None and team_sizes[team] > 1 else streams.index(None)
 
     def init_learners(key):
         """The learners of `init(key)` alone (their own program: see `place`)."""
@@ -130,9 +169,12 @@ def make_train(config: TrainConfig) -> Train:
         _, k_env, k_run = jax.random.split(key, 3)
         obs, env_state = reset_batch(jax.random.split(k_env, num_envs))
         learners = init_learners(key) if learners is None else learners
-        return RunnerState(learners=learners, buffer=buffer.init(item_spec, config.buffer_size),
-                           env_state=env_state, obs=obs, key=k_run, t=jnp.zeros((), jnp.int32),
-                           updates=jnp.zeros((), jnp.int32))
+        bufs, index = buffer.init(item_spec, config.buffer_size), ()
+        if streams:  # the first episodes' sub-policies come from a key of their own (k_env's stream is kept)
+            bufs = tuple(buffer.init(item_spec, config.buffer_size) for _ in streams)
+            index = draw_policy_index(jax.random.fold_in(k_env, 1), num_envs)
+        return RunnerState(learners=learners, buffer=bufs, env_state=env_state, obs=obs, key=k_run,
+                           t=jnp.zeros((), jnp.int32), updates=jnp.zeros((), jnp.int32), policy_index=index)
 
     def learn(key, learners, buf, n_updates, rounds_before):
         extra = {}
@@ -150,7 +192,11 @@ def make_train(config: TrainConfig) -> Train:
 
             def one_round(i, carry):
                 learners, loss_sum = carry
-                sample = lambda k: dict(buffer.sample(buf, k, config.batch_size), **more)  # noqa: E731
+
+                def sample(k, policy=None):  # policy: (group, sub-policy) of an ensemble's own replay
+                    source = buf if not streams else buf[stream_of(*(policy or (None, None)))]
+                    return dict(buffer.sample(source, k, config.batch_size), **more)
+
                 learners, m = learner.update(jax.random.fold_in(key, i), learners, sample, rounds_before + i)
                 return learners, jax.tree.map(jnp.add, loss_sum, m)
 
@@ -164,20 +210,34 @@ def make_train(config: TrainConfig) -> Train:
     def env_step(runner: RunnerState, xs):
         n_updates, episode_ends = xs
         key, k_act, k_env, k_learn = jax.random.split(runner.key, 4)
-        actions = learner.act(k_act, runner.learners, runner.obs)
+        if streams:
+            actions = learner.act(k_act, runner.learners, runner.obs, policy_index=runner.policy_index)
+        else:
+            actions = learner.act(k_act, runner.learners, runner.obs)
         next_obs, env_state, rewards, metrics = step_batch(runner.env_state, actions)
         # All envs run in lockstep and MPE has only the 25-step time limit, so the host knows when episodes
         # end: a real `cond` on that (unbatched) flag resets only then, even under the seed vmap, where a
-        # per-env done would turn the reset into a select evaluated at every step.
-        obs, env_state = jax.lax.cond(episode_ends, lambda s: reset_batch(jax.random.split(k_env, num_envs)),
-                                      lambda s: (next_obs, s), env_state)
+        # per-env done would turn the reset into a select evaluated at every step. The next episodes'
+        # sub-policies (ensembles) are drawn there too.
+        def reset(s):
+            return reset_batch(jax.random.split(k_env, num_envs)) + (
+                draw_policy_index(jax.random.fold_in(k_env, 1), num_envs) if streams else (),)
+
+        obs, env_state, index = jax.lax.cond(episode_ends, reset, lambda s: (next_obs, s, runner.policy_index),
+                                             env_state)
         known = {"obs": runner.obs, "act": actions, "rew": rewards, "next_obs": next_obs,
-                 "terminated": jnp.zeros((num_envs,), bool)}  # MPE never terminates: truncation bootstraps
+                 "terminated": jnp.zeros((num_envs,), bool),  # MPE never terminates: truncation bootstraps
+                 "policy_index": runner.policy_index}  # the sub-policies that acted in this step's episodes
         item = {name: known[name] for name in item_spec}  # the fields the learner asked for
-        buf = buffer.add(runner.buffer, item)
+        if streams:  # every transition into each stream it belongs to
+            buf = tuple(buffer.add(b, item) if s is None else buffer.add(
+                b, item, mask=runner.policy_index[next(g for g, gr in enumerate(env.groups) if gr.team == s[0])] == s[1])
+                for b, s in zip(runner.buffer, streams))
+        else:
+            buf = buffer.add(runner.buffer, item)
         learners, loss_sum = learn(k_learn, runner.learners, buf, n_updates, runner.updates)
         runner = runner.replace(learners=learners, buffer=buf, env_state=env_state, obs=obs, key=key,
-                                t=runner.t + num_envs, updates=runner.updates + n_updates)
+                                t=runner.t + num_envs, updates=runner.updates + n_updates, policy_index=index)
         stats = {"reward": jnp.concatenate([r.sum(0) for r in rewards]),
                  "metrics": jax.tree.map(lambda x: x.astype(float_dtype).mean(0), metrics),
                  "loss": loss_sum, "num_updates": n_updates}
@@ -206,7 +266,7 @@ def make_train(config: TrainConfig) -> Train:
         return jax.lax.scan(iteration, init(key, learners), jnp.asarray(counts))
 
     return Train(init=init, init_learners=init_learners, iteration=iteration, run=run, env=env, learner=learner,
-                 config=config)
+                 config=config, draw_policy_index=draw_policy_index if streams else None, streams=streams)
 
 
 # ---------------------------------------------------------------------------------------------------

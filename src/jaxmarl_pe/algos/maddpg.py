@@ -27,6 +27,11 @@ The levers of the Table 1 study, each off by default (see `MADDPGConfig` and the
 `num_critics=2` + `policy_delay=2` (MATD3), `gumbel_temp`, `lr_decay="linear"` to `lr_end_frac`,
 `value_transform="sqrt"` (the critic learns h(Q) of Pohlen et al. 2018, which spreads the values near 0, i.e. near
 the goal, and the actor ascends h(Q), the same argmax since h is increasing).
+Policy ensembles (Sec. 4.3, `AgentSpec.ensemble` = K > 1, chosen per team by the trainer): each agent of the
+team holds K sub-policies (actor leaves [n_g, K, ...]) and one critic. Acting takes `policy_index`, the episode's
+sub-policy of every group (drawn by the trainer, shared by a team); replay items carry it, so that y takes every
+agent's next action from the target of the sub-policy that acted in that episode. Each round steps every
+sub-policy on a minibatch of its own replay D_i^(k) (`sample_batch(key, (group, k))`), the shared critic with it.
 One knowing deviation: optax's Adam puts epsilon on the bias-corrected second moment, TF1's on the
 uncorrected one (a difference only while the moments are tiny).
 """
@@ -55,6 +60,7 @@ class AgentSpec:
     obs_dim: int
     chunks: tuple[int, ...]  # categorical chunk sizes of the action vector, e.g. (5,) or (5, 10)
     algo: str  # "maddpg" or "ddpg"
+    ensemble: int = 1  # K sub-policies (Sec. 4.3), the same K for every agent of its team; 1: a single policy
 
     @property
     def act_dim(self) -> int:
@@ -121,7 +127,12 @@ class MADDPGConfig:
 
 @struct.dataclass
 class GroupLearner:
-    """Parameters and optimizer states of one group, every leaf stacked [n_g, ...]."""
+    """Parameters and optimizer states of one group, every leaf stacked [n_g, ...].
+
+    A group of an ensemble team (K = spec.ensemble > 1) stacks its sub-policies next: actor, target_actor and
+    actor_opt leaves are [n_g, K, ...], while each agent keeps ONE critic (and target critic) for all of its
+    sub-policies, the Q^{pi_i} of Eq. 9.
+    """
 
     actor: dict
     critic: dict
@@ -249,6 +260,11 @@ class MADDPG:
         self.config = config
         self.num_groups = max(s.group for s in specs) + 1
         self.group_specs = tuple(tuple(s for s in specs if s.group == g) for g in range(self.num_groups))
+        self.ensembles = any(s.ensemble > 1 for s in specs)  # Sec. 4.3: some team holds K sub-policies per agent
+        if self.ensembles and config.infer_policies:
+            raise ValueError("infer_policies=True with policy ensembles is not supported (fit which sub-policy?)")
+        if self.ensembles and config.reward_norm == "buffer":
+            raise ValueError("reward_norm='buffer' with policy ensembles is not supported (whose replay's moments?)")
         self.actors = tuple(MLP(config.hidden, gs[0].act_dim) for gs in self.group_specs)
         self.critics = tuple((MLP(config.hidden, 1) if config.num_critics == 1
                               else Ensemble(config.hidden, config.num_critics)) for _ in self.group_specs)
@@ -290,7 +306,10 @@ class MADDPG:
         obs = tuple(jax.ShapeDtypeStruct((len(gs), gs[0].obs_dim), float_dtype) for gs in self.group_specs)
         act = tuple(jax.ShapeDtypeStruct((len(gs), gs[0].act_dim), float_dtype) for gs in self.group_specs)
         rew = tuple(jax.ShapeDtypeStruct((len(gs),), float_dtype) for gs in self.group_specs)
-        return {"obs": obs, "act": act, "rew": rew, "next_obs": obs, "terminated": jax.ShapeDtypeStruct((), jnp.bool_)}
+        item = {"obs": obs, "act": act, "rew": rew, "next_obs": obs, "terminated": jax.ShapeDtypeStruct((), jnp.bool_)}
+        if self.ensembles:  # every group's sub-policy index of the transition's episode (0 for single policies)
+            item["policy_index"] = tuple(jax.ShapeDtypeStruct((), jnp.int32) for _ in self.group_specs)
+        return item
 
     def zero_metrics(self) -> dict:
         """{critic_loss, actor_loss, q}: float32 zeros [num_agents], the metrics of a round that did not run."""
@@ -304,7 +323,12 @@ class MADDPG:
         for g, gs in enumerate(self.group_specs):
             key, k_actor, k_critic = jax.random.split(key, 3)
             n = len(gs)
-            init_actor = jax.vmap(lambda k: self.actors[g].init(k, jnp.zeros((gs[0].obs_dim,))))
+            init_one = lambda k: self.actors[g].init(k, jnp.zeros((gs[0].obs_dim,)))  # noqa: E731
+            K = gs[0].ensemble
+            if K == 1:
+                init_actor = jax.vmap(init_one)
+            else:  # [n, K] sub-policies, each its own init
+                init_actor = jax.vmap(lambda k: jax.vmap(init_one)(jax.random.split(k, K)))
             init_critic = jax.vmap(lambda k: self.critics[g].init(k, jnp.zeros((self.critic_dims[g],))))
             actor, critic = init_actor(jax.random.split(k_actor, n)), init_critic(jax.random.split(k_critic, n))
             if self.config.target_init == "copy":
@@ -313,8 +337,9 @@ class MADDPG:
                 target_actor = init_actor(jax.random.split(jax.random.fold_in(k_actor, 1), n))
                 target_critic = init_critic(jax.random.split(jax.random.fold_in(k_critic, 1), n))
             fits = self._init_fits(jax.random.fold_in(k_actor, 2), n) if self._infers(gs[0]) else {}
+            init_opt = jax.vmap(self.actor_tx.init) if K == 1 else jax.vmap(jax.vmap(self.actor_tx.init))
             learners.append(GroupLearner(actor=actor, critic=critic, target_actor=target_actor,
-                                         target_critic=target_critic, actor_opt=jax.vmap(self.actor_tx.init)(actor),
+                                         target_critic=target_critic, actor_opt=init_opt(actor),
                                          critic_opt=jax.vmap(self.critic_tx.init)(critic), **fits))
         return tuple(learners)
 
@@ -332,19 +357,31 @@ class MADDPG:
         return {"approx": tuple(approx), "target_approx": tuple(target), "approx_opt": tuple(opt)}
 
     # --- acting -----------------------------------------------------------------------------------
-    def logits(self, g: int, params, obs_g):
-        """Group g's actor logits. params stacked [n_g, ...]; obs_g [..., n_g, obs_dim] -> [..., n_g, act_dim]."""
-        return jax.vmap(self.actors[g].apply, in_axes=(0, -2), out_axes=-2)(params, obs_g)
+    def logits(self, g: int, params, obs_g, index=None):
+        """Group g's actor logits. params stacked [n_g, ...]; obs_g [..., n_g, obs_dim] -> [..., n_g, act_dim].
+
+        An ensemble group's params are [n_g, K, ...]: index [...] (obs_g's leading axes, e.g. [num_envs] or
+        [B]) picks each row's sub-policy; every sub-policy is evaluated and the row's one is taken.
+        """
+        one = lambda p: jax.vmap(self.actors[g].apply, in_axes=(0, -2), out_axes=-2)(p, obs_g)  # noqa: E731
+        if self.group_specs[g][0].ensemble == 1:
+            return one(params)
+        if index is None:
+            raise ValueError(f"group {g} holds an ensemble of sub-policies: logits need its policy index")
+        every = jax.vmap(one, in_axes=1, out_axes=-3)(params)  # [..., K, n_g, act_dim]
+        pick = jnp.reshape(index, jnp.shape(index) + (1, 1, 1)).astype(jnp.int32)
+        return jnp.take_along_axis(every, pick, axis=-3)[..., 0, :, :]
 
     def _gumbel(self, key, logits, chunks):
         return distributions.gumbel_softmax(key, logits, chunks, self.config.gumbel_temp, hard=self.config.hard_gumbel)
 
-    def sample(self, key, g: int, params, obs_g, explore: bool = True):
+    def sample(self, key, g: int, params, obs_g, explore: bool = True, index=None):
         """Executed/stored actions of group g: Gumbel-softmax samples (discrete) or sigmoid (+ noise).
 
-        obs_g: [..., n_g, obs_dim] -> (actions [..., n_g, act_dim], logits [..., n_g, act_dim]).
+        obs_g: [..., n_g, obs_dim] -> (actions [..., n_g, act_dim], logits [..., n_g, act_dim]);
+        index: an ensemble group's sub-policy per row (see `logits`).
         """
-        logits = self.logits(g, params, obs_g)
+        logits = self.logits(g, params, obs_g, index)
         chunks = self.group_specs[g][0].chunks
         if self.config.action_mode == "continuous":
             action = distributions.squashed(logits)
@@ -353,20 +390,24 @@ class MADDPG:
             return action, logits
         return self._gumbel(key, logits, chunks), logits
 
-    def act(self, key, learners, obs: tuple, deterministic: bool = False, which: str = "actor") -> tuple:
+    def act(self, key, learners, obs: tuple, deterministic: bool = False, which: str = "actor",
+            policy_index: tuple | None = None) -> tuple:
         """Actions of every group. obs: tuple of [..., n_g, obs_dim] -> tuple of [..., n_g, act_dim].
 
         deterministic: True (or "argmax") for the one-hot argmax per chunk (discrete) or the noiseless
         sigmoid (continuous); "softmax" for softmax(logits) per chunk, openai's `mode()` of its soft
         categorical (discrete only).
         which: "actor" or "target_actor", the networks that act.
+        policy_index: tuple over groups of [...] int (obs' leading axes), the sub-policy of each row for the
+        groups of ensemble teams (ignored for the others); required when an ensemble acts.
         """
         keys = jax.random.split(key, self.num_groups)
         out = []
         for g in range(self.num_groups):
             params = getattr(learners[g], which)
+            index = None if policy_index is None else policy_index[g]
             if deterministic:
-                logits = self.logits(g, params, obs[g])
+                logits = self.logits(g, params, obs[g], index)
                 chunks = self.group_specs[g][0].chunks
                 if self.config.action_mode == "continuous":
                     out.append(distributions.squashed(logits))
@@ -375,12 +416,13 @@ class MADDPG:
                 else:
                     out.append(distributions.mode(logits, chunks))
             else:
-                out.append(self.sample(keys[g], g, params, obs[g])[0])
+                out.append(self.sample(keys[g], g, params, obs[g], index=index)[0])
         return tuple(out)
 
-    def _target_actions(self, key, learners, next_obs):
+    def _target_actions(self, key, learners, next_obs, policy_index=None):
         deterministic = self.config.action_mode == "continuous" or self.config.target_actions == "argmax"
-        return self.act(key, learners, next_obs, deterministic=deterministic, which="target_actor")
+        return self.act(key, learners, next_obs, deterministic=deterministic, which="target_actor",
+                        policy_index=policy_index)
 
     # --- learning ---------------------------------------------------------------------------------
     def q_values(self, spec: AgentSpec, critic_params, obs, act):
@@ -391,21 +433,27 @@ class MADDPG:
         """Q_i for a batch (the first critic): [B]."""
         return self.q_values(spec, critic_params, obs, act)[:, 0]
 
-    def update_agent(self, key, spec: AgentSpec, learners, batch, actor_step=True):
+    def update_agent(self, key, spec: AgentSpec, learners, batch, actor_step=True, sub: int | None = None):
         """One critic step, one actor step and the target updates of agent `spec` (openai order).
 
         actor_step: [] bool, False skips the actor and target updates (policy_delay).
+        sub: for an ensemble agent, the sub-policy k stepped (on a minibatch of its own replay D_i^(k)); the
+        agent's one critic takes this step too. batch["policy_index"] (tuple over groups of [B]) then names
+        every group's sub-policy of each transition's episode, for the next actions of y.
         Returns (the agent's new GroupLearner slice, metrics dict of scalars).
         """
         cfg = self.config
         k_next, k_act, k_other = jax.random.split(key, 3)
-        me = take(learners[spec.group], spec.slot)
+        whole = take(learners[spec.group], spec.slot)
+        me = whole if sub is None else whole.replace(
+            actor=take(whole.actor, sub), target_actor=take(whole.target_actor, sub), actor_opt=take(whole.actor_opt, sub))
+        policy_index = batch.get("policy_index")
         if self._infers(spec):  # Sec. 4.2: one fit step on the newest transitions, then y from the fits' targets
             me, fit_metrics = self.fit_policies(spec, me, learners, batch)
             next_act = self._fitted_target_actions(jax.random.fold_in(key, 7), spec, me, batch["next_obs"])
         else:
             fit_metrics = {"approx_loss": jnp.zeros(()), "approx_kl": jnp.zeros(())} if self._any_infers() else {}
-            next_act = self._target_actions(k_next, learners, batch["next_obs"])
+            next_act = self._target_actions(k_next, learners, batch["next_obs"], policy_index)
         q_next = self.q_values(spec, me.target_critic, batch["next_obs"], next_act)
         stats = None if cfg.reward_norm != "buffer" else \
             tuple(x[spec.group][spec.slot] for x in batch["rew_stats"])
@@ -427,7 +475,8 @@ class MADDPG:
         if cfg.actor_other_actions == "replay":
             others = batch["act"]
         else:
-            others = self.act(k_other, learners, batch["obs"], deterministic=cfg.actor_other_actions == "argmax")
+            others = self.act(k_other, learners, batch["obs"], deterministic=cfg.actor_other_actions == "argmax",
+                              policy_index=policy_index)
 
         def actor_loss(params):
             obs_g = batch["obs"][spec.group][:, spec.slot]
@@ -448,6 +497,9 @@ class MADDPG:
         new = me.replace(actor=actor, critic=critic, actor_opt=actor_opt, critic_opt=critic_opt)
         if cfg.target_update == "per_agent":
             new = self.soft_update(new, actor_step)
+        if sub is not None:  # the stepped sub-policy back into the agent's ensemble
+            new = new.replace(actor=put(whole.actor, sub, new.actor), target_actor=put(whole.target_actor, sub, new.target_actor),
+                              actor_opt=put(whole.actor_opt, sub, new.actor_opt))
         return new, {"critic_loss": c_loss, "actor_loss": a_loss, "q": jnp.mean(q[:, 0]), **fit_metrics}
 
     def fit_policies(self, spec: AgentSpec, me: GroupLearner, learners, batch):
@@ -504,7 +556,8 @@ class MADDPG:
         return tuple(out)
 
     def soft_update(self, learner: GroupLearner, actor_step=True) -> GroupLearner:
-        """Polyak-average the targets of one agent (or a stacked group) towards its online networks."""
+        """Polyak-average the targets of one agent (or a stacked group, sub-policies and all) towards its online
+        networks."""
         new = learner.replace(target_actor=polyak(learner.target_actor, learner.actor, self.config.tau),
                               target_critic=polyak(learner.target_critic, learner.critic, self.config.tau))
         return select(actor_step, new, learner) if self.config.policy_delay > 1 else new
@@ -512,20 +565,35 @@ class MADDPG:
     def update(self, key, learners, sample_batch: Callable, round_index=0):
         """One update round: every agent once, each on its own minibatch (openai samples per agent).
 
-        sample_batch(key) -> batch (see module docstring). round_index: [] int, the rounds done
+        sample_batch(key) -> batch (see module docstring); an ensemble agent's sub-policy k draws its own
+        minibatches from its replay, sample_batch(key, (group, k)). round_index: [] int, the rounds done
         before this one (for policy_delay). Returns (learners, metrics) with metrics dict of
-        [num_agents] arrays in env.agents order.
+        [num_agents] arrays in env.agents order (an ensemble agent's: the mean over its sub-policies' steps).
+        Sec. 4.3: each round steps every sub-policy k of an ensemble agent once, in order k = 0..K-1, each step
+        a critic step of the agent's shared critic and an actor step of sub-policy k, on a minibatch of D_i^(k).
         """
         snapshot = learners
         actor_step = (round_index % self.config.policy_delay) == 0
         metrics = []
         for i, spec in enumerate(self.specs):
             k_batch, k_upd = jax.random.split(jax.random.fold_in(key, i))
-            batch = sample_batch(k_batch)
-            source = learners if self.config.update_order == "sequential" else snapshot
-            new, m = self.update_agent(k_upd, spec, source, batch, actor_step)
-            learners = tuple(put(lg, spec.slot, new) if g == spec.group else lg for g, lg in enumerate(learners))
-            metrics.append(m)
+            subs = [None] if spec.ensemble == 1 else list(range(spec.ensemble))
+            steps = []
+            for sub in subs:
+                if sub is None:
+                    batch = sample_batch(k_batch)
+                else:
+                    batch = sample_batch(jax.random.fold_in(k_batch, sub), (spec.group, sub))
+                source = learners if self.config.update_order == "sequential" else snapshot
+                k = k_upd if sub is None else jax.random.fold_in(k_upd, sub)
+                if sub is not None and self.config.update_order == "simultaneous":
+                    # the agent's own earlier sub-policy steps still carry over (its critic is shared)
+                    source = tuple(put(lg, spec.slot, take(learners[spec.group], spec.slot)) if g == spec.group else lg
+                                   for g, lg in enumerate(snapshot))
+                new, m = self.update_agent(k, spec, source, batch, actor_step, sub=sub)
+                learners = tuple(put(lg, spec.slot, new) if g == spec.group else lg for g, lg in enumerate(learners))
+                steps.append(m)
+            metrics.append({name: sum(m[name] for m in steps) / len(steps) for name in steps[0]})
         if self.config.target_update == "after_round":
             learners = tuple(self.soft_update(lg, actor_step) for lg in learners)
         return learners, {k: jnp.stack([m[k] for m in metrics]) for k in metrics[0]}

@@ -7,6 +7,8 @@ defaults:
 variant: paper          # paper (openai MPE 83ba4d1) | mpe2 (mpe2 1.1.1)
 good: maddpg            # algorithm of the good team: maddpg | ddpg
 adversary: maddpg       # algorithm of the adversary team: maddpg | ddpg
+good_ensemble: 1        # sub-policies per good agent (paper Sec. 4.3; one drawn per episode, shared by the team); 1: a single policy
+adversary_ensemble: 1   # sub-policies per adversary (Sec. 4.3: K=3 keep-away and navigation, K=2 predator-prey)
 episodes: 25000         # training episodes of 25 steps, over all envs of one seed
 num_envs: 1             # parallel environments per seed
 num_seeds: 1            # independent runs vmapped in one program
