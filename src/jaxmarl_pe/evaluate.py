@@ -32,7 +32,8 @@ Definitions (the paper does not give its thresholds; ours are the entities' touc
 * adversary: success at the episode's end within 0.15 + 0.08 = 0.23 (agent + landmark radii), good
   agents by the closest good agent (Lowe, openai/maddpg#20), adversary by its own distance. The
   paper's "small distance" is lost, so `good_success_pct@r`, `adversary_success_pct@r` and
-  `delta_pct@r` give the same at every r of DECEPTION_THRESHOLDS.
+  `delta_pct@r` give the same at every r of DECEPTION_THRESHOLDS. `adversary_goal_frames` (Table 6) =
+  steps per episode the adversary is within 0.23 of the goal (`@r` at the other radii).
 * crypto: Bob's and Eve's success = argmax of their message equals the goal, at the last step.
 * push: `adversary_goal_frames` = steps per episode the adversary is within 0.1 of the goal.
 * simple / reference: final distances.
@@ -88,6 +89,10 @@ def summarize(scenario: str, m: dict) -> dict:
         out.update(good_success_pct=100.0 * float(np.mean(good < 0.23)),
                    adversary_success_pct=100.0 * float(np.mean(adv < 0.23)))
         out["delta_pct"] = out["good_success_pct"] - out["adversary_success_pct"]
+        # Table 6's "frames that the adversary stays at the goal": steps within r of the goal, per episode
+        out["adversary_goal_frames"] = float(np.mean((m["adversary_dist"] < 0.23).sum(0)))
+        out.update({f"adversary_goal_frames@{r:g}": float(np.mean((m["adversary_dist"] < r).sum(0)))
+                    for r in DECEPTION_THRESHOLDS})
         for r in DECEPTION_THRESHOLDS:
             g, a = 100.0 * float(np.mean(good < r)), 100.0 * float(np.mean(adv < r))
             out.update({f"good_success_pct@{r:g}": g, f"adversary_success_pct@{r:g}": a, f"delta_pct@{r:g}": g - a})

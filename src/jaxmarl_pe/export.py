@@ -224,6 +224,9 @@ def export(run_dir, fmt: str = "npz", out=None) -> pathlib.Path:
 
     run_dir, fmt, out = check_arguments({"run": str(run_dir), "format": fmt, "out": None if out is None else str(out)})
     config, tr, runner, meta = load_run(run_dir)
+    if tr.draw_policy_index is not None:
+        raise ValueError(f"run={str(run_dir)!r} holds policy ensembles (good_ensemble={config.good_ensemble}, "
+                         f"adversary_ensemble={config.adversary_ensemble}); export takes single-policy runs only")
     seeds = list(range(config.seed, config.seed + config.num_seeds))
     arrays, groups = actor_arrays(tr, runner.learners, seeds)
     write_export(out, fmt, arrays, description(config, groups, seeds, meta.get("episode"), fmt, out.name))

@@ -107,6 +107,9 @@ def mpe2_policy(run_dir, seed_index: int = 0, deterministic=False, continuous_ac
     if isinstance(seed_index, bool) or not isinstance(seed_index, int) or not 0 <= seed_index < num_seeds:
         raise ValueError(f"seed_index={seed_index!r} must be an int in [0, {num_seeds}) for this run")
     config, tr, runner, _ = load_run(run_dir)
+    if tr.draw_policy_index is not None:
+        raise ValueError(f"run_dir={str(run_dir)!r} holds policy ensembles (good_ensemble={config.good_ensemble}, "
+                         f"adversary_ensemble={config.adversary_ensemble}); mpe2_policy takes single-policy runs only")
     if config.learner.action_mode == "continuous" and not continuous_actions:
         raise ValueError("a run trained with algo.action_mode=continuous acts in Box actions only: "
                          "use continuous_actions=True")

@@ -1,0 +1,231 @@
+"""Table 6 and Fig. 3 (right): policy ensembles (Sec. 4.3) against single policies, in both roles, on keep-away,
+physical deception and predator-prey.
+
+    python experiments/ensembles.py all [--only ka pd pp]   # train + cross-play evaluate (resumes), then report
+    python experiments/ensembles.py report                  # tables + figure from what has finished
+
+Per setting, two runs of MADDPG against MADDPG, the faithful configuration, training seeds 0..SEEDS-1 vmapped:
+* `S`: single policies (the paper protocol);
+* `E`: `good_ensemble=K adversary_ensemble=K`, K = 3 (keep-away, deception) or 2 (predator-prey), as the paper.
+  Each sub-policy's replay D^(k) holds buffer_size = ceil(1e6 / K) transitions, so a team's replay memory equals
+  the single policy's, and each sub-policy keeps the same share of its own transitions as a single policy keeps
+  of its (the paper gives no capacity; with 1e6 per sub-policy the memory would grow K times).
+Then every pairing is played over 1000 episodes per seed (evaluation seed 12345, stochastic actions), the good team
+of one run against the adversaries of the other (`jaxmarl_pe.evaluate.cross_play`, seed k against seed k): S v S,
+S v E, E v S, E v E. Each team's ensemble draws one sub-policy per episode, shared by the team, as in training.
+
+Settings (the paper's Table 6 / "Table 7"):
+* ka: keep-away, simple_push N = M = 1; metric: frames per episode the adversary is within 0.1 of the goal.
+* pd: physical deception, simple_adversary N = 2; metric: frames per episode the adversary is within 0.23 (its
+  and the landmark's radii) of the goal. The paper names neither radius.
+* pp: predator-prey with N = 4 agents and L = 1 landmark, simple_tag with 3 predators, 1 prey, 1 obstacle; metric:
+  predator-prey touches per episode, summed over predators (and the same per step, /25: the paper's 0.1-0.2 is
+  closer to a per-step count). Naming: the paper's Table 6 is "evaluations of the adversary agent" and, as in its
+  Table 3, predator-prey's adversary is the prey, i.e. MPE's good agent. So in pp the paper's Adv. is our good
+  team and its AG. our predators.
+The paper's claims checked: ensembles are stronger in both roles. For the adversary: E.Adv does better than S.Adv
+against either agent; for the agent: E.AG does better than S.AG against either adversary. Each comparison is the
+mean over seeds of the paired per-seed difference, with a 95% bootstrap interval (seeds resampled): reproduced when
+the interval excludes 0 on the paper's side, "same sign" when only the mean agrees.
+Output: experiments/results/ensembles.{json,md,png}.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+
+from study_common import ROOT, bootstrap_ci, train_and_evaluate
+
+RESULTS = ROOT / "experiments" / "results"
+SEEDS, EPISODES, EVAL_EPISODES, EVAL_SEED, BUFFER = 3, 60000, 1000, 12345, 1_000_000
+SETTINGS = {
+    "ka": {"scenario": "simple_push", "env": [], "K": 3, "metric": "adversary_goal_frames", "paper_adv": "adversary",
+           "adv_better": "higher", "label": "keep-away (N=M=1): frames the adversary is at the goal",
+           "paper": {("S", "S"): 7.94, ("S", "E"): 7.74, ("E", "S"): 8.35, ("E", "E"): 8.11}},
+    "pd": {"scenario": "simple_adversary", "env": ["scenario.env.N=2"], "K": 3, "metric": "adversary_goal_frames",
+           "paper_adv": "adversary", "adv_better": "higher",
+           "label": "physical deception (N=2): frames the adversary is at the goal",
+           "paper": {("S", "S"): 4.25, ("S", "E"): 4.10, ("E", "S"): 5.55, ("E", "E"): 4.44}},
+    "pp": {"scenario": "simple_tag", "env": ["scenario.env.num_obstacles=1"], "K": 2, "metric": "touches_per_episode",
+           "paper_adv": "good", "adv_better": "lower",
+           "label": "predator-prey (N=4, L=1): touches per episode (the paper's Adv. is the prey)",
+           "paper": {("S", "S"): 0.201, ("S", "E"): 0.211, ("E", "S"): 0.125, ("E", "E"): 0.17}},
+}
+# paper cells are keyed (Adv. kind, AG. kind): ("E", "S") = ensemble adversaries against single agents
+
+
+def base_args(setting: str) -> list:
+    s = SETTINGS[setting]
+    return [f"scenario={s['scenario']}", *s["env"], f"num_seeds={SEEDS}", "seed=0", f"episodes={EPISODES}",
+            "progress=false", "tensorboard=false", f"checkpoint_every={min(5000, EPISODES)}"]
+
+
+def run_args(setting: str, kind: str) -> list:
+    """The training command of run `kind` ("S" or "E") of `setting`."""
+    if kind == "S":
+        return base_args(setting)
+    k = SETTINGS[setting]["K"]
+    return base_args(setting) + [f"good_ensemble={k}", f"adversary_ensemble={k}", f"buffer_size={math.ceil(BUFFER / k)}"]
+
+
+def team_runs(setting: str, adv_kind: str, ag_kind: str) -> tuple[str, str]:
+    """(run supplying MPE's good team, run supplying MPE's adversaries) of the paper's cell (Adv. kind, AG. kind)."""
+    if SETTINGS[setting]["paper_adv"] == "adversary":
+        return ag_kind, adv_kind
+    return adv_kind, ag_kind  # pp: the paper's adversary is MPE's good team (the prey)
+
+
+def cell_file(runs: pathlib.Path, setting: str, good: str, adv: str) -> pathlib.Path:
+    return runs / f"{setting}_{good}" / f"cross_vs_{setting}_{adv}.json"
+
+
+def run_setting(runs: pathlib.Path, setting: str) -> None:
+    """Train both runs of `setting` (resuming unfinished ones), then cross-play every missing pairing."""
+    for kind in ("S", "E"):
+        train_and_evaluate(runs / f"{setting}_{kind}", run_args(setting, kind), {}, resume=True)
+        print(f"[{setting}_{kind}] trained", flush=True)
+    env = dict(__import__("os").environ, PYTHONPATH=str(ROOT / "src"))
+    for good in ("S", "E"):
+        for adv in ("S", "E"):
+            out = cell_file(runs, setting, good, adv)
+            if not out.exists():
+                subprocess.run([sys.executable, "-m", "jaxmarl_pe.evaluate", f"run={runs / f'{setting}_{good}'}",
+                                f"adversary_run={runs / f'{setting}_{adv}'}", f"episodes={EVAL_EPISODES}",
+                                f"seed={EVAL_SEED}", f"out={out.name}"], check=True, env=env, cwd=ROOT,
+                               stdout=subprocess.DEVNULL)
+    print(f"[{setting}] evaluated", flush=True)
+
+
+def _paired_ci(a, b, n: int = 10000, seed: int = 0) -> tuple[float, float]:
+    """95% bootstrap interval of mean(a - b) over seeds (paired: seed k against seed k)."""
+    d = np.asarray(a, float) - np.asarray(b, float)
+    draws = np.random.default_rng(seed).integers(0, len(d), (n, len(d)))
+    means = d[draws].mean(1)
+    return float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
+
+
+def _cells(runs: pathlib.Path, setting: str) -> dict | None:
+    """{(Adv. kind, AG. kind): per-seed metric values} of a setting, or None while any pairing is missing."""
+    s, cells = SETTINGS[setting], {}
+    for adv_kind in ("S", "E"):
+        for ag_kind in ("S", "E"):
+            good, adv = team_runs(setting, adv_kind, ag_kind)
+            path = cell_file(runs, setting, good, adv)
+            if not path.exists():
+                return None
+            per_seed = json.loads(path.read_text())["per_seed"]
+            cells[(adv_kind, ag_kind)] = [v[s["metric"]] for _, v in sorted(per_seed.items())]
+    return cells
+
+
+def claims(setting: str, cells: dict) -> list[dict]:
+    """The paper's four comparisons of one setting: ensembles stronger as Adv. and as AG."""
+    sign = 1.0 if SETTINGS[setting]["adv_better"] == "higher" else -1.0  # + when the metric favours the Adv.
+    paper = SETTINGS[setting]["paper"]
+    rows = []
+    for role, (better, worse), against in (
+            ("Adv.", (("E", "S"), ("S", "S")), "single AG."), ("Adv.", (("E", "E"), ("S", "E")), "ensemble AG."),
+            ("AG.", (("S", "E"), ("S", "S")), "single Adv."), ("AG.", (("E", "E"), ("E", "S")), "ensemble Adv.")):
+        # the advantage of the ensemble in its role, in metric units signed so that > 0 means the ensemble is better
+        role_sign = sign if role == "Adv." else -sign
+        diff = role_sign * (np.asarray(cells[better]) - np.asarray(cells[worse]))
+        lo, hi = _paired_ci(diff, np.zeros_like(diff))
+        paper_diff = role_sign * (paper[better] - paper[worse])
+        verdict = "reproduced" if lo > 0 else ("same sign, not significant" if diff.mean() > 0 else "not reproduced")
+        rows.append({"role": role, "against": against, "ensemble_cell": better, "single_cell": worse,
+                     "advantage_mean": float(diff.mean()), "advantage_ci95": [lo, hi], "paper_advantage": paper_diff,
+                     "paper_holds": bool(paper_diff > 0), "verdict": verdict})
+    return rows
+
+
+def report(runs: pathlib.Path, command: str) -> int:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=ROOT).stdout.strip()
+    out = {"command": command, "commit": commit, "seeds": SEEDS, "episodes": EPISODES, "eval_episodes": EVAL_EPISODES,
+           "eval_seed": EVAL_SEED, "settings": {}}
+    lines = ["# Table 6 and Fig. 3 (right): policy ensembles against single policies", "",
+             f"`{command}` at {commit[:7]}. MADDPG v MADDPG, faithful configuration, {SEEDS} training seeds per run, "
+             f"{EPISODES:,} episodes, each pairing over {EVAL_EPISODES} episodes per seed (stochastic actions). "
+             "S = single policy, E = ensemble (K sub-policies, one drawn per episode and shared by the team). Cells: "
+             "mean [95% bootstrap interval] over seeds, every seed after it, the paper beside. See "
+             "experiments/ensembles.py for the settings, metrics and naming.", ""]
+    for setting, s in SETTINGS.items():
+        cells = _cells(runs, setting)
+        if cells is None:
+            lines += [f"## {s['label']}", "", "not finished yet", ""]
+            continue
+        prov = {kind: json.loads((runs / f"{setting}_{kind}" / "provenance.json").read_text()) for kind in ("S", "E")}
+        block = {"cells": {f"{a}.Adv v {g}.AG": {"per_seed": v, "mean": float(np.mean(v)), "ci95": bootstrap_ci(v),
+                                                 "paper": s["paper"][(a, g)]} for (a, g), v in cells.items()},
+                 "claims": claims(setting, cells), "K": s["K"], "metric": s["metric"],
+                 "train_wall_s": {k: p["train_wall_s"] for k, p in prov.items()},
+                 "commands": {k: p["command"] for k, p in prov.items()}}
+        out["settings"][setting] = block
+        lines += [f"## {s['label']} (K = {s['K']}, `{s['metric']}`)", "",
+                  "| | S. AG. | E. AG. |", "|---|---|---|"]
+        for a in ("S", "E"):
+            row = [f"**{a}. Adv.**"]
+            for g in ("S", "E"):
+                c = block["cells"][f"{a}.Adv v {g}.AG"]
+                row.append(f"{c['mean']:.3f} [{c['ci95'][0]:.3f}, {c['ci95'][1]:.3f}] (paper {c['paper']}); seeds "
+                           + " ".join(f"{x:.3f}" for x in c["per_seed"]))
+            lines.append("| " + " | ".join(row) + " |")
+        lines += ["", "| the ensemble as | against | ensemble's advantage (ours) | 95% interval | paper | verdict |",
+                  "|---|---|---|---|---|---|"]
+        for c in block["claims"]:
+            lines.append(f"| {c['role']} | {c['against']} | {c['advantage_mean']:+.3f} | [{c['advantage_ci95'][0]:+.3f}, "
+                         f"{c['advantage_ci95'][1]:+.3f}] | {c['paper_advantage']:+.3f} | {c['verdict']} |")
+        lines += ["", f"Training wall time: S {prov['S']['train_wall_s'] / 60:.0f} min, E {prov['E']['train_wall_s'] / 60:.0f} "
+                  f"min. Commands: `{prov['S']['command']}`; `{prov['E']['command']}`.", ""]
+    (RESULTS / "ensembles.json").write_text(json.dumps(out, indent=2))
+    (RESULTS / "ensembles.md").write_text("\n".join(lines) + "\n")
+    done = [k for k in SETTINGS if k in out["settings"]]
+    if done:  # Fig. 3 (right): 0-1 normalised score of the paper's agent, over the four pairings of each setting
+        order = [("S", "S"), ("E", "S"), ("S", "E"), ("E", "E")]  # (Adv., AG.)
+        fig, ax = plt.subplots(figsize=(8, 4))
+        width = 0.8 / len(done)
+        for i, setting in enumerate(done):
+            s, block = SETTINGS[setting], out["settings"][setting]
+            vals = np.asarray([block["cells"][f"{a}.Adv v {g}.AG"]["mean"] for a, g in order])
+            score = -vals if s["adv_better"] == "higher" else vals  # higher = better for the paper's agent
+            norm = (score - score.min()) / max(score.max() - score.min(), 1e-9)
+            ax.bar(np.arange(4) + (i - (len(done) - 1) / 2) * width, norm, width, label=setting)
+        ax.set_xticks(range(4), [f"{g}. AG v {a}. Adv" for a, g in order])
+        ax.set_ylabel("0-1 normalised score (agent v adversary)"), ax.legend(fontsize=8)
+        ax.set_title(f"ensemble (E) v single (S), {EPISODES:,} episodes, {SEEDS} seeds")
+        fig.tight_layout(), fig.savefig(RESULTS / "ensembles.png", dpi=120)
+        plt.close(fig)
+    print(f"wrote {RESULTS}/ensembles.{{json,md}}" + (" and ensembles.png" if done else ""))
+    return 0
+
+
+def main(argv=None) -> int:
+    global RESULTS, SEEDS, EPISODES
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("command", choices=("all", "report"))
+    parser.add_argument("--only", nargs="+", choices=tuple(SETTINGS), default=tuple(SETTINGS))
+    parser.add_argument("--runs", default=str(ROOT / "runs" / "ensembles"))
+    parser.add_argument("--results", default=str(RESULTS), help="where the report goes")
+    parser.add_argument("--episodes", type=int, default=EPISODES, help="training budget (default: openai's 60,000)")
+    parser.add_argument("--seeds", type=int, default=SEEDS, help="training seeds per run (default: 3)")
+    args = parser.parse_args(argv)
+    RESULTS, SEEDS, EPISODES = pathlib.Path(args.results), args.seeds, args.episodes
+    runs = pathlib.Path(args.runs)
+    if args.command == "all":
+        for setting in args.only:
+            run_setting(runs, setting)
+    command = "python experiments/ensembles.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    return report(runs, command)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
