@@ -144,6 +144,30 @@ def claims(setting: str, cells: dict) -> list[dict]:
     return rows
 
 
+def replay_memory(setting: str) -> dict:
+    """Replay bytes per seed of the S run, the E run (capacity ceil(1e6 / K) per sub-policy) and of an E run with
+    1e6 per sub-policy: the number of streams (`train.replay_streams`) x `buffer.memory_bytes` of one."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxmarl_pe import buffer
+    from jaxmarl_pe.config import compose
+    from jaxmarl_pe.train import make_train, replay_streams
+
+    out = {}
+    k = SETTINGS[setting]["K"]
+    for name, args in (("S", run_args(setting, "S")), ("E", run_args(setting, "E")),
+                       ("E, 1e6 per sub-policy", run_args(setting, "E")[:-1] + [f"buffer_size={BUFFER}"])):
+        cfg = compose(args)
+        tr = make_train(cfg)
+        item = tr.learner.item_spec(jax.dtypes.canonicalize_dtype(jnp.float64))
+        streams = max(1, len(replay_streams(tr.env, cfg)))
+        out[name] = {"streams": streams, "capacity": cfg.buffer_size,
+                     "bytes_per_seed": streams * buffer.memory_bytes(item, cfg.buffer_size)}
+    out["K"] = k
+    return out
+
+
 def report(runs: pathlib.Path, command: str) -> int:
     import matplotlib
     matplotlib.use("Agg")
@@ -186,6 +210,22 @@ def report(runs: pathlib.Path, command: str) -> int:
                          f"{c['advantage_ci95'][1]:+.3f}] | {c['paper_advantage']:+.3f} | {c['verdict']} |")
         lines += ["", f"Training wall time: S {prov['S']['train_wall_s'] / 60:.0f} min, E {prov['E']['train_wall_s'] / 60:.0f} "
                   f"min. Commands: `{prov['S']['command']}`; `{prov['E']['command']}`.", ""]
+    lines += ["## Replay memory per seed", "",
+              "Each sub-policy keeps its own replay D^(k) (the paper's Sec. 4.3), rather than one replay whose items are "
+              "tagged with the sub-policy: a tagged replay would need a per-tag index to sample one sub-policy's "
+              "transitions uniformly, while K rings are plain buffers (`buffer.add` with a mask). The E runs here give "
+              "each ring ceil(1e6 / K) transitions, so a team's replay is the single policy's size. Both teams hold "
+              "ensembles, so every transition is stored once per team, and the E run's replay is about twice the S "
+              "run's; with 1e6 per ring it is about 2K times.", "",
+              "| setting | S: streams x capacity, MiB | E (used here) | E with 1e6 per sub-policy |", "|---|---|---|---|"]
+    out["replay_memory"] = {}
+    for setting in SETTINGS:
+        mem = replay_memory(setting)
+        out["replay_memory"][setting] = mem
+        cell = lambda m: f"{m['streams']} x {m['capacity']:,}: {m['bytes_per_seed'] / 2**20:,.0f}"  # noqa: E731
+        lines.append(f"| {setting} (K = {mem['K']}) | {cell(mem['S'])} | {cell(mem['E'])} | "
+                     f"{cell(mem['E, 1e6 per sub-policy'])} |")
+    lines.append("")
     (RESULTS / "ensembles.json").write_text(json.dumps(out, indent=2))
     (RESULTS / "ensembles.md").write_text("\n".join(lines) + "\n")
     done = [k for k in SETTINGS if k in out["settings"]]

@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxmarl_pe import distributions, evaluate
+from jaxmarl_pe import distributions, evaluate, export
 from jaxmarl_pe.algos.maddpg import MADDPG, AgentSpec, MADDPGConfig, take
 from jaxmarl_pe.config import compose
 from jaxmarl_pe.train import make_train, replay_streams, train
@@ -131,5 +131,7 @@ def test_a_short_ensemble_run_routes_each_episode_to_its_replay_and_evaluates(tm
     assert _moved(jax.tree.map(lambda x: x[:, :, 0], actor), jax.tree.map(lambda x: x[:, :, 1], actor))
     result = evaluate.evaluate(run, episodes=16)
     assert result["adversary_ensemble"] == 3 and np.isfinite(result["mean"]["adversary_goal_frames"])
+    with pytest.raises(ValueError, match="holds policy ensembles"):
+        export.export(run)
     cross = evaluate.cross_play(run, run, episodes=16)
     assert sorted(cross["per_seed"]) == ["0/0", "1/1"] and np.isfinite(cross["mean"]["adversary_goal_frames"])

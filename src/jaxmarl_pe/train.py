@@ -12,6 +12,10 @@ pure functions. The learner comes from the registry of algorithm families, and t
   t >= warmup, for any num_envs);
 * `run(key) -> (runner, metrics)`: every iteration in one program (`lax.scan` over iterations).
 Seeds are a plain `vmap` axis over all three (no collective), so `jax.jit(jax.vmap(run))` sweeps seeds.
+Policy ensembles (`good_ensemble=K`, `adversary_ensemble=K`, Sec. 4.3): at every reset, inside the scan, each env
+draws each ensemble team's sub-policy (uniform, shared by the team's agents; `RunnerState.policy_index`); the
+transitions carry it and go to each stream they belong to (`replay_streams`: that team's D^(k), and every
+transition for a single-policy team), and the learner samples each sub-policy's minibatches from its own stream.
 The host loop (`main`) runs only between iterations: logging, progress, checkpoints, NaN checks.
 
 CLI: `python -m jaxmarl_pe.train scenario=simple_tag num_seeds=3 good=maddpg adversary=ddpg ...`;

@@ -9,9 +9,14 @@ the `Learner` protocol only, so a new algorithm plugs in without a special case 
   actions a tuple of [..., n_g, act_dim_g] (what the env executes and the buffer stores);
 * `update(key, state, sample_batch, round_index) -> (state, metrics)`: one update round. `sample_batch(key)`
   returns a minibatch of replay items, each leaf with a leading [B] axis; metrics is {name: [num_agents]};
+  with policy ensembles, `sample_batch(key, (group, k))` draws from the replay of that group's sub-policy k;
 * `item_spec(float_dtype) -> {field: pytree of jax.ShapeDtypeStruct}`: ONE env step's replay item, without
   the batch axis. The trainer fills the fields it knows: obs, act, rew, next_obs (tuples over groups of
-  [n_g, obs_dim_g], [n_g, act_dim_g], [n_g]) and terminated ([] bool);
+  [n_g, obs_dim_g], [n_g, act_dim_g], [n_g]), terminated ([] bool) and policy_index (tuple over groups of
+  [] int32, the episode's sub-policy of each group's team);
+* policy ensembles (`AgentSpec.ensemble` = K > 1 for a team's agents): the trainer draws each team's sub-policy
+  per episode and env (shared by the team's groups), passes it to `act(..., policy_index=...)` (a tuple over
+  groups of [num_envs] int32), and keeps one replay per sub-policy (`train.replay_streams`);
 * `zero_metrics() -> {name: zeros [num_agents]}`, the metrics of a round that did not run;
 * `reward_moments: bool`: the minibatch also needs the replay's reward mean and std per agent
   (`batch["rew_stats"]`, each a tuple over groups of [n_g]);
@@ -39,8 +44,8 @@ class Learner(Protocol):
     def init(self, key) -> Any:
         """The learner's state for one seed."""
 
-    def act(self, key, state, obs: tuple, deterministic: bool | str = False) -> tuple:
-        """Actions of every group from their observations."""
+    def act(self, key, state, obs: tuple, deterministic: bool | str = False, **policy_index) -> tuple:
+        """Actions of every group from their observations (`policy_index=` only with ensembles)."""
 
     def update(self, key, state, sample_batch: Callable, round_index=0) -> tuple[Any, dict]:
         """One update round: (new state, {metric: [num_agents]})."""
