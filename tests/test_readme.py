@@ -8,7 +8,7 @@ there standing for a tiny exported speaker-listener run with variant=mpe2). Plac
   `actions=deterministic`);
 * `run_dir=<any path>` becomes a fresh directory under the test's tmp_path, so no command writes into the
   checkout (the commands also run with tmp_path as their working directory);
-* `resume=` and `run=` with a path that does not exist here (`runs/<run dir>`, `/shared/runs/sl10`) become a
+* `resume=`, `run=` and `adversary_run=` with a path that does not exist here (`runs/<run dir>`, `/shared/runs/sl10`) become a
   prepared run directory: a tiny trained run in the slow tier, a directory holding only its config.json in the
   fast tier.
 
@@ -84,7 +84,7 @@ def fill(command: str, prepared: pathlib.Path, fresh: pathlib.Path) -> list[str]
         key, sep, value = word.partition("=")
         if sep and key == "run_dir":
             word = f"run_dir={fresh}"
-        elif sep and key in ("resume", "run") and ("PLACEHOLDER" in value or not pathlib.Path(value).exists()):
+        elif sep and key in ("resume", "run", "adversary_run") and ("PLACEHOLDER" in value or not pathlib.Path(value).exists()):
             word = f"{key}={prepared}"
         argv.append(word)
     return argv
