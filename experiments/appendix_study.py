@@ -340,11 +340,27 @@ def verdict(test, cells):
 CLAIMS = _claims()
 
 
+def logged_train_s(d: pathlib.Path) -> float:
+    """Seconds of training the run logged: the sum over its iterations of env steps (all seeds) / the logged rate.
+
+    It counts every iteration once, also those of attempts that were interrupted and resumed (whose wall time
+    provenance.json does not hold), and leaves out compiles and checkpoint writes."""
+    rows = [json.loads(line) for line in (d / "metrics" / "seed_0.jsonl").read_text().splitlines() if line.strip()]
+    seeds = json.loads((d / "config.json").read_text())["num_seeds"]
+    total, last = 0.0, 0
+    for row in sorted(rows, key=lambda r: r["episode"]):
+        if row["episode"] > last:
+            total += (row["episode"] - last) * 25 * seeds / row["sps"]
+            last = row["episode"]
+    return total
+
+
 def run_summary(runs, name) -> dict:
     """Every seed's value, mean and 95% interval of the table's metrics, per action mode, and the provenance."""
     r, rec = RUNS[name], record(runs, name)
     out = {"name": name, "table": r.table, "setting": r.setting, "agent": r.agent, "adversary": r.adversary,
-           "preset": r.preset, "seeds": r.seeds, "config": rec["config"], "provenance": rec["provenance"]}
+           "preset": r.preset, "seeds": r.seeds, "config": rec["config"], "provenance": rec["provenance"],
+           "logged_train_s": logged_train_s(run_dir(runs, name))}
     for actions in EVAL_ACTIONS:
         ev = rec["evals"][actions]
         seeds = sorted(ev["per_seed"], key=int)
@@ -449,9 +465,10 @@ def report(runs: pathlib.Path, command: str, tables=("2", "3", "4", "5")) -> dic
             v = verdict(test, cells)
             verdicts.append({"claim": text, "reproduced": v})
             lines.append(f"| {text} | {'not yet run' if v is None else ('yes' if v else 'no')} |")
-        walls = [f"`{n}` {summaries[n]['provenance']['train_wall_s'] / 60:.0f} min" for n in names]
-        lines += ["", "Training wall time per run (all seeds in one program, two runs side by side on 2 cores): "
-                  + ", ".join(walls) + "."]
+        walls = [f"`{n}` {summaries[n]['logged_train_s'] / 60:.0f} min" for n in names]
+        lines += ["", "Training time per run, summed over its logged iterations (all seeds in one program, two runs "
+                  "side by side on 2 cores; compiles and checkpoint writes not included; runs resumed after an "
+                  "interruption count every iteration once): " + ", ".join(walls) + "."]
         (RESULTS / f"appendix_table{t}.md").write_text("\n".join(lines) + "\n")
         payload = {"command": command, "table": t, "title": TITLES[t], "definitions": DEFINITIONS[t],
                    "protocol": {"episodes": EPISODES, "eval_episodes": EVAL_EPISODES, "eval_seed": EVAL_SEED},
