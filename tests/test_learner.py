@@ -97,15 +97,15 @@ def test_a_learner_asking_for_an_unknown_replay_field_is_refused(monkeypatch):
 
 def test_families_resolve_per_team_names_and_refuse_bad_or_mixed_ones(monkeypatch):
     assert learner_mod.family_of(["maddpg", "ddpg"]) == "maddpg"
-    assert learner_mod.algo_names() == ("maddpg", "ddpg")
-    with pytest.raises(ValueError, match="'dqn' is not one of"):
-        learner_mod.family_of(["maddpg", "dqn"])
+    assert learner_mod.algo_names() == ("maddpg", "ddpg", "dqn")
+    with pytest.raises(ValueError, match="'sarsa' is not one of"):
+        learner_mod.family_of(["maddpg", "sarsa"])
     monkeypatch.setitem(learner_mod.FAMILIES, "counting",
                         learner_mod.Family(config=CountingConfig, learner=CountingLearner, algos=("counting",)))
     with pytest.raises(ValueError, match="different families"):
         learner_mod.family_of(["maddpg", "counting"])
     with pytest.raises(ValueError, match="different families"):
-        compose(["good=counting", "adversary=maddpg"])
+        compose(["scenario=simple_tag", "good=counting", "adversary=maddpg"])
     with pytest.raises(TypeError, match="MADDPGConfig"):
         learner_mod.make_learner(train_mod.agent_specs(jaxmarl_pe.make("simple"), compose(["scenario=simple"])),
                                  CountingConfig())

@@ -128,6 +128,8 @@ RANGES: dict[str, Range] = {
     "algo.reward_scale": _positive(), "algo.q_reg": Range(float, 0.0), "algo.gumbel_temp": _positive(),
     "algo.lr_end_frac": Range(float, 0.0, 1.0, low_open=True), "algo.num_critics": _count(1, 2),
     "algo.policy_delay": _count(), "algo.infer_entropy": Range(float, 0.0), "algo.infer_window": _count(),
+    "algo.eps_start": Range(float, 0.0, 1.0), "algo.eps_end": Range(float, 0.0, 1.0),
+    "algo.eps_decay": Range(float, 0.0, 1.0, low_open=True),
     "scenario.hidden": _count(),  # every layer's width
     "scenario.env.N": _count(), "scenario.env.num_good": _count(), "scenario.env.num_adversaries": _count(),
     "scenario.env.num_obstacles": _count(0), "scenario.env.num_food": _count(), "scenario.env.num_forests": _count(0),
@@ -178,6 +180,13 @@ def _nearest_multiples(value: int, step: int) -> str:
     return " or ".join(str(v) for v in dict.fromkeys(v for v in (low, high) if v >= step))
 
 
+def run_family(raw: dict, env) -> str:
+    """The algorithm family of a run: the one that implements the algorithms of the teams `env` has (a scenario
+    without adversaries ignores `adversary=`). ValueError for two families."""
+    teams = [team for team in ("good", "adversary") if team in {g.team for g in env.groups}]
+    return family_of(raw[team] for team in teams)
+
+
 def from_dict(raw: dict) -> TrainConfig:
     """Validate a plain dict (as composed from conf/, or saved beside a run) into a TrainConfig.
 
@@ -207,7 +216,12 @@ def from_dict(raw: dict) -> TrainConfig:
     unknown = sorted(set(raw["env"]) - set(valid_env))
     if unknown:
         raise ValueError(f"unknown env argument(s) {unknown} for {raw['scenario']}; valid: {sorted(valid_env)}")
-    learner_cls = FAMILIES[family_of((raw["good"], raw["adversary"]))].config  # algo= fills this family's config
+    env = make(raw["scenario"], variant=raw["variant"], **raw["env"])  # the scenario's own checks (no tracing)
+    family = run_family(raw, env)
+    learner_cls = FAMILIES[family].config  # algo= fills this family's config
+    if max(raw["good_ensemble"], raw["adversary_ensemble"]) > 1 and family != "maddpg":
+        raise ValueError(f"policy ensembles (Sec. 4.3) are MADDPG's: {family} teams take good_ensemble=1 and "
+                         "adversary_ensemble=1")
     fields = {f.name: f for f in dataclasses.fields(learner_cls)}
     unknown = sorted(set(learner_raw) - set(fields))
     if unknown:
@@ -224,7 +238,6 @@ def from_dict(raw: dict) -> TrainConfig:
                          f"episodes={_nearest_multiples(raw['episodes'], raw['num_envs'])}")
     if raw["num_envs"] > raw["buffer_size"]:
         raise ValueError(f"num_envs={raw['num_envs']} exceeds buffer_size={raw['buffer_size']}")
-    env = make(raw["scenario"], variant=raw["variant"], **raw["env"])  # the scenario's own checks (no tracing)
     for team in ("good", "adversary"):
         if raw[f"{team}_ensemble"] > 1 and team not in {g.team for g in env.groups}:
             raise ValueError(f"{team}_ensemble={raw[f'{team}_ensemble']} but {raw['scenario']} has no {team} team; "
@@ -259,14 +272,40 @@ def _one_line(err) -> str:
     return f"{lines[0].rstrip('.')}; {lines[1]}" if len(lines) > 1 and lines[1].startswith("To append") else lines[0]
 
 
+def _default_family_preset(overrides: list[str]) -> str | None:
+    """Without an `algo=` override, the preset of the teams' family when it is not MADDPG's (conf/algo/<family>.yaml),
+    read from a first composition without the `algo.*` keys; None otherwise (or when that composition fails, for
+    `compose` to report)."""
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+    from omegaconf import OmegaConf
+
+    keys = [o.split("=", 1)[0].lstrip("+~") for o in overrides]
+    if "algo" in keys:
+        return None
+    try:
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+            cfg = hydra_compose("train", overrides=[o for o, k in zip(overrides, keys) if not k.startswith("algo.")])
+        raw = OmegaConf.to_container(cfg, resolve=True)
+        family = run_family(raw, make(raw["scenario"]["name"], variant=raw["variant"], **(raw["scenario"].get("env") or {})))
+    except Exception:  # noqa: BLE001  (any failure is reported by the full composition or by from_dict)
+        return None
+    return family if family != "maddpg" and (CONF_DIR / "algo" / f"{family}.yaml").exists() else None
+
+
 def compose(overrides: list[str]) -> TrainConfig:
-    """Compose conf/train.yaml with Hydra `key=value` overrides and validate. Errors are one-line ValueErrors."""
+    """Compose conf/train.yaml with Hydra `key=value` overrides and validate. Errors are one-line ValueErrors.
+
+    Without `algo=`, a run of another family than MADDPG's (e.g. good=dqn) starts from that family's preset."""
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
     from hydra.errors import HydraException
     from omegaconf import OmegaConf
     from omegaconf.errors import OmegaConfBaseException
 
+    preset = _default_family_preset(list(overrides))
+    if preset is not None:
+        overrides = [f"algo={preset}"] + list(overrides)
     try:
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
             cfg = hydra_compose("train", overrides=list(overrides))

@@ -224,6 +224,11 @@ def export(run_dir, fmt: str = "npz", out=None) -> pathlib.Path:
 
     run_dir, fmt, out = check_arguments({"run": str(run_dir), "format": fmt, "out": None if out is None else str(out)})
     config, tr, runner, meta = load_run(run_dir)
+    from jaxmarl_pe.algos.maddpg import MADDPG
+
+    if not isinstance(tr.learner, MADDPG):
+        raise ValueError(f"run={str(run_dir)!r} was trained by {type(tr.learner).__name__}; "
+                         "export takes MADDPG / DDPG runs (their actors) only")
     if tr.draw_policy_index is not None:
         raise ValueError(f"run={str(run_dir)!r} holds policy ensembles (good_ensemble={config.good_ensemble}, "
                          f"adversary_ensemble={config.adversary_ensemble}); export takes single-policy runs only")

@@ -24,13 +24,16 @@ the `Learner` protocol only, so a new algorithm plugs in without a special case 
   (`batch["recent"]`, like an item with a leading [recent_window] axis), for steps on the latest samples.
 
 Families: `FAMILIES[name]` gives the config class that `algo=` fills, the learner class, and the per-team
-algorithm names (`good=`, `adversary=`) it implements. MADDPG's family implements "maddpg" and "ddpg".
+algorithm names (`good=`, `adversary=`) it implements. MADDPG's family implements "maddpg" and "ddpg", the
+independent-DQN family "dqn". A run takes one family (for the teams its scenario has); without an `algo=`
+override, a family's default preset is conf/algo/<family>.yaml.
 """
 from __future__ import annotations
 
 import dataclasses
 from typing import Any, Callable, Protocol
 
+from jaxmarl_pe.algos.dqn import DQN, DQNConfig
 from jaxmarl_pe.algos.maddpg import MADDPG, AgentSpec, MADDPGConfig
 
 
@@ -66,7 +69,8 @@ class Family:
     algos: tuple[str, ...]
 
 
-FAMILIES = {"maddpg": Family(config=MADDPGConfig, learner=MADDPG, algos=("maddpg", "ddpg"))}
+FAMILIES = {"maddpg": Family(config=MADDPGConfig, learner=MADDPG, algos=("maddpg", "ddpg")),
+            "dqn": Family(config=DQNConfig, learner=DQN, algos=("dqn",))}
 
 
 def algo_names() -> tuple[str, ...]:

@@ -1,0 +1,217 @@
+"""Independent DQN, the paper's first baseline of Table 1 and Fig. 4 ("DQN ... fail[s]").
+
+Each agent learns alone from its own observation and reward, as the paper's decentralised baselines do. Its Q
+network (an MLP on o_i) gives one value per joint discrete action: the movement x message product of its action
+chunks, one index as mpe2's Discrete spaces have it (e.g. the speaker's 3, the listener's 5, world_comm's leader
+5 x 4 = 20). Mixed radix, first chunk most significant: index = sum_k a_k * prod(chunks[k+1:]).
+
+* Acting: epsilon-greedy. epsilon falls linearly from `eps_start` to `eps_end` over the first `eps_decay` of the
+  run's update rounds (the state counts rounds, so acting needs no step argument), then stays. The executed and
+  stored action is the one-hot of each chunk's part of the index, which the env takes as MADDPG's argmax.
+  `deterministic` acting is greedy; stochastic acting at evaluation is epsilon-greedy at the current epsilon.
+* Learning, per agent and round, on its own minibatch (as MADDPG samples per agent): y = r + gamma (1 - done)
+  max_a' Q'(o', a') (`double_q`: Q' at the online argmax), loss mean((Q(o, a) - y)^2), Adam with the MADDPG
+  protocol's values (lr 1e-2, gradients clipped to 0.5, batch 1024, a round every 100 transitions after 25,600),
+  and a Polyak target update (tau 0.01) after each step, as MADDPG's targets.
+The paper gives no DQN-specific values; these are the shared protocol's, with epsilon-greedy exploration.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from jaxmarl_pe.algos.maddpg import AgentSpec, clip_per_tensor, polyak, put, take
+from jaxmarl_pe.networks import MLP
+
+
+@dataclasses.dataclass(frozen=True)
+class DQNConfig:
+    """Independent DQN's hyperparameters (see the module docstring)."""
+
+    hidden: tuple[int, ...] = (64, 64)  # MLP widths of the Q network
+    lr: float = 1e-2  # Adam learning rate
+    gamma: float = 0.95  # discount
+    tau: float = 0.01  # Polyak rate of the target network, after each step
+    grad_clip: float = 0.5  # gradient norm bound
+    clip_mode: str = "per_tensor"  # "per_tensor" (as openai's MADDPG) | "global"
+    eps_start: float = 1.0  # epsilon before the first update round
+    eps_end: float = 0.05  # epsilon after the decay
+    eps_decay: float = 0.5  # fraction of the run's update rounds over which epsilon falls linearly
+    double_q: bool = False  # y from the target network at the online network's argmax (van Hasselt et al. 2016)
+
+    CHOICES = {"clip_mode": ("per_tensor", "global")}
+
+    def __post_init__(self):
+        for name, valid in self.CHOICES.items():
+            if getattr(self, name) not in valid:
+                raise ValueError(f"{name}={getattr(self, name)!r} is not one of {valid}")
+        if not self.lr > 0 or not self.grad_clip > 0:
+            raise ValueError(f"lr={self.lr!r} and grad_clip={self.grad_clip!r} must be > 0")
+        if not 0 <= self.eps_end <= self.eps_start <= 1:
+            raise ValueError(f"eps_end={self.eps_end!r} <= eps_start={self.eps_start!r} must lie in [0, 1]")
+        if not 0 < self.eps_decay <= 1:
+            raise ValueError(f"eps_decay={self.eps_decay!r} must be in (0, 1]")
+        if not 0 <= self.gamma <= 1 or not 0 < self.tau <= 1:
+            raise ValueError(f"gamma={self.gamma!r} must be in [0, 1] and tau={self.tau!r} in (0, 1]")
+
+
+@struct.dataclass
+class DQNGroup:
+    """One group's Q networks, targets and optimizer states, leaves [n_g, ...]."""
+
+    q: dict
+    target_q: dict
+    opt: optax.OptState
+
+
+@struct.dataclass
+class DQNState:
+    """Every group's networks and the update rounds done (epsilon's clock)."""
+
+    groups: tuple
+    rounds: jax.Array  # [] int32
+
+
+def encode(index, chunks: tuple[int, ...]):
+    """Joint discrete index -> the action vector of one-hot chunks. index: [...] int -> [..., sum(chunks)] float."""
+    parts, stride = [], math.prod(chunks)
+    for c in chunks:
+        stride //= c
+        parts.append(jax.nn.one_hot((index // stride) % c, c))
+    return jnp.concatenate(parts, axis=-1)
+
+
+def decode(action, chunks: tuple[int, ...]):
+    """The action vector's joint index (argmax of each chunk, mixed radix). action: [..., sum(chunks)] -> [...] int32."""
+    index, start = jnp.zeros(action.shape[:-1], jnp.int32), 0
+    for c in chunks:
+        index = index * c + jnp.argmax(action[..., start:start + c], axis=-1).astype(jnp.int32)
+        start += c
+    return index
+
+
+def epsilon(rounds, start: float, end: float, decay_rounds: int):
+    """Linear epsilon: start at round 0, end from round decay_rounds on. rounds: [] int -> [] float."""
+    frac = jnp.clip(rounds / max(1, decay_rounds), 0.0, 1.0)
+    return start + (end - start) * frac
+
+
+def dqn_target(reward, not_done, q_next, gamma: float):
+    """y = r + gamma (1 - done) q_next. reward, not_done, q_next: [B] -> [B] (no gradient)."""
+    return jax.lax.stop_gradient(reward + gamma * not_done * q_next)
+
+
+def dqn_loss_fn(q_taken, target):
+    """mean((Q(o, a) - y)^2). q_taken, target: [B] -> []."""
+    return jnp.mean(jnp.square(q_taken - target))
+
+
+class DQN:
+    """Independent DQN for a set of agents, implementing `jaxmarl_pe.algos.learner.Learner`."""
+
+    reward_moments = False
+    recent_window = 0
+
+    def __init__(self, specs: tuple[AgentSpec, ...], config: DQNConfig, total_rounds: int = 1):
+        for s in specs:
+            if s.algo != "dqn":
+                raise ValueError(f"algorithm {s.algo!r} is not 'dqn'")
+            if s.ensemble != 1:
+                raise ValueError("policy ensembles are MADDPG's (Sec. 4.3); DQN teams take ensemble=1")
+        self.specs, self.config = tuple(specs), config
+        self.num_groups = max(s.group for s in specs) + 1
+        self.group_specs = tuple(tuple(s for s in specs if s.group == g) for g in range(self.num_groups))
+        self.num_actions = tuple(math.prod(gs[0].chunks) for gs in self.group_specs)
+        self.nets = tuple(MLP(config.hidden, n) for n in self.num_actions)
+        clip = clip_per_tensor(config.grad_clip) if config.clip_mode == "per_tensor" \
+            else optax.clip_by_global_norm(config.grad_clip)
+        self.tx = optax.chain(clip, optax.adam(config.lr))
+        self.decay_rounds = max(1, round(config.eps_decay * total_rounds))
+
+    def item_spec(self, float_dtype) -> dict:
+        """obs, act, rew, next_obs (tuples over groups of [n_g, obs_dim], [n_g, act_dim], [n_g]) and terminated."""
+        obs = tuple(jax.ShapeDtypeStruct((len(gs), gs[0].obs_dim), float_dtype) for gs in self.group_specs)
+        act = tuple(jax.ShapeDtypeStruct((len(gs), gs[0].act_dim), float_dtype) for gs in self.group_specs)
+        rew = tuple(jax.ShapeDtypeStruct((len(gs),), float_dtype) for gs in self.group_specs)
+        return {"obs": obs, "act": act, "rew": rew, "next_obs": obs, "terminated": jax.ShapeDtypeStruct((), jnp.bool_)}
+
+    def zero_metrics(self) -> dict:
+        """{q_loss, q, epsilon}: zeros [num_agents]."""
+        return {k: jnp.zeros((len(self.specs),)) for k in ("q_loss", "q", "epsilon")}
+
+    def init(self, key) -> DQNState:
+        """Fresh Q networks per group; targets start as copies."""
+        groups = []
+        for g, gs in enumerate(self.group_specs):
+            key, k = jax.random.split(key)
+            init = jax.vmap(lambda kk: self.nets[g].init(kk, jnp.zeros((gs[0].obs_dim,))))
+            q = init(jax.random.split(k, len(gs)))
+            groups.append(DQNGroup(q=q, target_q=q, opt=jax.vmap(self.tx.init)(q)))
+        return DQNState(groups=tuple(groups), rounds=jnp.zeros((), jnp.int32))
+
+    def q_values(self, g: int, params, obs_g):
+        """Group g's Q values. params [n_g, ...]; obs_g [..., n_g, obs_dim] -> [..., n_g, num_actions_g]."""
+        return jax.vmap(self.nets[g].apply, in_axes=(0, -2), out_axes=-2)(params, obs_g)
+
+    def epsilon(self, state: DQNState):
+        """The current epsilon: [] float."""
+        c = self.config
+        return epsilon(state.rounds, c.eps_start, c.eps_end, self.decay_rounds)
+
+    def act(self, key, state: DQNState, obs: tuple, deterministic: bool | str = False) -> tuple:
+        """Epsilon-greedy (greedy when `deterministic`) one-hot actions. obs: tuple of [..., n_g, obs_dim] ->
+        tuple of [..., n_g, act_dim]."""
+        out = []
+        for g, gs in enumerate(self.group_specs):
+            k_explore, k_random = jax.random.split(jax.random.fold_in(key, g))
+            greedy = jnp.argmax(self.q_values(g, state.groups[g].q, obs[g]), axis=-1)
+            if not deterministic:
+                shape = greedy.shape
+                explore = jax.random.uniform(k_explore, shape) < self.epsilon(state)
+                greedy = jnp.where(explore, jax.random.randint(k_random, shape, 0, self.num_actions[g]), greedy)
+            out.append(encode(greedy, gs[0].chunks).astype(obs[g].dtype))
+        return tuple(out)
+
+    def update_agent(self, spec: AgentSpec, group: DQNGroup, batch) -> tuple[DQNGroup, dict]:
+        """One Q step and target update of agent `spec` on `batch`; returns (its new slice, scalar metrics)."""
+        g, cfg = spec.group, self.config
+        me = take(group, spec.slot)
+        apply = self.nets[g].apply
+        obs, nxt = batch["obs"][g][:, spec.slot], batch["next_obs"][g][:, spec.slot]
+        action = decode(batch["act"][g][:, spec.slot], spec.chunks)
+        q_next_all = apply(me.target_q, nxt)
+        if cfg.double_q:
+            best = jnp.argmax(apply(me.q, nxt), axis=-1)
+            q_next = jnp.take_along_axis(q_next_all, best[:, None], axis=-1)[:, 0]
+        else:
+            q_next = jnp.max(q_next_all, axis=-1)
+        reward = batch["rew"][g][:, spec.slot]
+        target = dqn_target(reward, 1.0 - batch["terminated"].astype(reward.dtype), q_next, cfg.gamma)
+
+        def loss(params):
+            q = jnp.take_along_axis(apply(params, obs), action[:, None], axis=-1)[:, 0]
+            return dqn_loss_fn(q, target), q
+
+        (value, q), grads = jax.value_and_grad(loss, has_aux=True)(me.q)
+        updates, opt = self.tx.update(grads, me.opt, me.q)
+        params = optax.apply_updates(me.q, updates)
+        new = DQNGroup(q=params, target_q=polyak(me.target_q, params, cfg.tau), opt=opt)
+        return new, {"q_loss": value, "q": jnp.mean(q)}
+
+    def update(self, key, state: DQNState, sample_batch: Callable, round_index=0) -> tuple[DQNState, dict]:
+        """One round: every agent one step on its own minibatch. Returns (state, {metric: [num_agents]})."""
+        del round_index
+        groups, metrics = list(state.groups), []
+        eps = self.epsilon(state)
+        for i, spec in enumerate(self.specs):
+            new, m = self.update_agent(spec, groups[spec.group], sample_batch(jax.random.fold_in(key, i)))
+            groups[spec.group] = put(groups[spec.group], spec.slot, new)
+            metrics.append(dict(m, epsilon=eps))
+        new_state = DQNState(groups=tuple(groups), rounds=state.rounds + 1)
+        return new_state, {k: jnp.stack([m[k] for m in metrics]) for k in metrics[0]}
