@@ -34,7 +34,8 @@ from study_common import bootstrap_ci, train_and_evaluate
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "experiments" / "results"
 SEEDS, EPISODES, EVAL_EPISODES, EVAL_SEED = 10, 25000, 1000, 12345
-PAPER = {"maddpg": {"target_reach_pct": 84.0, "avg_dist": 0.133}, "ddpg": {"target_reach_pct": 32.0, "avg_dist": 0.456}}
+PAPER = {"maddpg": {"target_reach_pct": 84.0, "avg_dist": 0.133}, "ddpg": {"target_reach_pct": 32.0, "avg_dist": 0.456},
+         "dqn": {"target_reach_pct": 24.8, "avg_dist": 0.754}}
 BASE = ["scenario=simple_speaker_listener", f"num_seeds={SEEDS}", "seed=0", f"episodes={EPISODES}", "progress=false",
         "tensorboard=false", "save_buffer=false", f"checkpoint_every={EPISODES}"]
 LR3 = ["algo.lr=0.001"]
@@ -101,6 +102,7 @@ LEVERS = {
     "tuned": (["algo=tuned"], "the preset `algo=tuned` (conf/algo/tuned.yaml)"),
     "ddpg_tuned": (["algo=tuned", "good=ddpg"], "DDPG under the preset `algo=tuned`"),
     "lr1e-3_noreg": (LR3 + ["algo.logit_reg=0.0"], "lr 1e-3, no logit regulariser"),
+    "dqn": (["good=dqn"], "independent DQN, the paper's first baseline (conf/algo/dqn.yaml: epsilon-greedy 1 -> 0.05)"),
 }
 
 
@@ -234,7 +236,7 @@ def report(runs: pathlib.Path, command: str) -> None:
                      f"{st['final_speed']['mean']:.2f} | {st['goal_nearest_pct']['mean']:.1f} | "
                      f"{s['success_rate_pct']:.0f} | {per_seed} |")
     table1 = [(n, a) for n, a in (("faithful", "MADDPG"), ("ddpg_faithful", "DDPG"), ("tuned", "MADDPG"),
-                                   ("ddpg_tuned", "DDPG")) if n in summaries]
+                                   ("ddpg_tuned", "DDPG"), ("dqn", "DQN")) if n in summaries]
     if table1:
         lines += ["", "## Table 1 beside the paper", "",
                   "| row | algorithm | target reach % (stoch.) | reach % (det.) | final d^2 | final d | "
