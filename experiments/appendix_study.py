@@ -340,13 +340,16 @@ def verdict(test, cells):
 CLAIMS = _claims()
 
 
-def logged_train_s(d: pathlib.Path) -> float:
+def logged_train_s(d: pathlib.Path) -> float | None:
     """Seconds of training the run logged: the sum over its iterations of env steps (all seeds) / the logged rate.
 
     It counts every iteration once, also those of attempts that were interrupted and resumed (whose wall time
     provenance.json does not hold), and leaves out compiles and checkpoint writes."""
-    rows = [json.loads(line) for line in (d / "metrics" / "seed_0.jsonl").read_text().splitlines() if line.strip()]
-    seeds = json.loads((d / "config.json").read_text())["num_seeds"]
+    path = d / "metrics" / "seed_0.jsonl"
+    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()] if path.exists() else []
+    if not rows or any("sps" not in r for r in rows):
+        return None  # no logged rates: the report falls back to provenance's wall time
+    seeds = len(list((d / "metrics").glob("seed_*.jsonl")))  # the seeds' log files: one per vmapped seed
     total, last = 0.0, 0
     for row in sorted(rows, key=lambda r: r["episode"]):
         if row["episode"] > last:
@@ -465,7 +468,9 @@ def report(runs: pathlib.Path, command: str, tables=("2", "3", "4", "5")) -> dic
             v = verdict(test, cells)
             verdicts.append({"claim": text, "reproduced": v})
             lines.append(f"| {text} | {'not yet run' if v is None else ('yes' if v else 'no')} |")
-        walls = [f"`{n}` {summaries[n]['logged_train_s'] / 60:.0f} min" for n in names]
+        walls = [f"`{n}` {summaries[n]['logged_train_s'] / 60:.0f} min" if summaries[n]["logged_train_s"] is not None
+                 else f"`{n}` {summaries[n]['provenance']['train_wall_s'] / 60:.0f} min (final attempt's wall time)"
+                 for n in names]
         lines += ["", "Training time per run, summed over its logged iterations (all seeds in one program, two runs "
                   "side by side on 2 cores; compiles and checkpoint writes not included; runs resumed after an "
                   "interruption count every iteration once): " + ", ".join(walls) + "."]

@@ -56,6 +56,8 @@ def _raw_with(key: str, value) -> dict:
     if key.startswith("scenario.env."):
         arg = key.removeprefix("scenario.env.")
         scenario = [f"scenario={next(n for n in sorted(SCENARIOS) if arg in scenario_arguments(n))}"]
+    if key.startswith("algo.") and key.removeprefix("algo.") not in {f.name for f in dataclasses.fields(MADDPGConfig)}:
+        scenario += ["good=dqn"]  # a key of the DQN family's config (speaker-listener: both agents are good)
     raw = copy.deepcopy(_composed(tuple(scenario)))
     if key.startswith("algo."):
         raw["learner"][key.removeprefix("algo.")] = value

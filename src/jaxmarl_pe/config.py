@@ -216,18 +216,18 @@ def from_dict(raw: dict) -> TrainConfig:
     unknown = sorted(set(raw["env"]) - set(valid_env))
     if unknown:
         raise ValueError(f"unknown env argument(s) {unknown} for {raw['scenario']}; valid: {sorted(valid_env)}")
-    env = make(raw["scenario"], variant=raw["variant"], **raw["env"])  # the scenario's own checks (no tracing)
-    family = run_family(raw, env)
+    # the teams a scenario has do not depend on its arguments (every team size is >= 1): its defaults tell them
+    family = run_family(raw, make(raw["scenario"], variant=raw["variant"]))
     learner_cls = FAMILIES[family].config  # algo= fills this family's config
-    if max(raw["good_ensemble"], raw["adversary_ensemble"]) > 1 and family != "maddpg":
-        raise ValueError(f"policy ensembles (Sec. 4.3) are MADDPG's: {family} teams take good_ensemble=1 and "
-                         "adversary_ensemble=1")
     fields = {f.name: f for f in dataclasses.fields(learner_cls)}
     unknown = sorted(set(learner_raw) - set(fields))
     if unknown:
         raise ValueError(f"unknown algo key(s) {unknown}; valid: {sorted(fields)}")
     for key, value in _cli_values(raw, learner_raw).items():
         check_range(key, value)
+    if max(raw["good_ensemble"], raw["adversary_ensemble"]) > 1 and family != "maddpg":
+        raise ValueError(f"policy ensembles (Sec. 4.3) are MADDPG's: {family} teams take good_ensemble=1 and "
+                         "adversary_ensemble=1")
     learner_raw["hidden"] = _hidden(learner_raw.get("hidden"))
     if raw["seed"] + raw["num_seeds"] - 1 > INT32_MAX:
         raise ValueError(f"config seed={raw['seed']} + num_seeds={raw['num_seeds']} - 1 exceeds {INT32_MAX} "
@@ -238,6 +238,7 @@ def from_dict(raw: dict) -> TrainConfig:
                          f"episodes={_nearest_multiples(raw['episodes'], raw['num_envs'])}")
     if raw["num_envs"] > raw["buffer_size"]:
         raise ValueError(f"num_envs={raw['num_envs']} exceeds buffer_size={raw['buffer_size']}")
+    env = make(raw["scenario"], variant=raw["variant"], **raw["env"])  # the scenario's own checks (no tracing)
     for team in ("good", "adversary"):
         if raw[f"{team}_ensemble"] > 1 and team not in {g.team for g in env.groups}:
             raise ValueError(f"{team}_ensemble={raw[f'{team}_ensemble']} but {raw['scenario']} has no {team} team; "
