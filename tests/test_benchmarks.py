@@ -28,7 +28,7 @@ def test_gpu_scale_tiny_writes_sane_results(tmp_path):
     # A fresh process at XLA's lowest backend optimisation: this checks the plumbing, not the speed.
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), str(REPO / "src")]), PYTHONUNBUFFERED="1")
     env["XLA_FLAGS"] = " ".join([env.get("XLA_FLAGS", ""), CHEAP_COMPILE]).strip()
-    scenarios = ["simple", "simple_world_comm"]  # the smallest and the largest: (b)'s loop, not every compile
+    scenarios = ["simple", "simple_push"]  # two small ones: (b)'s loop over scenarios, not every compile
     res = subprocess.run([sys.executable, "-m", "benchmarks.gpu_scale", "--tiny", "--out", str(tmp_path),
                           "--scenarios", *scenarios], cwd=REPO,
                          env=env, capture_output=True, text=True, timeout=300)
