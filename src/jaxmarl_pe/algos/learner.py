@@ -47,8 +47,8 @@ class Learner(Protocol):
     def init(self, key) -> Any:
         """The learner's state for one seed."""
 
-    def act(self, key, state, obs: tuple, deterministic: bool | str = False, **policy_index) -> tuple:
-        """Actions of every group from their observations (`policy_index=` only with ensembles)."""
+    def act(self, key, state, obs: tuple, deterministic: bool | str = False, policy_index: tuple | None = None) -> tuple:
+        """Actions of every group from their observations (the trainer passes `policy_index` only with ensembles)."""
 
     def update(self, key, state, sample_batch: Callable, round_index=0) -> tuple[Any, dict]:
         """One update round: (new state, {metric: [num_agents]})."""
