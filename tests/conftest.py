@@ -11,7 +11,10 @@ import tempfile
 # (they inherit os.environ), empty at the start: a program compiled by one test loads from disk in the next.
 # The bit-identity tests (resume, seeds, processes) therefore also check that a cached executable computes
 # what a fresh compile does. Set before jax is imported, which reads it then.
+# The process that made the directory (the controller, not an xdist worker, which inherits the variable) deletes it
+# when the session ends (`pytest_sessionfinish`); a JAX_COMPILATION_CACHE_DIR set by the user is left alone.
 _RUN = os.environ.get("PYTEST_XDIST_TESTRUNUID") or f"pid{os.getpid()}"
+_OWN_CACHE = "JAX_COMPILATION_CACHE_DIR" not in os.environ
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(tempfile.gettempdir(), f"jaxmarl_pe_test_xla_{_RUN}"))
 
 # The suite's programs are small and run for milliseconds, so its time is XLA's compile. It therefore compiles
@@ -48,6 +51,14 @@ def x64(request):
     """Run the test body in float32 and again with jax_enable_x64 (caches: see `pytest_runtest_setup`)."""
     with jax.enable_x64(request.param):
         yield request.param
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """Delete this session's compilation cache (only in the process that created its name; see the top)."""
+    if _OWN_CACHE and not hasattr(session.config, "workerinput"):
+        import shutil
+
+        shutil.rmtree(os.environ["JAX_COMPILATION_CACHE_DIR"], ignore_errors=True)
 
 
 def pytest_configure(config):
