@@ -274,24 +274,22 @@ def _one_line(err) -> str:
 
 
 def _default_family_preset(overrides: list[str]) -> str | None:
-    """Without an `algo=` override, the preset of the teams' family when it is not MADDPG's (conf/algo/<family>.yaml),
-    read from a first composition without the `algo.*` keys; None otherwise (or when that composition fails, for
-    `compose` to report)."""
-    from hydra import compose as hydra_compose
-    from hydra import initialize_config_dir
-    from omegaconf import OmegaConf
-
-    keys = [o.split("=", 1)[0].lstrip("+~") for o in overrides]
-    if "algo" in keys:
+    """Without an `algo=` override, the preset conf/algo/<family>.yaml of the one non-MADDPG family that the
+    `good=` / `adversary=` overrides name (e.g. good=dqn -> "dqn"); None otherwise. Mixed families and unknown
+    names are left for `from_dict` to report."""
+    pairs = [o.lstrip("+~").split("=", 1) for o in overrides if "=" in o]
+    if any(k == "algo" for k, _ in pairs):
         return None
-    try:
-        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-            cfg = hydra_compose("train", overrides=[o for o, k in zip(overrides, keys) if not k.startswith("algo.")])
-        raw = OmegaConf.to_container(cfg, resolve=True)
-        family = run_family(raw, make(raw["scenario"]["name"], variant=raw["variant"], **(raw["scenario"].get("env") or {})))
-    except Exception:  # noqa: BLE001  (any failure is reported by the full composition or by from_dict)
-        return None
-    return family if family != "maddpg" and (CONF_DIR / "algo" / f"{family}.yaml").exists() else None
+    families = set()
+    for key, value in pairs:
+        if key in ("good", "adversary"):
+            try:
+                families.add(family_of([value]))
+            except ValueError:
+                return None
+    families.discard("maddpg")
+    family = families.pop() if len(families) == 1 else None
+    return family if family and (CONF_DIR / "algo" / f"{family}.yaml").exists() else None
 
 
 def compose(overrides: list[str]) -> TrainConfig:

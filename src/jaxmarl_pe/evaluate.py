@@ -133,17 +133,10 @@ def make_play(env, policy, episodes: int):
     return play
 
 
-def learner_policy(tr, deterministic):
-    """The trained actors of `tr` (a Train) as a `make_play` policy: (learners, key, obs, state) -> actions.
-
-    deterministic: False (Gumbel-softmax samples), True (argmax) or "softmax" (see MADDPG.act).
-    """
-    return lambda learners, key, obs, state: tr.learner.act(key, learners, obs, deterministic=deterministic)
-
-
 def ensemble_policy(tr, deterministic):
-    """Like `learner_policy` for a run whose learner may hold policy ensembles: params are (learners, policy_index),
-    policy_index per group [episodes] int32, each episode's sub-policy (None without ensembles)."""
+    """The trained actors of `tr` (a Train) as a `make_play` policy: ((learners, policy_index), key, obs, state) ->
+    actions. policy_index: per group [episodes] int32, each episode's sub-policy, or None without ensembles.
+    deterministic: False (Gumbel-softmax samples), True (argmax) or "softmax" (see MADDPG.act)."""
     def policy(params, key, obs, state):
         learners, index = params
         if index is None:
@@ -164,14 +157,10 @@ def make_rollout(tr, episodes: int, deterministic):
     deterministic: False (Gumbel-softmax samples), True (argmax) or "softmax" (see MADDPG.act). A team with a
     policy ensemble plays one uniformly drawn sub-policy per episode, the same for all of its agents.
     """
-    if tr.draw_policy_index is None:
-        play = make_play(tr.env, learner_policy(tr, deterministic), episodes)
-    else:
-        play = make_play(tr.env, ensemble_policy(tr, deterministic), episodes)
+    play = make_play(tr.env, ensemble_policy(tr, deterministic), episodes)
 
     def rollout(learners, key):
-        params = learners if tr.draw_policy_index is None else (learners, draw_index(tr, key, episodes))
-        _, metrics, rewards = play(params, key)
+        _, metrics, rewards = play((learners, draw_index(tr, key, episodes)), key)
         return metrics, rewards
 
     return rollout
@@ -296,6 +285,18 @@ def load_run(run_dir):
     finally:
         ckpt.close()
     return config, tr, runner, meta
+
+
+def require_single_maddpg(tr, config, key: str, run_dir, what: str) -> None:
+    """ValueError naming `key=run_dir` unless the run is MADDPG / DDPG with single policies (what `what` reads)."""
+    from jaxmarl_pe.algos.maddpg import MADDPG
+
+    if not isinstance(tr.learner, MADDPG):
+        raise ValueError(f"{key}={str(run_dir)!r} was trained by {type(tr.learner).__name__}; "
+                         f"{what} takes MADDPG / DDPG runs (their actors) only")
+    if tr.draw_policy_index is not None:
+        raise ValueError(f"{key}={str(run_dir)!r} holds policy ensembles (good_ensemble={config.good_ensemble}, "
+                         f"adversary_ensemble={config.adversary_ensemble}); {what} takes single-policy runs only")
 
 
 def evaluate(run_dir, episodes: int = 1000, actions: str = "stochastic", seed: int = 12345,

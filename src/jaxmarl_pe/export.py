@@ -220,18 +220,11 @@ def check(argv: list[str]) -> tuple[pathlib.Path, str, pathlib.Path]:
 
 def export(run_dir, fmt: str = "npz", out=None) -> pathlib.Path:
     """Export the actors of run `run_dir`'s last checkpoint; returns the data file's path (see the module docstring)."""
-    from jaxmarl_pe.evaluate import load_run
+    from jaxmarl_pe.evaluate import load_run, require_single_maddpg
 
     run_dir, fmt, out = check_arguments({"run": str(run_dir), "format": fmt, "out": None if out is None else str(out)})
     config, tr, runner, meta = load_run(run_dir)
-    from jaxmarl_pe.algos.maddpg import MADDPG
-
-    if not isinstance(tr.learner, MADDPG):
-        raise ValueError(f"run={str(run_dir)!r} was trained by {type(tr.learner).__name__}; "
-                         "export takes MADDPG / DDPG runs (their actors) only")
-    if tr.draw_policy_index is not None:
-        raise ValueError(f"run={str(run_dir)!r} holds policy ensembles (good_ensemble={config.good_ensemble}, "
-                         f"adversary_ensemble={config.adversary_ensemble}); export takes single-policy runs only")
+    require_single_maddpg(tr, config, "run", run_dir, "export")
     seeds = list(range(config.seed, config.seed + config.num_seeds))
     arrays, groups = actor_arrays(tr, runner.learners, seeds)
     write_export(out, fmt, arrays, description(config, groups, seeds, meta.get("episode"), fmt, out.name))

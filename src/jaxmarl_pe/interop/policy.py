@@ -96,7 +96,7 @@ def mpe2_policy(run_dir, seed_index: int = 0, deterministic=False, continuous_ac
     stochastic actions. Train the run with `variant=mpe2` for mpe2's dynamics and rewards (see the module
     docstring for `variant=paper`). ValueError for a directory that is not a run or a bad seed_index.
     """
-    from jaxmarl_pe.evaluate import load_run
+    from jaxmarl_pe.evaluate import load_run, require_single_maddpg
 
     if deterministic not in DETERMINISTIC:
         raise ValueError(f"deterministic={deterministic!r} is not one of {list(DETERMINISTIC)}")
@@ -107,14 +107,7 @@ def mpe2_policy(run_dir, seed_index: int = 0, deterministic=False, continuous_ac
     if isinstance(seed_index, bool) or not isinstance(seed_index, int) or not 0 <= seed_index < num_seeds:
         raise ValueError(f"seed_index={seed_index!r} must be an int in [0, {num_seeds}) for this run")
     config, tr, runner, _ = load_run(run_dir)
-    from jaxmarl_pe.algos.maddpg import MADDPG
-
-    if not isinstance(tr.learner, MADDPG):
-        raise ValueError(f"run_dir={str(run_dir)!r} was trained by {type(tr.learner).__name__}; "
-                         "mpe2_policy takes MADDPG / DDPG runs (their actors) only")
-    if tr.draw_policy_index is not None:
-        raise ValueError(f"run_dir={str(run_dir)!r} holds policy ensembles (good_ensemble={config.good_ensemble}, "
-                         f"adversary_ensemble={config.adversary_ensemble}); mpe2_policy takes single-policy runs only")
+    require_single_maddpg(tr, config, "run_dir", run_dir, "mpe2_policy")
     if config.learner.action_mode == "continuous" and not continuous_actions:
         raise ValueError("a run trained with algo.action_mode=continuous acts in Box actions only: "
                          "use continuous_actions=True")

@@ -8,7 +8,7 @@ import jax
 import numpy as np
 
 from jaxmarl_pe.envs import make
-from jaxmarl_pe.evaluate import ACTIONS, draw_index, ensemble_policy, eval_keys, learner_policy, load_run, make_play
+from jaxmarl_pe.evaluate import ACTIONS, draw_index, ensemble_policy, eval_keys, load_run, make_play
 from jaxmarl_pe.render.draw import FRAME_MS, HOLD_MS, frame, write_gif
 from jaxmarl_pe.render.policies import make_policy
 
@@ -18,13 +18,9 @@ def play_run(run_dir, episodes: int = 4, seed: int = 12345, actions: str = "stoc
     [num_seeds, MAX_STEPS + 1, episodes], seed k's episodes drawn with the evaluator's key
     `eval_keys(seed, num_seeds)[k]` and its `actions` mode."""
     config, tr, runner, _ = load_run(run_dir)
-    if tr.draw_policy_index is None:
-        play = jax.jit(jax.vmap(make_play(tr.env, learner_policy(tr, ACTIONS[actions]), episodes)))
-        states, _, _ = jax.device_get(play(runner.learners, eval_keys(seed, config.num_seeds)))
-    else:  # policy ensembles: each episode's sub-policies drawn as the evaluator draws them
-        inner = make_play(tr.env, ensemble_policy(tr, ACTIONS[actions]), episodes)
-        play = jax.jit(jax.vmap(lambda lg, key: inner((lg, draw_index(tr, key, episodes)), key)))
-        states, _, _ = jax.device_get(play(runner.learners, eval_keys(seed, config.num_seeds)))
+    inner = make_play(tr.env, ensemble_policy(tr, ACTIONS[actions]), episodes)  # ensembles: drawn as evaluate does
+    play = jax.jit(jax.vmap(lambda lg, key: inner((lg, draw_index(tr, key, episodes)), key)))
+    states, _, _ = jax.device_get(play(runner.learners, eval_keys(seed, config.num_seeds)))
     return config, tr.env, states
 
 
