@@ -25,7 +25,9 @@ import table1_study as t1
 from study_common import ROOT
 
 RESULTS = ROOT / "experiments" / "results"
-BASELINES = ("dqn",)
+BASELINES = ("dqn", "trpo", "actor_critic", "reinforce")  # each method's row, as the paper's appendix reads
+CURVES = ("tuned", "faithful", "ddpg_faithful")  # MADDPG / DDPG retrained here for Fig. 4's curves (their rows: the JSON)
+READINGS = ("actor_critic_b40", "reinforce_b40", "trpo_b2")  # the other reading of "batch": transitions
 PAPER_ROWS = {"maddpg": ("MADDPG", 84.0, 0.133), "ddpg": ("DDPG", 32.0, 0.456), "dqn": ("DQN", 24.8, 0.754),
               "actor_critic": ("Actor-Critic", 17.2, 2.071), "trpo": ("TRPO", 20.6, 1.573),
               "reinforce": ("REINFORCE", 13.6, 3.333)}
@@ -94,7 +96,7 @@ def main(argv=None) -> int:
     RESULTS = pathlib.Path(args.results)
     runs = pathlib.Path(args.runs)
     if args.command == "all":
-        for name in BASELINES:
+        for name in BASELINES + CURVES + READINGS:
             t1.run_lever(runs, name)
     command = "python experiments/table1_baselines.py " + " ".join(argv if argv is not None else sys.argv[1:])
     return report(runs, command)

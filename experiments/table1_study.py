@@ -35,7 +35,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "experiments" / "results"
 SEEDS, EPISODES, EVAL_EPISODES, EVAL_SEED = 10, 25000, 1000, 12345
 PAPER = {"maddpg": {"target_reach_pct": 84.0, "avg_dist": 0.133}, "ddpg": {"target_reach_pct": 32.0, "avg_dist": 0.456},
-         "dqn": {"target_reach_pct": 24.8, "avg_dist": 0.754}}
+         "dqn": {"target_reach_pct": 24.8, "avg_dist": 0.754}, "actor_critic": {"target_reach_pct": 17.2, "avg_dist": 2.071},
+         "trpo": {"target_reach_pct": 20.6, "avg_dist": 1.573}, "reinforce": {"target_reach_pct": 13.6, "avg_dist": 3.333}}
 BASE = ["scenario=simple_speaker_listener", f"num_seeds={SEEDS}", "seed=0", f"episodes={EPISODES}", "progress=false",
         "tensorboard=false", "save_buffer=false", f"checkpoint_every={EPISODES}"]
 LR3 = ["algo.lr=0.001"]
@@ -103,6 +104,21 @@ LEVERS = {
     "ddpg_tuned": (["algo=tuned", "good=ddpg"], "DDPG under the preset `algo=tuned`"),
     "lr1e-3_noreg": (LR3 + ["algo.logit_reg=0.0"], "lr 1e-3, no logit regulariser"),
     "dqn": (["good=dqn"], "independent DQN, the paper's first baseline (conf/algo/dqn.yaml: epsilon-greedy 1 -> 0.05)"),
+    # the on-policy baselines (conf/algo/<name>.yaml); num_envs = the batch, which does not change what is learned
+    "actor_critic": (["good=actor_critic", "episodes=24576", "num_envs=1024"],
+                     "Actor-Critic, one-step TD advantage, a batch of 1024 episodes per update (24 updates in the "
+                     "24,576 episodes that hold whole batches)"),
+    "trpo": (["good=trpo", "num_envs=50"], "first-order TRPO (adaptive KL penalty, 10 epochs), a batch of 50 episodes "
+             "(500 updates)"),
+    "reinforce": (["good=reinforce", "episodes=24576", "num_envs=1024"],
+                  "REINFORCE, Monte-Carlo returns without baseline, a batch of 1024 episodes (24 updates)"),
+    "actor_critic_b40": (["good=actor_critic", "algo.batch_episodes=40", "num_envs=40"],
+                         "Actor-Critic, the other reading of the appendix's batch: about 1024 transitions (40 "
+                         "episodes = 1,000; 625 updates)"),
+    "reinforce_b40": (["good=reinforce", "algo.batch_episodes=40", "num_envs=40"],
+                      "REINFORCE, a batch of 40 episodes (about 1024 transitions; 625 updates)"),
+    "trpo_b2": (["good=trpo", "algo.batch_episodes=2", "num_envs=2"],
+                "first-order TRPO, the other reading of its batch: 50 transitions (2 episodes; 12,500 updates)"),
 }
 
 
@@ -162,8 +178,8 @@ def loop_seconds(runs, name) -> float:
     from jaxmarl_pe.logger import read_metrics
 
     rows = next(iter(read_metrics(lever_dir(runs, name)).values()))
-    per_iteration = SEEDS * 25 * (EPISODES // len(rows))  # env steps of all seeds in one iteration
-    return float(sum(per_iteration / r["sps"] for r in rows))
+    episodes = np.diff([0] + [r["episode"] for r in rows])  # each iteration's episodes (on-policy: whole batches)
+    return float(sum(SEEDS * 25 * n / r["sps"] for n, r in zip(episodes, rows)))
 
 
 def learning_curve(runs, name):

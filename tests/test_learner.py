@@ -40,7 +40,7 @@ class CountingLearner:
     """A test-only learner: uniform soft actions, and an update that only counts its rounds per agent. Its replay
     item asks for obs and act alone, and its metric is not one of MADDPG's."""
 
-    reward_moments, recent_window = False, 0
+    reward_moments, recent_window, batch_episodes = False, 0, 0
 
     def __init__(self, specs, config, total_rounds=1):
         self.specs, self.config, self.total_rounds = specs, config, total_rounds
@@ -97,7 +97,7 @@ def test_a_learner_asking_for_an_unknown_replay_field_is_refused(monkeypatch):
 
 def test_families_resolve_per_team_names_and_refuse_bad_or_mixed_ones(monkeypatch):
     assert learner_mod.family_of(["maddpg", "ddpg"]) == "maddpg"
-    assert learner_mod.algo_names() == ("maddpg", "ddpg", "dqn")
+    assert learner_mod.algo_names() == ("maddpg", "ddpg", "dqn", "reinforce", "actor_critic", "trpo")
     with pytest.raises(ValueError, match="'sarsa' is not one of"):
         learner_mod.family_of(["maddpg", "sarsa"])
     monkeypatch.setitem(learner_mod.FAMILIES, "counting",

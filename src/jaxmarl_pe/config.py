@@ -53,13 +53,20 @@ class TrainConfig:
 
     # --- derived values (one place) -----------------------------------------------------------
     @property
+    def batch_episodes(self) -> int:
+        """Episodes of one on-policy batch (the on-policy families' `algo.batch_episodes`); 0 for replay learners."""
+        return getattr(self.learner, "batch_episodes", 0)
+
+    @property
     def iteration_episodes(self) -> int:
-        """Episodes per training iteration (per seed): the multiple of num_envs nearest to log_every that
-        divides `episodes`, so every iteration has the same length (one compiled program)."""
-        per_env = self.episodes // self.num_envs
-        target = max(1, round(self.log_every / self.num_envs))
-        best = min((d for d in range(1, per_env + 1) if per_env % d == 0), key=lambda d: (abs(d - target), d))
-        return best * self.num_envs
+        """Episodes per training iteration (per seed): the multiple of num_envs (of batch_episodes for an
+        on-policy learner) nearest to log_every that divides `episodes`, so every iteration has the same length
+        (one compiled program) and holds whole on-policy batches."""
+        unit = self.batch_episodes or self.num_envs
+        per_unit = self.episodes // unit
+        target = max(1, round(self.log_every / unit))
+        best = min((d for d in range(1, per_unit + 1) if per_unit % d == 0), key=lambda d: (abs(d - target), d))
+        return best * unit
 
     @property
     def iteration_steps(self) -> int:
@@ -130,6 +137,8 @@ RANGES: dict[str, Range] = {
     "algo.policy_delay": _count(), "algo.infer_entropy": Range(float, 0.0), "algo.infer_window": _count(),
     "algo.eps_start": Range(float, 0.0, 1.0), "algo.eps_end": Range(float, 0.0, 1.0),
     "algo.eps_decay": Range(float, 0.0, 1.0, low_open=True),
+    "algo.batch_episodes": _count(), "algo.gae_lambda": Range(float, 0.0, 1.0), "algo.entropy_coef": Range(float, 0.0),
+    "algo.epochs": _count(), "algo.kl_target": _positive(), "algo.kl_beta": Range(float, 1e-4, 1e4),
     "scenario.hidden": _count(),  # every layer's width
     "scenario.env.N": _count(), "scenario.env.num_good": _count(), "scenario.env.num_adversaries": _count(),
     "scenario.env.num_obstacles": _count(0), "scenario.env.num_food": _count(), "scenario.env.num_forests": _count(0),
@@ -178,6 +187,14 @@ def _check_type(name, value, kind):
 def _nearest_multiples(value: int, step: int) -> str:
     low, high = value // step * step, -(-value // step) * step
     return " or ".join(str(v) for v in dict.fromkeys(v for v in (low, high) if v >= step))
+
+
+def _divisors_near(value: int, near: int) -> list[int]:
+    """The divisors of `value` just below and above `near` (one when they coincide)."""
+    divisors = [d for d in range(1, value + 1) if value % d == 0]
+    below = max((d for d in divisors if d <= near), default=1)
+    above = min((d for d in divisors if d >= near), default=value)
+    return list(dict.fromkeys((below, above)))
 
 
 def run_family(raw: dict, env) -> str:
@@ -232,11 +249,19 @@ def from_dict(raw: dict) -> TrainConfig:
     if raw["seed"] + raw["num_seeds"] - 1 > INT32_MAX:
         raise ValueError(f"config seed={raw['seed']} + num_seeds={raw['num_seeds']} - 1 exceeds {INT32_MAX} "
                          "(seeds are int32)")
+    batch = learner_raw.get("batch_episodes", fields["batch_episodes"].default) if "batch_episodes" in fields else 0  # on-policy families
+    if batch and batch % raw["num_envs"]:
+        raise ValueError(f"num_envs={raw['num_envs']} must divide algo.batch_episodes={batch} (each env plays whole "
+                         f"episodes of every on-policy batch): for example num_envs="
+                         f"{' or '.join(str(d) for d in _divisors_near(batch, raw['num_envs']))}")
+    if batch and raw["episodes"] % batch:
+        raise ValueError(f"episodes={raw['episodes']} must be a multiple of algo.batch_episodes={batch} (every "
+                         f"on-policy batch is whole): for example episodes={_nearest_multiples(raw['episodes'], batch)}")
     if raw["episodes"] % raw["num_envs"]:
         raise ValueError(f"episodes={raw['episodes']} must be a multiple of num_envs={raw['num_envs']} "
                          f"(every env runs the same number of 25-step episodes): for example "
                          f"episodes={_nearest_multiples(raw['episodes'], raw['num_envs'])}")
-    if raw["num_envs"] > raw["buffer_size"]:
+    if not batch and raw["num_envs"] > raw["buffer_size"]:
         raise ValueError(f"num_envs={raw['num_envs']} exceeds buffer_size={raw['buffer_size']}")
     env = make(raw["scenario"], variant=raw["variant"], **raw["env"])  # the scenario's own checks (no tracing)
     for team in ("good", "adversary"):

@@ -38,6 +38,15 @@ def mode(logits, chunks: tuple[int, ...]):
     return jnp.concatenate(parts, axis=-1)
 
 
+def categorical(key, logits, chunks: tuple[int, ...]):
+    """A categorical sample of each chunk, as its one-hot (the on-policy baselines' actions).
+    logits: [..., sum(chunks)] -> [..., sum(chunks)]."""
+    keys = jax.random.split(key, len(chunks))
+    parts = [jax.nn.one_hot(jax.random.categorical(k, p, axis=-1), p.shape[-1], dtype=p.dtype)
+             for k, p in zip(keys, _split(logits, chunks))]
+    return jnp.concatenate(parts, axis=-1)
+
+
 def soft_mode(logits, chunks: tuple[int, ...]):
     """openai's `SoftCategoricalPd.mode()`: softmax(logits) per chunk. logits: [..., sum(chunks)]."""
     return jnp.concatenate([jax.nn.softmax(p, axis=-1) for p in _split(logits, chunks)], axis=-1)

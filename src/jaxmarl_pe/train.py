@@ -10,6 +10,9 @@ pure functions. The learner comes from the registry of algorithm families, and t
   episode ends (a host-known boundary, so a real `cond`), and performs the update rounds that fall due (`update_counts[k]` for step k, computed on the host by
   `update_schedule` so that updates happen exactly at openai's transitions t % update_every == 0,
   t >= warmup, for any num_envs);
+  An on-policy learner (`learner.batch_episodes` > 0: REINFORCE, Actor-Critic, TRPO) keeps no replay: its
+  iteration is a scan over whole batches, each a scan of 25 * batch_episodes / num_envs env steps with the
+  current policy, then one `update` on the batch's items, time-major [steps, num_envs, ...];
 * `run(key) -> (runner, metrics)`: every iteration in one program (`lax.scan` over iterations).
 Seeds are a plain `vmap` axis over all three (no collective), so `jax.jit(jax.vmap(run))` sweeps seeds.
 Policy ensembles (`good_ensemble=K`, `adversary_ensemble=K`, Sec. 4.3): at every reset, inside the scan, each env
@@ -113,7 +116,7 @@ def total_update_rounds(config: TrainConfig) -> int:
     return int(update_schedule(config, 0, config.num_iterations * config.iteration_steps).sum())
 
 
-ITEM_FIELDS = ("obs", "act", "rew", "next_obs", "terminated", "policy_index")  # what a replay item may hold
+ITEM_FIELDS = ("obs", "act", "rew", "next_obs", "terminated", "last", "policy_index")  # what a replay item may hold
 
 
 def replay_streams(env, config: TrainConfig) -> tuple:
@@ -136,7 +139,8 @@ def replay_streams(env, config: TrainConfig) -> tuple:
 def make_train(config: TrainConfig) -> Train:
     """Build the env and learner for `config` and return its jittable pure functions."""
     env = make(config.scenario, variant=config.variant, **config.env)
-    learner = make_learner(agent_specs(env, config), config.learner, total_rounds=total_update_rounds(config))
+    learner = make_learner(agent_specs(env, config), config.learner, total_rounds=total_update_rounds(config)
+                           if not config.batch_episodes else config.episodes // config.batch_episodes)
     num_envs, steps = config.num_envs, config.iteration_steps
     float_dtype = jax.dtypes.canonicalize_dtype(jnp.float64)  # float32 unless jax_enable_x64
     reset_batch = jax.vmap(env.reset_arrays)
@@ -147,6 +151,8 @@ def make_train(config: TrainConfig) -> Train:
         raise ValueError(f"the learner's replay item asks for {sorted(set(item_spec) - set(ITEM_FIELDS))}; "
                          f"the trainer fills {ITEM_FIELDS}")
     streams = replay_streams(env, config)
+    on_policy = learner.batch_episodes > 0  # no replay: whole batches of episodes, one update each
+    batch_steps = learner.batch_episodes // num_envs * MAX_STEPS if on_policy else 0
     team_sizes = {"good": config.good_ensemble, "adversary": config.adversary_ensemble}
     if streams and (learner.reward_moments or learner.recent_window):
         raise ValueError("policy ensembles keep one replay per sub-policy: the learner's reward moments or recent "
@@ -173,7 +179,7 @@ def make_train(config: TrainConfig) -> Train:
         _, k_env, k_run = jax.random.split(key, 3)
         obs, env_state = reset_batch(jax.random.split(k_env, num_envs))
         learners = init_learners(key) if learners is None else learners
-        bufs, index = buffer.init(item_spec, config.buffer_size), ()
+        bufs, index = (() if on_policy else buffer.init(item_spec, config.buffer_size)), ()
         if streams:  # the first episodes' sub-policies come from a key of their own (k_env's stream is kept)
             bufs = tuple(buffer.init(item_spec, config.buffer_size) for _ in streams)
             index = draw_policy_index(jax.random.fold_in(k_env, 1), num_envs)
@@ -211,8 +217,8 @@ def make_train(config: TrainConfig) -> Train:
         # the copies of its carry at those steps (env-only iteration 0.51 -> 0.44 s, bit-identical results).
         return jax.lax.cond(n_updates > 0, rounds, lambda c: c, (learners, zeros))
 
-    def env_step(runner: RunnerState, xs):
-        n_updates, episode_ends = xs
+    def act_step(runner: RunnerState, episode_end):
+        """Act in every env, step them, reset where the episode ends. -> (runner, item, stats, learn key)."""
         key, k_act, k_env, k_learn = jax.random.split(runner.key, 4)
         if streams:
             actions = learner.act(k_act, runner.learners, runner.obs, policy_index=runner.policy_index)
@@ -227,31 +233,57 @@ def make_train(config: TrainConfig) -> Train:
             return reset_batch(jax.random.split(k_env, num_envs)) + (
                 draw_policy_index(jax.random.fold_in(k_env, 1), num_envs) if streams else (),)
 
-        obs, env_state, index = jax.lax.cond(episode_ends, reset, lambda s: (next_obs, s, runner.policy_index),
+        obs, env_state, index = jax.lax.cond(episode_end, reset, lambda s: (next_obs, s, runner.policy_index),
                                              env_state)
         known = {"obs": runner.obs, "act": actions, "rew": rewards, "next_obs": next_obs,
                  "terminated": jnp.zeros((num_envs,), bool),  # MPE never terminates: truncation bootstraps
+                 "last": jnp.full((num_envs,), episode_end),  # the step ended its episode (the time limit)
                  "policy_index": runner.policy_index}  # the sub-policies that acted in this step's episodes
         item = {name: known[name] for name in item_spec}  # the fields the learner asked for
+        stats = {"reward": jnp.concatenate([r.sum(0) for r in rewards]),
+                 "metrics": jax.tree.map(lambda x: x.astype(float_dtype).mean(0), metrics)}
+        runner = runner.replace(env_state=env_state, obs=obs, key=key, t=runner.t + num_envs, policy_index=index)
+        return runner, item, stats, k_learn
+
+    def env_step(runner: RunnerState, xs):
+        """A replay learner's env step: act, store the transitions, run the update rounds that fall due."""
+        n_updates, episode_end = xs
+        policy_index = runner.policy_index  # the sub-policies that acted in this step
+        runner, item, stats, k_learn = act_step(runner, episode_end)
         if streams:  # every transition into each stream it belongs to
             buf = tuple(buffer.add(b, item) if s is None else buffer.add(
-                b, item, mask=runner.policy_index[next(g for g, gr in enumerate(env.groups) if gr.team == s[0])] == s[1])
+                b, item, mask=policy_index[next(g for g, gr in enumerate(env.groups) if gr.team == s[0])] == s[1])
                 for b, s in zip(runner.buffer, streams))
         else:
             buf = buffer.add(runner.buffer, item)
         learners, loss_sum = learn(k_learn, runner.learners, buf, n_updates, runner.updates)
-        runner = runner.replace(learners=learners, buffer=buf, env_state=env_state, obs=obs, key=key,
-                                t=runner.t + num_envs, updates=runner.updates + n_updates, policy_index=index)
-        stats = {"reward": jnp.concatenate([r.sum(0) for r in rewards]),
-                 "metrics": jax.tree.map(lambda x: x.astype(float_dtype).mean(0), metrics),
-                 "loss": loss_sum, "num_updates": n_updates}
-        return runner, stats
+        runner = runner.replace(learners=learners, buffer=buf, updates=runner.updates + n_updates)
+        return runner, dict(stats, loss=loss_sum, num_updates=n_updates)
+
+    def batch_step(runner: RunnerState, _):
+        """An on-policy learner's batch: collect `batch_episodes` whole episodes with the current policy (one
+        scan), then one update on them, time-major [batch_steps, num_envs, ...]."""
+        def collect(r, episode_end):
+            r, item, stats, _ = act_step(r, episode_end)
+            return r, (item, stats)
+
+        ends = jnp.asarray((np.arange(batch_steps) + 1) % MAX_STEPS == 0)
+        runner, (items, stats) = jax.lax.scan(collect, runner, ends)
+        key, k_learn = jax.random.split(runner.key)
+        learners, m = learner.update(k_learn, runner.learners, items, runner.updates)
+        runner = runner.replace(learners=learners, key=key, updates=runner.updates + 1)
+        return runner, {"reward": stats["reward"].sum(0), "metrics": jax.tree.map(lambda x: x.mean(0), stats["metrics"]),
+                        "loss": m, "num_updates": jnp.ones((), jnp.int32)}
 
     episode_ends = jnp.asarray((np.arange(steps) + 1) % MAX_STEPS == 0)  # iterations hold whole episodes
 
     def iteration(runner: RunnerState, update_counts):
-        """update_counts: int32 [iteration_steps] -> (runner, per-iteration metrics)."""
-        runner, stats = jax.lax.scan(env_step, runner, (update_counts, episode_ends))
+        """update_counts: int32 [iteration_steps] -> (runner, per-iteration metrics). An on-policy learner's
+        iteration is a scan over its whole batches (update_counts unused)."""
+        if on_policy:
+            runner, stats = jax.lax.scan(batch_step, runner, None, length=steps // batch_steps)
+        else:
+            runner, stats = jax.lax.scan(env_step, runner, (update_counts, episode_ends))
         episodes = steps * num_envs / MAX_STEPS
         out = {"reward": stats["reward"].sum(0) / episodes,  # mean episode return per agent [A]
                "metrics": jax.tree.map(lambda x: x.mean(0), stats["metrics"]),  # per-step mean
@@ -479,7 +511,7 @@ def train(config: TrainConfig, run_dir: pathlib.Path | None = None) -> pathlib.P
         restored, meta = ckpt.restore(target)
         runner = restored if config.save_buffer else restored.replace(buffer=runner.buffer)
         start = int(meta["iteration"])
-        if not config.save_buffer:
+        if not config.save_buffer and not config.batch_episodes:  # on-policy learners keep no replay
             warmup = start * steps * config.num_envs + config.warmup  # refill the empty buffer first
             if lead:
                 print(f"note: {run_dir} was saved without its replay buffer (save_buffer=false): updates pause "

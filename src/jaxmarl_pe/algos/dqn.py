@@ -117,6 +117,7 @@ class DQN:
 
     reward_moments = False
     recent_window = 0
+    batch_episodes = 0  # a replay learner
 
     def __init__(self, specs: tuple[AgentSpec, ...], config: DQNConfig, total_rounds: int = 1):
         for s in specs:

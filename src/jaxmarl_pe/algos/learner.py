@@ -21,11 +21,17 @@ the `Learner` protocol only, so a new algorithm plugs in without a special case 
 * `reward_moments: bool`: the minibatch also needs the replay's reward mean and std per agent
   (`batch["rew_stats"]`, each a tuple over groups of [n_g]);
 * `recent_window: int`: when > 0, the minibatch also carries the `recent_window` newest replay items
-  (`batch["recent"]`, like an item with a leading [recent_window] axis), for steps on the latest samples.
+  (`batch["recent"]`, like an item with a leading [recent_window] axis), for steps on the latest samples;
+* `batch_episodes: int`: 0 for a replay learner (all of the above). An on-policy learner sets it > 0: the
+  trainer keeps no replay, collects that many whole episodes with the current policy, and calls
+  `update(key, state, batch, round_index)` once per batch with the batch itself in place of `sample_batch`:
+  the items of every step, time-major, leaves [T, num_envs, ...] with T = 25 * batch_episodes / num_envs.
+  Its items may ask for `last` ([] bool: the step ended its episode, the 25-step time limit).
 
 Families: `FAMILIES[name]` gives the config class that `algo=` fills, the learner class, and the per-team
 algorithm names (`good=`, `adversary=`) it implements. MADDPG's family implements "maddpg" and "ddpg", the
-independent-DQN family "dqn". A run takes one family (for the teams its scenario has); without an `algo=`
+independent-DQN family "dqn", and the on-policy families "reinforce", "actor_critic" and "trpo" one learner
+(`onpolicy.PolicyGradient`) with a preset each. A run takes one family (for the teams its scenario has); without an `algo=`
 override, a family's default preset is conf/algo/<family>.yaml.
 """
 from __future__ import annotations
@@ -35,6 +41,7 @@ from typing import Any, Callable, Protocol
 
 from jaxmarl_pe.algos.dqn import DQN, DQNConfig
 from jaxmarl_pe.algos.maddpg import MADDPG, AgentSpec, MADDPGConfig
+from jaxmarl_pe.algos.onpolicy import PGConfig, PolicyGradient
 
 
 class Learner(Protocol):
@@ -43,6 +50,7 @@ class Learner(Protocol):
     specs: tuple[AgentSpec, ...]
     reward_moments: bool
     recent_window: int
+    batch_episodes: int
 
     def init(self, key) -> Any:
         """The learner's state for one seed."""
@@ -70,7 +78,8 @@ class Family:
 
 
 FAMILIES = {"maddpg": Family(config=MADDPGConfig, learner=MADDPG, algos=("maddpg", "ddpg")),
-            "dqn": Family(config=DQNConfig, learner=DQN, algos=("dqn",))}
+            "dqn": Family(config=DQNConfig, learner=DQN, algos=("dqn",)),
+            **{name: Family(config=PGConfig, learner=PolicyGradient, algos=(name,)) for name in PolicyGradient.ALGOS}}
 
 
 def algo_names() -> tuple[str, ...]:

@@ -251,6 +251,8 @@ class MADDPG:
     """Learner for a set of agents, implementing `jaxmarl_pe.algos.learner.Learner`: `init(key)`,
     `act(key, learners, obs)`, `update(key, learners, sample_batch)`, `item_spec`, `zero_metrics`."""
 
+    batch_episodes = 0  # a replay learner
+
     def __init__(self, specs: tuple[AgentSpec, ...], config: MADDPGConfig, total_rounds: int = 1):
         """total_rounds: update rounds of the whole run (the horizon of `lr_decay="linear"`)."""
         for s in specs:

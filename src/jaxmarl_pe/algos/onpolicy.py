@@ -1,0 +1,283 @@
+"""The paper's on-policy baselines of Table 1 and Fig. 4: REINFORCE, Actor-Critic and a first-order TRPO, as one
+learner with switches (`PGConfig`; the presets conf/algo/reinforce.yaml, actor_critic.yaml and trpo.yaml).
+
+Each agent learns alone from its own observation and reward, as the paper's decentralised baselines do: a policy
+MLP on o_i gives logits per action chunk (movement 5, message c), and the agent acts by a categorical sample of
+each chunk, executed and stored as its one-hot (the env takes it as MADDPG's argmax). A value MLP V_i(o_i) gives
+the learned baseline. The log-probability of a stored action is sum_k a_k log softmax(logits)_k, the categorical
+log-probability of its indices (`distributions.soft_log_likelihood` on a one-hot).
+
+On-policy batching: the trainer collects `batch_episodes` whole 25-step episodes with the current policy (in
+`num_envs` envs in lockstep, `batch_episodes / num_envs` episodes each) and hands them to `update` time-major,
+leaves [T, E, ...] with T = 25 * batch_episodes / num_envs; then it collects the next batch with the new policy.
+The paper's appendix: "a batch size of 1024 episodes before making an update, except for TRPO where we found a
+batch size of 50 lead to better performance". A batch here is that many episodes (25 transitions each); for the
+other reading, 1024 transitions, take batch_episodes=41 (1025 transitions; see experiments/table1_baselines.py).
+
+Advantages, per agent, over each episode (`last` marks its 25th step, the time limit):
+* `advantage="returns"` (REINFORCE): the Monte-Carlo reward-to-go G_t = sum_{k=t}^{25} gamma^{k-t} r_k, cut at the
+  episode's end (no bootstrap: the paper's R^t), minus `baseline` ("none" | "value": V(o_t)); V learns G_t.
+* `advantage="gae"` (Actor-Critic, TRPO): GAE(lambda) (Schulman et al. 2016), delta_t = r_t + gamma V(o_{t+1})
+  - V(o_t), A_t = delta_t + gamma lambda A_{t+1} within the episode. The time limit bootstraps with V of the true
+  next observation, as MADDPG's critic does (MPE never terminates). lambda 0 is the one-step TD actor-critic,
+  lambda 1 the bootstrapped return minus V. V learns A_t + V(o_t) (all from the values before the update).
+* `normalize_advantage`: z-score the batch's advantages (rllab's center_adv).
+Objectives, per agent on its whole batch, `epochs` full-batch Adam steps per update:
+* `objective="vanilla"`: -mean(log pi(a|o) A) - entropy_coef mean(H(pi(o))) (REINFORCE and Actor-Critic, one step);
+* `objective="kl_penalty"` (first-order TRPO): -mean(pi(a|o)/pi_old(a|o) A) + beta mean(KL(pi_old(o) || pi(o)))
+  - entropy_coef mean(H), with the adaptive penalty of Schulman et al. 2017, Sec. 4: after the update's epochs,
+  beta *= 2 when the batch's KL exceeds 1.5 kl_target and beta /= 2 below kl_target / 1.5 (kept in
+  [1e-4, 1e4]). Why a penalty, not PPO's clipping: TRPO maximises the surrogate subject to KL <= delta, and the
+  adaptive penalty is that problem's Lagrangian with its multiplier tuned to the constraint, so it keeps TRPO's
+  objective and trust region and drops only the second-order (conjugate-gradient, line-search) step. Clipping is
+  another objective. kl_target 0.01 is TRPO's step size in rllab.
+The value loss mean((V(o) - target)^2) is added to the policy loss; the two MLPs share no weights, so each gets
+its own gradient (Adam makes a weight on the value loss moot). The MADDPG protocol's shared values otherwise:
+lr 1e-2, gamma 0.95, gradient clipping 0.5 per tensor, 2x64 MLPs.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from jaxmarl_pe import distributions
+from jaxmarl_pe.algos.maddpg import AgentSpec, clip_per_tensor, put, take
+from jaxmarl_pe.networks import MLP
+
+BETA_BOUNDS = (1e-4, 1e4)  # the adaptive KL penalty's range (keeps it finite over long runs)
+
+
+@dataclasses.dataclass(frozen=True)
+class PGConfig:
+    """The on-policy baselines' hyperparameters (see the module docstring; the presets set each method's)."""
+
+    hidden: tuple[int, ...] = (64, 64)  # MLP widths of the policy and the value network
+    lr: float = 1e-2  # Adam learning rate, policy and value
+    gamma: float = 0.95  # discount
+    grad_clip: float = 0.5  # gradient norm bound
+    clip_mode: str = "per_tensor"  # "per_tensor" (as openai's MADDPG) | "global"
+    batch_episodes: int = 1024  # whole episodes collected with one policy before each update
+    advantage: str = "gae"  # "returns" (Monte-Carlo reward-to-go) | "gae" (GAE(lambda) with the learned value)
+    baseline: str = "value"  # with advantage="returns": "none" | "value" (G_t - V(o_t))
+    gae_lambda: float = 0.0  # GAE's lambda: 0 one-step TD (actor-critic), 1 the bootstrapped return
+    normalize_advantage: bool = False  # z-score the batch's advantages
+    entropy_coef: float = 0.0  # weight of the policy entropy bonus
+    objective: str = "vanilla"  # "vanilla" (-mean(log pi A)) | "kl_penalty" (first-order TRPO)
+    epochs: int = 1  # full-batch Adam steps per update
+    kl_target: float = 0.01  # kl_penalty: the KL the adaptive beta aims at
+    kl_beta: float = 1.0  # kl_penalty: the initial beta
+
+    CHOICES = {"clip_mode": ("per_tensor", "global"), "advantage": ("returns", "gae"),
+               "baseline": ("none", "value"), "objective": ("vanilla", "kl_penalty")}
+
+    def __post_init__(self):
+        for name, valid in self.CHOICES.items():
+            if getattr(self, name) not in valid:
+                raise ValueError(f"{name}={getattr(self, name)!r} is not one of {valid}")
+        if not self.lr > 0 or not self.grad_clip > 0:
+            raise ValueError(f"lr={self.lr!r} and grad_clip={self.grad_clip!r} must be > 0")
+        if not 0 <= self.gamma <= 1 or not 0 <= self.gae_lambda <= 1:
+            raise ValueError(f"gamma={self.gamma!r} and gae_lambda={self.gae_lambda!r} must be in [0, 1]")
+        if self.batch_episodes < 1 or self.epochs < 1:
+            raise ValueError(f"batch_episodes={self.batch_episodes!r} and epochs={self.epochs!r} must be >= 1")
+        if not self.kl_target > 0 or not BETA_BOUNDS[0] <= self.kl_beta <= BETA_BOUNDS[1]:
+            raise ValueError(f"kl_target={self.kl_target!r} must be > 0 and kl_beta={self.kl_beta!r} in {BETA_BOUNDS}")
+
+
+@struct.dataclass
+class PGGroup:
+    """One group's policy and value networks, their optimizer state and the KL penalty, leaves [n_g, ...]."""
+
+    params: dict  # {"pi": policy MLP params, "v": value MLP params}
+    opt: optax.OptState
+    beta: jax.Array  # [n_g] the adaptive KL penalty (kl_penalty)
+
+
+# --- pure functions: returns, advantages, losses ---------------------------------------------------------
+def discounted_returns(reward, last, gamma: float):
+    """Monte-Carlo reward-to-go, cut at each episode's end. reward, last: [T, ...] (last: the step ended its
+    episode) -> G [T, ...], G_t = r_t + gamma (1 - last_t) G_{t+1}."""
+    def body(g_next, x):
+        r, end = x
+        g = r + gamma * jnp.where(end, 0.0, g_next)
+        return g, g
+
+    _, g = jax.lax.scan(body, jnp.zeros_like(reward[0]), (reward, last), reverse=True)
+    return g
+
+
+def gae(reward, value, next_value, last, gamma: float, lam: float):
+    """GAE(lambda) advantages. reward, value (V(o_t)), next_value (V(o_{t+1}), the true next observation also at
+    the time limit), last: [T, ...] -> A [T, ...]: delta_t = r_t + gamma next_value_t - value_t,
+    A_t = delta_t + gamma lam (1 - last_t) A_{t+1}."""
+    delta = reward + gamma * next_value - value
+
+    def body(a_next, x):
+        d, end = x
+        a = d + gamma * lam * jnp.where(end, 0.0, a_next)
+        return a, a
+
+    _, a = jax.lax.scan(body, jnp.zeros_like(reward[0]), (delta, last), reverse=True)
+    return a
+
+
+def normalize(x, eps: float = 1e-8):
+    """z-score over every element: (x - mean) / (std + eps)."""
+    return (x - jnp.mean(x)) / (jnp.std(x) + eps)
+
+
+def pg_loss_fn(logp, advantage):
+    """The vanilla policy-gradient loss -mean(log pi(a|o) A). logp, advantage: [N] -> []."""
+    return -jnp.mean(logp * jax.lax.stop_gradient(advantage))
+
+
+def kl_penalty_loss_fn(logp, logp_old, advantage, kl, beta):
+    """First-order TRPO's loss -mean(exp(logp - logp_old) A) + beta mean(KL(pi_old || pi)).
+    logp, logp_old, advantage, kl: [N]; beta: [] -> []."""
+    ratio = jnp.exp(logp - jax.lax.stop_gradient(logp_old))
+    return -jnp.mean(ratio * jax.lax.stop_gradient(advantage)) + jax.lax.stop_gradient(beta) * jnp.mean(kl)
+
+
+def adapt_beta(beta, kl, target: float):
+    """The adaptive KL penalty: beta * 2 when kl > 1.5 target, beta / 2 when kl < target / 1.5, else beta,
+    within BETA_BOUNDS. beta, kl: [] -> []."""
+    beta = jnp.where(kl > 1.5 * target, beta * 2.0, jnp.where(kl < target / 1.5, beta / 2.0, beta))
+    return jnp.clip(beta, *BETA_BOUNDS)
+
+
+def value_loss_fn(value, target):
+    """mean((V(o) - target)^2). value, target: [N] -> []."""
+    return jnp.mean(jnp.square(value - jax.lax.stop_gradient(target)))
+
+
+def advantages(config: PGConfig, reward, value, next_value, last):
+    """(advantage, value target) of one agent's batch, per the config. All [T, E] -> ([T, E], [T, E])."""
+    if config.advantage == "returns":
+        g = discounted_returns(reward, last, config.gamma)
+        return (g - value if config.baseline == "value" else g), g
+    a = gae(reward, value, next_value, last, config.gamma, config.gae_lambda)
+    return a, a + value
+
+
+class PolicyGradient:
+    """REINFORCE, Actor-Critic and first-order TRPO (one learner, `PGConfig`'s switches), implementing
+    `jaxmarl_pe.algos.learner.Learner` as an on-policy learner (`batch_episodes` > 0)."""
+
+    reward_moments = False
+    recent_window = 0
+    ALGOS = ("reinforce", "actor_critic", "trpo")
+
+    def __init__(self, specs: tuple[AgentSpec, ...], config: PGConfig, total_rounds: int = 1):
+        del total_rounds
+        for s in specs:
+            if s.algo not in self.ALGOS:
+                raise ValueError(f"algorithm {s.algo!r} is not one of {self.ALGOS}")
+            if s.ensemble != 1:
+                raise ValueError("policy ensembles are MADDPG's (Sec. 4.3); on-policy teams take ensemble=1")
+        self.specs, self.config = tuple(specs), config
+        self.batch_episodes = config.batch_episodes
+        self.num_groups = max(s.group for s in specs) + 1
+        self.group_specs = tuple(tuple(s for s in specs if s.group == g) for g in range(self.num_groups))
+        self.pi = tuple(MLP(config.hidden, gs[0].act_dim) for gs in self.group_specs)
+        self.v = MLP(config.hidden, 1)
+        clip = clip_per_tensor(config.grad_clip) if config.clip_mode == "per_tensor" \
+            else optax.clip_by_global_norm(config.grad_clip)
+        self.tx = optax.chain(clip, optax.adam(config.lr))
+
+    def item_spec(self, float_dtype) -> dict:
+        """obs, act, rew, next_obs (tuples over groups of [n_g, obs_dim], [n_g, act_dim], [n_g]) and last ([] bool:
+        the step ended its episode)."""
+        obs = tuple(jax.ShapeDtypeStruct((len(gs), gs[0].obs_dim), float_dtype) for gs in self.group_specs)
+        act = tuple(jax.ShapeDtypeStruct((len(gs), gs[0].act_dim), float_dtype) for gs in self.group_specs)
+        rew = tuple(jax.ShapeDtypeStruct((len(gs),), float_dtype) for gs in self.group_specs)
+        return {"obs": obs, "act": act, "rew": rew, "next_obs": obs, "last": jax.ShapeDtypeStruct((), jnp.bool_)}
+
+    def zero_metrics(self) -> dict:
+        """{pi_loss, v_loss, entropy, kl, beta}: zeros [num_agents]."""
+        return {k: jnp.zeros((len(self.specs),)) for k in ("pi_loss", "v_loss", "entropy", "kl", "beta")}
+
+    def init(self, key) -> tuple[PGGroup, ...]:
+        """Fresh policy and value networks per group (Glorot-uniform weights, zero biases)."""
+        groups = []
+        for g, gs in enumerate(self.group_specs):
+            key, k_pi, k_v = jax.random.split(key, 3)
+            x = jnp.zeros((gs[0].obs_dim,))
+            pi = jax.vmap(lambda k: self.pi[g].init(k, x))(jax.random.split(k_pi, len(gs)))
+            v = jax.vmap(lambda k: self.v.init(k, x))(jax.random.split(k_v, len(gs)))
+            params = {"pi": pi, "v": v}
+            groups.append(PGGroup(params=params, opt=jax.vmap(self.tx.init)(params),
+                                  beta=jnp.full((len(gs),), self.config.kl_beta)))
+        return tuple(groups)
+
+    def logits(self, g: int, pi_params, obs_g):
+        """Group g's policy logits. pi_params [n_g, ...]; obs_g [..., n_g, obs_dim] -> [..., n_g, act_dim]."""
+        return jax.vmap(self.pi[g].apply, in_axes=(0, -2), out_axes=-2)(pi_params, obs_g)
+
+    def act(self, key, state, obs: tuple, deterministic: bool | str = False) -> tuple:
+        """One-hot actions of every group: a categorical sample per chunk, or its argmax (`deterministic`), or
+        softmax(logits) per chunk ("softmax"). obs: tuple of [..., n_g, obs_dim] -> tuple of [..., n_g, act_dim]."""
+        out = []
+        for g, gs in enumerate(self.group_specs):
+            logits = self.logits(g, state[g].params["pi"], obs[g])
+            if deterministic == "softmax":
+                out.append(distributions.soft_mode(logits, gs[0].chunks))
+            elif deterministic:
+                out.append(distributions.mode(logits, gs[0].chunks))
+            else:
+                out.append(distributions.categorical(jax.random.fold_in(key, g), logits, gs[0].chunks))
+        return tuple(out)
+
+    def update_agent(self, spec: AgentSpec, me: PGGroup, batch) -> tuple[PGGroup, dict]:
+        """One update of agent `spec` (its slice `me`) on the batch; returns (new slice, scalar metrics)."""
+        cfg, g, chunks = self.config, spec.group, spec.chunks
+        obs, nxt = batch["obs"][g][:, :, spec.slot], batch["next_obs"][g][:, :, spec.slot]  # [T, E, obs]
+        act, rew = batch["act"][g][:, :, spec.slot], batch["rew"][g][:, :, spec.slot]  # [T, E, act], [T, E]
+        last = jnp.broadcast_to(batch["last"], rew.shape)
+        value_of = lambda p, o: self.v.apply(p, o)[..., 0]  # noqa: E731
+        pi_of = self.pi[g].apply
+        adv, v_target = advantages(cfg, rew, value_of(me.params["v"], obs), value_of(me.params["v"], nxt), last)
+        adv, v_target, obs, act = adv.reshape(-1), v_target.reshape(-1), obs.reshape(-1, obs.shape[-1]), \
+            act.reshape(-1, act.shape[-1])
+        if cfg.normalize_advantage:
+            adv = normalize(adv)
+        logits_old = pi_of(me.params["pi"], obs)
+        logp_old = distributions.soft_log_likelihood(logits_old, act, chunks)
+
+        def loss(params):
+            logits = pi_of(params["pi"], obs)
+            logp = distributions.soft_log_likelihood(logits, act, chunks)
+            entropy = jnp.mean(distributions.entropy(logits, chunks))
+            if cfg.objective == "kl_penalty":
+                kl = distributions.kl(jax.lax.stop_gradient(logits_old), logits, chunks)
+                pi_loss = kl_penalty_loss_fn(logp, logp_old, adv, kl, me.beta)
+            else:
+                pi_loss = pg_loss_fn(logp, adv)
+            v_loss = value_loss_fn(value_of(params["v"], obs), v_target)
+            return pi_loss - cfg.entropy_coef * entropy + v_loss, (pi_loss, v_loss, entropy)
+
+        def epoch(carry, _):
+            params, opt = carry
+            grads, aux = jax.grad(loss, has_aux=True)(params)
+            updates, opt = self.tx.update(grads, opt, params)
+            return (optax.apply_updates(params, updates), opt), aux
+
+        (params, opt), (pi_loss, v_loss, entropy) = jax.lax.scan(epoch, (me.params, me.opt), None, length=cfg.epochs)
+        kl = jnp.mean(distributions.kl(logits_old, pi_of(params["pi"], obs), chunks))
+        beta = adapt_beta(me.beta, kl, cfg.kl_target) if cfg.objective == "kl_penalty" else me.beta
+        metrics = {"pi_loss": pi_loss[0], "v_loss": v_loss[0], "entropy": entropy[0], "kl": kl, "beta": me.beta}
+        return PGGroup(params=params, opt=opt, beta=beta), metrics
+
+    def update(self, key, state, batch, round_index=0) -> tuple[tuple[PGGroup, ...], dict]:
+        """One update of every agent on the collected batch (dict of tuples over groups, leaves [T, E, ...], and
+        last [T, E]). Returns (state, {metric: [num_agents]}); the losses are the first epoch's."""
+        del key, round_index
+        groups, metrics = list(state), []
+        for spec in self.specs:
+            new, m = self.update_agent(spec, take(groups[spec.group], spec.slot), batch)
+            groups[spec.group] = put(groups[spec.group], spec.slot, new)
+            metrics.append(m)
+        return tuple(groups), {k: jnp.stack([m[k] for m in metrics]) for k in metrics[0]}
