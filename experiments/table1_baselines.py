@@ -1,17 +1,25 @@
-"""Table 1's other rows (issue 10): the paper's decentralised baselines on cooperative communication, beside MADDPG
-and DDPG, in the Table 1 study's protocol (10 vmapped seeds, 25,000 episodes, 1000 evaluation episodes per seed,
-evaluation seed 12345).
+"""Table 1 complete and Fig. 4 (issue 10): the paper's decentralised baselines on cooperative communication, beside
+MADDPG and DDPG, in the Table 1 study's protocol (10 vmapped seeds, 25,000 episodes, 1000 evaluation episodes per
+seed, evaluation seed 12345).
 
-    python experiments/table1_baselines.py all       # train + evaluate the missing baseline rows, then report
-    python experiments/table1_baselines.py report    # the table from what has finished
+    python experiments/table1_baselines.py all       # train + evaluate what is missing, then report
+    python experiments/table1_baselines.py report    # the table and Fig. 4 from what has finished
 
-Rows trained here are levers of `experiments/table1_study.py` (same runs directory, same protocol and metrics):
-`dqn` (independent DQN, `good=dqn`). The actor-critic, TRPO and REINFORCE rows are not built yet. The MADDPG and
-DDPG rows (faithful and the Table 1 preset) are read from the committed experiments/results/table1_study.json,
-which names the commit and command that produced them. Target reach: the listener ends within 0.115 of the goal
-(stochastic actions: DQN's epsilon-greedy at its final epsilon 0.05; deterministic: greedy). The paper's claim
-checked: the baselines fail where MADDPG succeeds, i.e. each baseline's reach interval lies below MADDPG's.
-Output: experiments/results/table1_baselines.{json,md}.
+Rows trained here are levers of `experiments/table1_study.py` (same runs directory, protocol and metrics):
+* `dqn` (independent DQN), `actor_critic`, `trpo` (first-order, adaptive KL penalty) and `reinforce`, each with its
+  preset conf/algo/<name>.yaml. The appendix's batch is read as whole episodes: 1024 per update for Actor-Critic and
+  REINFORCE (their runs take 24,576 episodes, the whole batches within 25,000: 24 updates), 50 for TRPO (500).
+* The other reading of "batch", transitions (the MADDPG code's 1024-transition minibatch): `actor_critic_b40` and
+  `reinforce_b40` (40 episodes = 1,000 transitions, 625 updates) and `trpo_b2` (2 episodes = 50 transitions).
+* MADDPG and DDPG rows (faithful and the Table 1 preset) are read from the committed
+  experiments/results/table1_study.json, which names the commit and command that produced them; `faithful`, `tuned`
+  and `ddpg_faithful` are retrained here for Fig. 4's curves, and the report says whether the retrained runs give
+  the committed numbers.
+Target reach: the listener ends within 0.115 of the goal. Stochastic actions: each method's exploration policy
+(DQN epsilon-greedy at its final 0.05, the on-policy methods a categorical sample); deterministic: the argmax.
+The paper's claim checked: the baselines fail where MADDPG succeeds, i.e. each baseline's reach interval lies below
+MADDPG's. The Table 1 preset (`algo=tuned`) is MADDPG's and does not apply to the other learners.
+Output: experiments/results/table1_baselines.{json,md} and table1_fig4.png.
 """
 from __future__ import annotations
 
@@ -40,49 +48,122 @@ def _cell(block, key, digits=1):
     return f"{b['mean']:.{digits}f} [{b['ci95'][0]:.{digits}f}, {b['ci95'][1]:.{digits}f}]"
 
 
+READING_LABELS = {"actor_critic_b40": "batch 40 episodes (~1024 transitions)",
+                  "reinforce_b40": "batch 40 episodes (~1024 transitions)",
+                  "trpo_b2": "batch 2 episodes (50 transitions)"}
+
+
+def _rows(runs: pathlib.Path, study: dict) -> list[dict]:
+    rows = [{"row": lever, "algo": algo, "config": config, "source": "table1_study.json",
+             "summary": study["levers"][lever]} for lever, algo, config in STUDY_ROWS]
+    for name in BASELINES + READINGS:
+        if t1.is_done(runs, name):
+            algo = name.split("_b")[0] if name in READINGS else name
+            config = READING_LABELS.get(name, "faithful protocol")
+            rows.append({"row": name, "algo": algo, "config": config, "source": str(runs / name),
+                         "summary": t1.lever_summary(runs, name)})
+    return rows
+
+
+def _retrained(runs: pathlib.Path, study: dict) -> list[dict]:
+    """The MADDPG / DDPG rows retrained here for the curves, against the committed ones (per-seed reach)."""
+    out = []
+    for name in CURVES:
+        if t1.is_done(runs, name):
+            now = t1.lever_summary(runs, name)["stochastic"]["target_reach_pct"]
+            then = study["levers"][name]["stochastic"]["target_reach_pct"]
+            out.append({"row": name, "now": now["per_seed"], "committed": then["per_seed"],
+                        "identical": now["per_seed"] == then["per_seed"], "now_mean": now["mean"],
+                        "committed_mean": then["mean"]})
+    return out
+
+
+def fig4(runs: pathlib.Path, path: pathlib.Path) -> list[str]:
+    """Fig. 4: every method's training curves (mean over seeds, 95% bootstrap band), from the runs' logs."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from study_common import bootstrap_ci
+
+    names = [n for n in CURVES + BASELINES + READINGS if (runs / n / "metrics").is_dir()]
+    labels = {"tuned": "MADDPG (algo=tuned)", "faithful": "MADDPG (faithful)", "ddpg_faithful": "DDPG (faithful)",
+              "dqn": "DQN", "actor_critic": "Actor-Critic", "trpo": "TRPO", "reinforce": "REINFORCE"}
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    for i, n in enumerate(names):
+        episodes, dist, reward = t1.learning_curve(runs, n)
+        style = {"color": matplotlib.colormaps["tab10"](i % 10), "ls": ":" if n in READINGS else "-"}
+        label = labels[n] if n in labels else f"{labels[n.split('_b')[0]]}, {READING_LABELS[n]}"
+        for ax, values in zip(axes, (reward, dist)):
+            band = np.asarray([bootstrap_ci(values[:, t]) for t in range(values.shape[1])])
+            ax.plot(episodes, values.mean(0), label=label, **style)
+            ax.fill_between(episodes, band[:, 0], band[:, 1], color=style["color"], alpha=0.15)
+    axes[0].set_ylabel("listener's episode return (training, mean of 10 seeds)")
+    axes[1].set_ylabel("listener-goal distance, mean over training steps")
+    for ax in axes:
+        ax.set_xlabel("episode")
+    axes[0].legend(fontsize=7), fig.tight_layout(), fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return names
+
+
 def report(runs: pathlib.Path, command: str) -> int:
     commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=ROOT).stdout.strip()
     study = json.loads((ROOT / "experiments" / "results" / "table1_study.json").read_text())
-    rows = []
-    for lever, algo, config in STUDY_ROWS:
-        rows.append({"row": lever, "algo": algo, "config": config, "source": "table1_study.json",
-                     "summary": study["levers"][lever]})
-    for name in BASELINES:
-        if t1.is_done(runs, name):
-            rows.append({"row": name, "algo": name, "config": "faithful protocol", "source": str(runs / name),
-                         "summary": t1.lever_summary(runs, name)})
+    rows = _rows(runs, study)
     lines = ["# Table 1: cooperative communication, every method", "",
-             f"`{command}` at {commit[:7]}. 10 training seeds per row, 25,000 episodes, 1000 evaluation episodes per "
-             "seed. Reach: the listener ends within 0.115 of the goal. Cells: mean [95% bootstrap interval] over "
-             "seeds; every seed in the JSON. MADDPG and DDPG rows come from `table1_study.json` (their own commits).", "",
+             f"`{command}` at {commit[:7]}. 10 training seeds per row, 25,000 episodes (24,576 for a batch of 1024 "
+             "episodes), 1000 evaluation episodes per seed. Reach: the listener ends within 0.115 of the goal. Cells: "
+             "mean [95% bootstrap interval] over seeds; every seed in the JSON. MADDPG and DDPG rows come from "
+             "`table1_study.json` (their own commits).", "",
              "| method | configuration | reach % (stoch.) | reach % (det.) | final d | final d^2 | paper reach % | "
-             "paper avg. distance | reach per seed (stoch.) |", "|---|---|---:|---:|---:|---:|---:|---:|---|"]
+             "paper avg. distance | updates | train s | reach per seed (stoch.) |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
     for r in rows:
         st, de = r["summary"]["stochastic"], r["summary"]["deterministic"]
         label, reach, dist = PAPER_ROWS[r["algo"]]
         seeds = " ".join(f"{v:.0f}" for v in st["target_reach_pct"]["per_seed"])
+        cfg = r["summary"]["config"]
+        batch = cfg["learner"].get("batch_episodes")
+        updates = cfg["episodes"] // batch if batch else "every 100 transitions"
         lines.append(f"| {label} | {r['config']} | {_cell(st, 'target_reach_pct')} | {_cell(de, 'target_reach_pct')} | "
-                     f"{_cell(st, 'avg_dist', 3)} | {_cell(st, 'avg_dist_sq', 3)} | {reach} | {dist} | {seeds} |")
+                     f"{_cell(st, 'avg_dist', 3)} | {_cell(st, 'avg_dist_sq', 3)} | {reach} | {dist} | {updates} | "
+                     f"{r['summary'].get('train_loop_s', 0):.0f} | {seeds} |")
     maddpg = {r["config"]: r["summary"]["stochastic"]["target_reach_pct"] for r in rows if r["algo"] == "maddpg"}
     verdicts = []
     lines += ["", "## The baselines fail where MADDPG succeeds", "",
               "| baseline | its reach interval | below faithful MADDPG's? | below the preset's? |", "|---|---|---|---|"]
     for r in rows:
-        if r["algo"] in ("maddpg",):
+        if r["algo"] == "maddpg":
             continue
         ci = r["summary"]["stochastic"]["target_reach_pct"]["ci95"]
         below = {k: ci[1] < v["ci95"][0] for k, v in maddpg.items()}
         verdicts.append({"row": r["row"], "ci95": ci, "below_maddpg": below})
         lines.append(f"| {PAPER_ROWS[r['algo']][0]} ({r['config']}) | [{ci[0]:.1f}, {ci[1]:.1f}] | "
                      f"{'yes' if below['faithful'] else 'no'} | {'yes' if below['`algo=tuned`'] else 'no'} |")
+    built = {r["algo"] for r in rows}
+    missing = [PAPER_ROWS[a][0] for a in ("dqn", "actor_critic", "trpo", "reinforce") if a not in built]
     lines += ["", "Faithful MADDPG does not learn the task here (Table 1 study), so against it the comparison says "
-              "nothing; against the Table 1 preset it is the paper's claim. Not built yet: Actor-Critic, TRPO, "
-              "REINFORCE.", ""]
-    out = {"command": command, "commit": commit, "rows": rows, "verdicts": verdicts,
+              "nothing; against the Table 1 preset it is the paper's claim."
+              + (f" Not run yet: {', '.join(missing)}." if missing else ""), ""]
+    retrained = _retrained(runs, study)
+    if retrained:
+        lines += ["## MADDPG / DDPG retrained for the curves", "",
+                  "| row | retrained reach % (stoch.) | committed | per-seed values identical? |", "|---|---:|---:|---|"]
+        lines += [f"| `{x['row']}` | {x['now_mean']:.1f} | {x['committed_mean']:.1f} | {'yes' if x['identical'] else 'no'} |"
+                  for x in retrained] + [""]
+    curves = fig4(runs, RESULTS / "table1_fig4.png")
+    lines += ["## Fig. 4", "", "![Fig. 4](table1_fig4.png)", "",
+              f"Training curves of {', '.join(f'`{n}`' for n in curves)} (mean of 10 seeds, 95% bootstrap band), from "
+              "the runs' logs: the listener's return per episode and its mean distance to the goal. On-policy curves "
+              "have one point per iteration (1024 episodes for a batch of 1024).", ""]
+    out = {"command": command, "commit": commit, "rows": rows, "verdicts": verdicts, "retrained": retrained,
            "paper": {k: {"target_reach_pct": v[1], "avg_dist": v[2]} for k, v in PAPER_ROWS.items()}}
     (RESULTS / "table1_baselines.json").write_text(json.dumps(out, indent=2))
     (RESULTS / "table1_baselines.md").write_text("\n".join(lines) + "\n")
-    print(f"wrote {RESULTS}/table1_baselines.{{json,md}}")
+    print(f"wrote {RESULTS}/table1_baselines.{{json,md}} and table1_fig4.png")
     return 0
 
 

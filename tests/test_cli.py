@@ -17,6 +17,8 @@ import pytest
 
 import jaxmarl_pe.train as train_mod
 from jaxmarl_pe import make
+from jaxmarl_pe.algos import learner as learner_mod
+from jaxmarl_pe.algos.dqn import DQNConfig
 from jaxmarl_pe.algos.maddpg import MADDPGConfig
 from jaxmarl_pe.config import CONF_DIR, RANGES, TrainConfig, compose, config_keys, from_dict, help_text
 from jaxmarl_pe.envs import SCENARIOS
@@ -56,8 +58,10 @@ def _raw_with(key: str, value) -> dict:
     if key.startswith("scenario.env."):
         arg = key.removeprefix("scenario.env.")
         scenario = [f"scenario={next(n for n in sorted(SCENARIOS) if arg in scenario_arguments(n))}"]
-    if key.startswith("algo.") and key.removeprefix("algo.") not in {f.name for f in dataclasses.fields(MADDPGConfig)}:
-        scenario += ["good=dqn"]  # a key of the DQN family's config (speaker-listener: both agents are good)
+    name = key.removeprefix("algo.")
+    if key.startswith("algo.") and name not in {f.name for f in dataclasses.fields(MADDPGConfig)}:
+        # a key of the DQN family's config, or of the on-policy baselines' (speaker-listener: both agents are good)
+        scenario += ["good=dqn" if name in {f.name for f in dataclasses.fields(DQNConfig)} else "good=trpo"]
     raw = copy.deepcopy(_composed(tuple(scenario)))
     if key.startswith("algo."):
         raw["learner"][key.removeprefix("algo.")] = value
@@ -122,8 +126,9 @@ def test_help_lists_every_key_with_its_default_and_meaning(capsys):
     for field in dataclasses.fields(TrainConfig):
         if field.name not in ("scenario", "env", "learner"):
             assert field.name in listed, field.name
-    for field in dataclasses.fields(MADDPGConfig):
-        assert (f"algo.{field.name}" if field.name != "hidden" else "scenario.hidden") in listed, field.name
+    for family in learner_mod.FAMILIES.values():  # MADDPG's, DQN's and the on-policy baselines' config fields
+        for field in dataclasses.fields(family.config):
+            assert (f"algo.{field.name}" if field.name != "hidden" else "scenario.hidden") in listed, field.name
     assert {"scenario", "algo", "scenario.env.N", "scenario.env.num_forests"} <= listed
     for runtime in train_mod.RUNTIME_KEYS:
         assert runtime in text

@@ -142,9 +142,11 @@ def _final_learners(run_dir):
     return step, state, meta
 
 
-def test_resume_is_bit_identical(tmp_path):
+@pytest.mark.parametrize("learner", [[], ["good=trpo", "algo.batch_episodes=10", "scenario.hidden=16"]],
+                         ids=["maddpg", "on_policy"])
+def test_resume_is_bit_identical(tmp_path, learner):
     straight, stopped = tmp_path / "straight", tmp_path / "stopped"
-    common = SMALL + ["num_seeds=2", "checkpoint_every=20"]
+    common = SMALL + ["num_seeds=2", "checkpoint_every=20"] + learner
     assert train_mod.main(common + ["episodes=80", f"run_dir={straight}"]) == 0
     assert train_mod.main(common + ["episodes=40", f"run_dir={stopped}"]) == 0
     assert train_mod.main([f"resume={stopped}", "episodes=80"]) == 0

@@ -415,9 +415,14 @@ def _text(value) -> str:
     return str(value).replace(" ", "")
 
 
+# (preset, help section): the learner keys of algo/maddpg.yaml, then the keys only DQN's and the on-policy
+# baselines' presets have (listed with the default of that preset)
+OTHER_FAMILY_KEYS = (("maddpg", "algo"), ("dqn", "algo-dqn"), ("actor_critic", "algo-pg"))
+
+
 def config_keys() -> list[KeyDoc]:
     """Every key of conf/: the groups, train.yaml's keys, the learner keys of algo/maddpg.yaml (the presets
-    set a subset) and each scenario file's keys (`scenario.hidden`, `scenario.env.<argument>`)."""
+    set a subset), those only the other families have (`OTHER_FAMILY_KEYS`) and each scenario file's keys (`scenario.hidden`, `scenario.env.<argument>`)."""
     train_file = CONF_DIR / "train.yaml"
     docs = yaml_comments(train_file)
     keys = []
@@ -428,10 +433,13 @@ def config_keys() -> list[KeyDoc]:
     for key, value in _yaml(train_file).items():
         if key != "defaults":
             keys.append(KeyDoc(key, _text(value), docs.get(key, ""), "train"))
-    algo_docs = yaml_comments(CONF_DIR / "algo" / "maddpg.yaml")
-    for key, value in _yaml(CONF_DIR / "algo" / "maddpg.yaml").items():
-        if key != "defaults":
-            keys.append(KeyDoc(f"algo.{key}", _text(value), algo_docs.get(key, ""), "algo"))
+    seen = set()
+    for preset, section in OTHER_FAMILY_KEYS:  # MADDPG's keys, then those only the other families' presets have
+        algo_docs = yaml_comments(CONF_DIR / "algo" / f"{preset}.yaml")
+        for key, value in _yaml(CONF_DIR / "algo" / f"{preset}.yaml").items():
+            if key != "defaults" and key not in seen:
+                seen.add(key)
+                keys.append(KeyDoc(f"algo.{key}", _text(value), algo_docs.get(key, ""), section))
     for path in sorted((CONF_DIR / "scenario").glob("*.yaml")):
         scen_docs = yaml_comments(path)
         for key, value in _flatten(_yaml(path)).items():
@@ -454,7 +462,8 @@ def help_text(extra: dict[str, str] | None = None) -> str:
     keys = config_keys()
     lines = ["usage: python -m jaxmarl_pe.train [--help] [--check] [key=value ...]",
              "",
-             "Trains MADDPG/DDPG; key=value pairs are Hydra overrides of src/jaxmarl_pe/conf/. --check validates",
+             "Trains MADDPG/DDPG, or a baseline (good=dqn | reinforce | actor_critic | trpo, with its preset",
+             "conf/algo/<name>.yaml); key=value pairs are Hydra overrides of src/jaxmarl_pe/conf/. --check validates",
              "the overrides and the run directory, prints the resolved config and exits (nothing is compiled or",
              "written). Exit status: 0 done, 2 bad config or run directory, 3 training diverged.",
              "",
@@ -465,8 +474,13 @@ def help_text(extra: dict[str, str] | None = None) -> str:
     lines += [_key_entry(k) for k in keys if k.section == "train"]
     lines += ["", "Learner keys (conf/algo/maddpg.yaml, the default algo=maddpg; the presets change some):"]
     lines += [_key_entry(k) for k in keys if k.section == "algo"]
+    lines += ["", "Learner keys of good=dqn only (conf/algo/dqn.yaml):"]
+    lines += [_key_entry(k) for k in keys if k.section == "algo-dqn"]
+    lines += ["", "Learner keys of good=reinforce | actor_critic | trpo only (defaults of conf/algo/actor_critic.yaml; "
+              "reinforce.yaml and trpo.yaml set their own):"]
+    lines += [_key_entry(k) for k in keys if k.section == "algo-pg"]
     by_entries: dict[tuple, list[str]] = {}  # scenarios with the same keys and defaults share a section
-    for name in sorted({k.section for k in keys} - {"groups", "train", "algo"}):
+    for name in sorted({k.section for k in keys} - {"groups", "train", "algo", "algo-dqn", "algo-pg"}):
         by_entries.setdefault(tuple(_key_entry(k) for k in keys if k.section == name), []).append(name)
     for entries, names in by_entries.items():
         lines += ["", f"Scenario keys with scenario={' | '.join(names)} (conf/scenario/<name>.yaml):", *entries]

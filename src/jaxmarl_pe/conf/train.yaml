@@ -5,8 +5,8 @@ defaults:
   - _self_
 
 variant: paper          # paper (openai MPE 83ba4d1) | mpe2 (mpe2 1.1.1)
-good: maddpg            # algorithm of the good team: maddpg | ddpg | dqn
-adversary: maddpg       # algorithm of the adversary team: maddpg | ddpg | dqn (one family per run)
+good: maddpg            # algorithm of the good team: maddpg | ddpg | dqn | reinforce | actor_critic | trpo
+adversary: maddpg       # algorithm of the adversary team, the same choices (one family per run: maddpg with ddpg, or one other)
 good_ensemble: 1        # sub-policies per good agent (paper Sec. 4.3; one drawn per episode, shared by the team); 1: a single policy
 adversary_ensemble: 1   # sub-policies per adversary (Sec. 4.3: K=3 keep-away and navigation, K=2 predator-prey)
 episodes: 25000         # training episodes of 25 steps, over all envs of one seed
