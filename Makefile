@@ -34,6 +34,7 @@ bench: $(STAMP)
 # rows. Hours on 2 cores (the README gives the measured total); both resume where they stopped.
 reproduce: $(STAMP)
 	bash experiments/table1_speaker_listener.sh
+	$(PY) experiments/table1_baselines.py all
 	$(PY) experiments/appendix_study.py all --preset both --workers 2
 
 # Optional: BenchMARL (PyTorch) MADDPG, measured beside ours by `make bench` when present.

@@ -117,10 +117,11 @@ def report(runs: pathlib.Path, command: str) -> int:
              f"`{command}` at {commit[:7]}. 10 training seeds per row, 25,000 episodes (24,576 for a batch of 1024 "
              "episodes), 1000 evaluation episodes per seed. Reach: the listener ends within 0.115 of the goal. Cells: "
              "mean [95% bootstrap interval] over seeds; every seed in the JSON. MADDPG and DDPG rows come from "
-             "`table1_study.json` (their own commits).", "",
+             "`table1_study.json` (their own commits). Success: the share of seeds whose argmax listener reaches the goal "
+             "in more than half of the episodes (the study's definition). Updates: per agent, over the run.", "",
              "| method | configuration | reach % (stoch.) | reach % (det.) | final d | final d^2 | paper reach % | "
-             "paper avg. distance | updates | train s | reach per seed (stoch.) |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
+             "paper avg. distance | success (seeds) | updates | train s | reach per seed (stoch.) |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
     for r in rows:
         st, de = r["summary"]["stochastic"], r["summary"]["deterministic"]
         label, reach, dist = PAPER_ROWS[r["algo"]]
@@ -129,7 +130,8 @@ def report(runs: pathlib.Path, command: str) -> int:
         batch = cfg["learner"].get("batch_episodes")
         updates = cfg["episodes"] // batch if batch else "every 100 transitions"
         lines.append(f"| {label} | {r['config']} | {_cell(st, 'target_reach_pct')} | {_cell(de, 'target_reach_pct')} | "
-                     f"{_cell(st, 'avg_dist', 3)} | {_cell(st, 'avg_dist_sq', 3)} | {reach} | {dist} | {updates} | "
+                     f"{_cell(st, 'avg_dist', 3)} | {_cell(st, 'avg_dist_sq', 3)} | {reach} | {dist} | "
+                     f"{r['summary']['success_rate_pct']:.0f}% | {updates} | "
                      f"{r['summary'].get('train_loop_s', 0):.0f} | {seeds} |")
     maddpg = {r["config"]: r["summary"]["stochastic"]["target_reach_pct"] for r in rows if r["algo"] == "maddpg"}
     verdicts = []

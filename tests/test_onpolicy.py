@@ -107,13 +107,13 @@ def test_the_trainer_collects_whole_batches_and_updates_once_per_batch():
         return update(key, state, batch, round_index)
 
     tr.learner.update = spy
-    state0 = tr.init(jax.random.key(0))
-    runner, out = jax.jit(tr.iteration)(state0, np.zeros(config.iteration_steps, np.int32))
+    state0, iteration = tr.init(jax.random.key(0)), jax.jit(tr.iteration)
+    runner, out = iteration(state0, np.zeros(config.iteration_steps, np.int32))
     assert runner.buffer == () and int(runner.updates) == 2 and int(out["num_updates"]) == 2  # 32 episodes / 16
     batch = seen[0]  # traced once: the shapes of every batch
     assert batch["obs"][0].shape == (50, 8, 1, 3) and batch["act"][1].shape == (50, 8, 1, 5)  # 2 episodes per env
-    np.testing.assert_array_equal(np.asarray(jax.eval_shape(lambda: batch["last"]).shape), (50, 8))
-    runner, _ = jax.jit(tr.iteration)(runner, np.zeros(config.iteration_steps, np.int32))
+    assert batch["last"].shape == (50, 8) and len(seen) == 1
+    runner, _ = iteration(runner, np.zeros(config.iteration_steps, np.int32))
     assert int(runner.updates) == 4 and int(runner.t) == 64 * 25
     changed = [not np.array_equal(a, b) for a, b in zip(jax.tree.leaves(state0.learners), jax.tree.leaves(runner.learners))]
     assert any(changed)
