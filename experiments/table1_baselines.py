@@ -74,7 +74,8 @@ def _retrained(runs: pathlib.Path, study: dict) -> list[dict]:
             then = study["levers"][name]["stochastic"]["target_reach_pct"]
             out.append({"row": name, "now": now["per_seed"], "committed": then["per_seed"],
                         "identical": now["per_seed"] == then["per_seed"], "now_mean": now["mean"],
-                        "committed_mean": then["mean"]})
+                        "now_ci95": now["ci95"], "committed_mean": then["mean"], "committed_ci95": then["ci95"],
+                        "committed_commit": study["levers"][name]["provenance"]["commit"]})
     return out
 
 
@@ -153,9 +154,14 @@ def report(runs: pathlib.Path, command: str) -> int:
     retrained = _retrained(runs, study)
     if retrained:
         lines += ["## MADDPG / DDPG retrained for the curves", "",
-                  "| row | retrained reach % (stoch.) | committed | per-seed values identical? |", "|---|---:|---:|---|"]
-        lines += [f"| `{x['row']}` | {x['now_mean']:.1f} | {x['committed_mean']:.1f} | {'yes' if x['identical'] else 'no'} |"
-                  for x in retrained] + [""]
+                  f"The rows above are the committed study's; these are the same levers retrained at {commit[:7]} for "
+                  "Fig. 4. Same config and seeds; per-seed values are bit-identical only when nothing in between changed "
+                  "the arithmetic.", "",
+                  "| row | retrained reach % (stoch.) | committed reach % | committed at | per-seed values identical? |",
+                  "|---|---:|---:|---|---|"]
+        lines += [f"| `{x['row']}` | {x['now_mean']:.1f} [{x['now_ci95'][0]:.1f}, {x['now_ci95'][1]:.1f}] | "
+                  f"{x['committed_mean']:.1f} [{x['committed_ci95'][0]:.1f}, {x['committed_ci95'][1]:.1f}] | "
+                  f"{x['committed_commit'][:7]} | {'yes' if x['identical'] else 'no'} |" for x in retrained] + [""]
     curves = fig4(runs, RESULTS / "table1_fig4.png")
     lines += ["## Fig. 4", "", "![Fig. 4](table1_fig4.png)", "",
               f"Training curves of {', '.join(f'`{n}`' for n in curves)} (mean of 10 seeds, 95% bootstrap band), from "
