@@ -56,23 +56,56 @@ def test_losses_and_the_adaptive_penalty_hand_numbers():
     np.testing.assert_allclose([float(z.mean()), float(z.std())], [0.0, 1.0], atol=1e-6)
 
 
-def test_first_trpo_step_follows_the_vanilla_gradient():
+def test_the_surrogate_has_the_vanilla_gradient_at_the_old_policy():
     # at the old policy the ratio is 1 and the KL's gradient is 0: the surrogate's gradient is the vanilla one
-    spec = AgentSpec(0, 0, 4, (5,), "trpo")
-    cfgs = [PGConfig(hidden=(8,), objective=o, advantage="returns", baseline="none", epochs=1)
-            for o in ("vanilla", "kl_penalty")]
-    key = jax.random.key(0)
-    k = jax.random.split(key, 3)
-    batch = {"obs": (jax.random.normal(k[0], (25, 2, 1, 4)),), "next_obs": (jax.random.normal(k[1], (25, 2, 1, 4)),),
-             "act": (jax.nn.one_hot(jax.random.randint(k[2], (25, 2, 1), 0, 5), 5),),
-             "rew": (jnp.linspace(-1, 1, 50).reshape(25, 2, 1),), "last": (jnp.arange(25) == 24)[:, None].repeat(2, 1)}
-    new = []
-    for cfg in cfgs:
+    from jaxmarl_pe import distributions
+
+    logits_old = jax.random.normal(jax.random.key(0), (6, 8))
+    act = jax.nn.one_hot(jnp.asarray([0, 1, 4, 2, 3, 4]), 5)
+    act = jnp.concatenate([act, jax.nn.one_hot(jnp.asarray([2, 0, 1, 1, 2, 0]), 3)], -1)
+    adv, chunks = jnp.asarray([1.0, -2.0, 0.5, 3.0, -1.0, 0.2]), (5, 3)
+    logp = lambda lg: distributions.soft_log_likelihood(lg, act, chunks)  # noqa: E731
+    vanilla = jax.grad(lambda lg: pg_loss_fn(logp(lg), adv))(logits_old)
+    surrogate = jax.grad(lambda lg: kl_penalty_loss_fn(logp(lg), logp(logits_old), adv,
+                                                       distributions.kl(logits_old, lg, chunks), 3.0))(logits_old)
+    np.testing.assert_allclose(surrogate, vanilla, rtol=1e-5, atol=1e-7)
+    assert float(jnp.abs(vanilla).max()) > 0.01  # a real gradient, not two zeros
+
+
+def _batch(t=25, e=2, seed=0):
+    k = jax.random.split(jax.random.key(seed), 3)
+    return {"obs": (jax.random.normal(k[0], (t, e, 1, 4)),), "next_obs": (jax.random.normal(k[1], (t, e, 1, 4)),),
+            "act": (jax.nn.one_hot(jax.random.randint(k[2], (t, e, 1), 0, 5), 5),),
+            "rew": (jnp.linspace(-1, 1, t * e).reshape(t, e, 1),), "last": (jnp.arange(t) == t - 1)[:, None].repeat(e, 1)}
+
+
+def test_the_learner_adapts_beta_with_the_kl_penalty_only_and_fits_v_to_its_targets():
+    spec, batch = AgentSpec(0, 0, 4, (5,), "trpo"), _batch()
+    moved = {}
+    for objective in ("vanilla", "kl_penalty"):  # a large step: the KL overshoots 1.5 kl_target
+        cfg = PGConfig(hidden=(8,), objective=objective, lr=0.1, epochs=5, kl_target=1e-4, kl_beta=1.0)
         learner = PolicyGradient((spec,), cfg)
-        state = learner.init(key)
-        new.append(jax.jit(learner.update)(key, state, batch)[0][0].params["pi"])
-    for a, b in zip(jax.tree.leaves(new[0]), jax.tree.leaves(new[1])):
-        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-7)
+        state = learner.init(jax.random.key(0))
+        new, metrics = jax.jit(learner.update)(jax.random.key(1), state, batch)
+        assert float(metrics["kl"][0]) > 1.5e-4 and float(metrics["beta"][0]) == 1.0
+        moved[objective] = float(new[0].beta[0])
+    assert moved == {"vanilla": 1.0, "kl_penalty": 2.0}
+    # value targets: G_t for Monte-Carlo returns, A_t + V(o_t) (the lambda-return) for GAE
+    from jaxmarl_pe.algos.onpolicy import advantages
+
+    reward, value, next_value, last = map(jnp.asarray, _episodes(t=25, e=2))
+    mc = PGConfig(advantage="returns", baseline="value")
+    adv, target = advantages(mc, reward, value, next_value, last)
+    np.testing.assert_allclose(target, discounted_returns(reward, last, 0.95), rtol=1e-6)
+    np.testing.assert_allclose(adv, target - value, rtol=1e-6)
+    adv, target = advantages(PGConfig(advantage="returns", baseline="none"), reward, value, next_value, last)
+    np.testing.assert_allclose(adv, target, rtol=1e-6)
+    next_value = next_value.at[:-1].set(value[1:])  # one episode: V(o_{t+1}) is the next step's V(o)
+    adv, target = advantages(PGConfig(advantage="gae", gae_lambda=1.0), reward, value, next_value, last)
+    # lambda 1: the return bootstrapped with V of the step after the episode's last
+    boot = discounted_returns(reward.at[-1].add(0.95 * next_value[-1]), last, 0.95)
+    np.testing.assert_allclose(target, boot, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(adv, boot - value, rtol=1e-5, atol=1e-5)
 
 
 def test_config_presets_iterations_of_whole_batches_and_refusals(capsys):
@@ -102,25 +135,36 @@ def test_the_trainer_collects_whole_batches_and_updates_once_per_batch():
     seen = []
     update = tr.learner.update
 
-    def spy(key, state, batch, round_index=0):
-        seen.append(batch)
-        return update(key, state, batch, round_index)
+    def spy(key, state, b, round_index=0):
+        """The update, plus checks of the batch's contents in the program: `last` marks every 25th step, and within
+        an episode the next observation is the following step's (a misaligned cut or layout breaks one of them)."""
+        seen.append(b)
+        state, m = update(key, state, b, round_index)
+        want = (jnp.arange(50) % 25 == 24)[:, None]
+        same = jnp.all(b["next_obs"][1][:-1] == b["obs"][1][1:], axis=(-2, -1))  # listener, [49, E]
+        m["last_ok"] = jnp.full((2,), jnp.all(b["last"] == want))
+        m["next_ok"] = jnp.full((2,), jnp.all(same == ~want[:-1]))
+        return state, m
 
     tr.learner.update = spy
     state0, iteration = tr.init(jax.random.key(0)), jax.jit(tr.iteration)
     runner, out = iteration(state0, np.zeros(config.iteration_steps, np.int32))
     assert runner.buffer == () and int(runner.updates) == 2 and int(out["num_updates"]) == 2  # 32 episodes / 16
+    assert out["loss"]["last_ok"].tolist() == [2, 2] and out["loss"]["next_ok"].tolist() == [2, 2]  # both batches
     batch = seen[0]  # traced once: the shapes of every batch
     assert batch["obs"][0].shape == (50, 8, 1, 3) and batch["act"][1].shape == (50, 8, 1, 5)  # 2 episodes per env
     assert batch["last"].shape == (50, 8) and len(seen) == 1
     runner, _ = iteration(runner, np.zeros(config.iteration_steps, np.int32))
     assert int(runner.updates) == 4 and int(runner.t) == 64 * 25
-    changed = [not np.array_equal(a, b) for a, b in zip(jax.tree.leaves(state0.learners), jax.tree.leaves(runner.learners))]
-    assert any(changed)
+    moved = [not np.array_equal(a, b) for a, b in zip(jax.tree.leaves(state0.learners[0].params["pi"]),
+                                                      jax.tree.leaves(runner.learners[0].params["pi"]))]
+    assert all(moved)  # every policy tensor of the speaker changed
     acts = tr.learner.act(jax.random.key(1), runner.learners, runner.obs)
     assert all(np.allclose(np.asarray(a).sum(-1), 1.0) and set(np.unique(np.asarray(a))) <= {0.0, 1.0} for a in acts)
 
 
+# Actor-Critic at its preset lr 1e-2 is unstable with 32-episode batches on simple (seeds measured: from -46, -42,
+# -41 to -44, -24, -77); lr 3e-3 learns. Its Table 1 run at lr 1e-2 drifts away late as well (table1_baselines.md).
 @pytest.mark.parametrize("algo, extra", [("reinforce", []), ("actor_critic", ["algo.lr=0.003"]), ("trpo", [])])
 def test_each_baseline_learns_simple_above_its_initial_policy(algo, extra):
     # one iteration per batch, so iteration 0 is the initial (untrained) policy's own batch

@@ -1,6 +1,7 @@
 """Composition root: environment + replay buffer + a learner (`jaxmarl_pe.algos.learner`), fused into jitted
 pure functions. The learner comes from the registry of algorithm families, and the trainer uses only its protocol
-(init, act, update, item_spec, zero_metrics, reward_moments, recent_window): no algorithm is special-cased here.
+(init, act, update, item_spec, zero_metrics, reward_moments, recent_window, batch_episodes): no algorithm is
+special-cased here.
 
 `make_train(config)` returns `Train(init, iteration, run)`:
 * `init(key) -> RunnerState` (one seed);
@@ -31,7 +32,8 @@ checkpoints/, metrics/, tb/ or learning_curve.png): `run_dir=<such a dir>` is re
 suffix -2, -3, ... An empty directory, or one holding only other files (a study's lock), is used as it is.
 
 Resuming a run saved with `save_buffer=false` refills the replay buffer: no update round runs until
-`warmup` new transitions are in it again (a note on stderr says so), so such a resume is not exact.
+`warmup` new transitions are in it again (a note on stderr says so), so such a resume is not exact. On-policy runs
+keep no replay, so their resume is exact either way.
 """
 from __future__ import annotations
 
@@ -139,8 +141,7 @@ def replay_streams(env, config: TrainConfig) -> tuple:
 def make_train(config: TrainConfig) -> Train:
     """Build the env and learner for `config` and return its jittable pure functions."""
     env = make(config.scenario, variant=config.variant, **config.env)
-    learner = make_learner(agent_specs(env, config), config.learner, total_rounds=total_update_rounds(config)
-                           if not config.batch_episodes else config.episodes // config.batch_episodes)
+    learner = make_learner(agent_specs(env, config), config.learner, total_rounds=total_update_rounds(config))
     num_envs, steps = config.num_envs, config.iteration_steps
     float_dtype = jax.dtypes.canonicalize_dtype(jnp.float64)  # float32 unless jax_enable_x64
     reset_batch = jax.vmap(env.reset_arrays)

@@ -12,7 +12,7 @@ On-policy batching: the trainer collects `batch_episodes` whole 25-step episodes
 leaves [T, E, ...] with T = 25 * batch_episodes / num_envs; then it collects the next batch with the new policy.
 The paper's appendix: "a batch size of 1024 episodes before making an update, except for TRPO where we found a
 batch size of 50 lead to better performance". A batch here is that many episodes (25 transitions each); for the
-other reading, 1024 transitions, take batch_episodes=41 (1025 transitions; see experiments/table1_baselines.py).
+other reading, about 1024 transitions, experiments/table1_baselines.py takes batch_episodes=40 (1,000 transitions).
 
 Advantages, per agent, over each episode (`last` marks its 25th step, the time limit):
 * `advantage="returns"` (REINFORCE): the Monte-Carlo reward-to-go G_t = sum_{k=t}^{25} gamma^{k-t} r_k, cut at the
@@ -28,11 +28,14 @@ Objectives, per agent on its whole batch, `epochs` full-batch Adam steps per upd
   - entropy_coef mean(H), with the adaptive penalty of Schulman et al. 2017, Sec. 4: after the update's epochs,
   beta *= 2 when the batch's KL exceeds 1.5 kl_target and beta /= 2 below kl_target / 1.5 (kept in
   [1e-4, 1e4]). Why a penalty, not PPO's clipping: TRPO maximises the surrogate subject to KL <= delta, and the
-  adaptive penalty is that problem's Lagrangian with its multiplier tuned to the constraint, so it keeps TRPO's
-  objective and trust region and drops only the second-order (conjugate-gradient, line-search) step. Clipping is
-  another objective. kl_target 0.01 is TRPO's step size in rllab.
-The value loss mean((V(o) - target)^2) is added to the policy loss; the two MLPs share no weights, so each gets
-its own gradient (Adam makes a weight on the value loss moot). The MADDPG protocol's shared values otherwise:
+  adaptive penalty is that problem's Lagrangian form with the multiplier steered towards the constraint (the
+  adaptive-KL variant of Schulman et al. 2017). It keeps TRPO's surrogate and aims at its trust region, which it
+  holds on average over updates rather than enforcing at each (no conjugate-gradient step, no line search).
+  Clipping changes the objective itself. kl_target 0.01 is TRPO's step size in rllab.
+The value loss mean((V(o) - target)^2) is added to the policy loss. The two MLPs share no weights, so each gets its
+own gradient; with per-tensor clipping (the default) each tensor is also clipped and scaled by Adam on its own, so
+no weight on the value loss is needed (`clip_mode="global"` couples the two through the global norm). V is fitted
+in every mode, also when REINFORCE without a baseline does not use it. The MADDPG protocol's shared values otherwise:
 lr 1e-2, gamma 0.95, gradient clipping 0.5 per tensor, 2x64 MLPs.
 """
 from __future__ import annotations
@@ -197,7 +200,8 @@ class PolicyGradient:
         return {"obs": obs, "act": act, "rew": rew, "next_obs": obs, "last": jax.ShapeDtypeStruct((), jnp.bool_)}
 
     def zero_metrics(self) -> dict:
-        """{pi_loss, v_loss, entropy, kl, beta}: zeros [num_agents]."""
+        """{pi_loss, v_loss, entropy, kl, beta}: zeros [num_agents]. pi_loss, v_loss and entropy are the first epoch's,
+        kl is KL(pi_old || pi_new) after the update, beta the penalty this update used (before its adaptation)."""
         return {k: jnp.zeros((len(self.specs),)) for k in ("pi_loss", "v_loss", "entropy", "kl", "beta")}
 
     def init(self, key) -> tuple[PGGroup, ...]:
@@ -232,7 +236,9 @@ class PolicyGradient:
         return tuple(out)
 
     def update_agent(self, spec: AgentSpec, me: PGGroup, batch) -> tuple[PGGroup, dict]:
-        """One update of agent `spec` (its slice `me`) on the batch; returns (new slice, scalar metrics)."""
+        """One update of agent `spec` (its slice `me`, leaves without the [n_g] axis) on the batch (obs, next_obs
+        tuples of [T, E, n_g, obs_dim]; act [T, E, n_g, act_dim]; rew [T, E, n_g]; last [T, E]); returns (new
+        slice, {metric: []})."""
         cfg, g, chunks = self.config, spec.group, spec.chunks
         obs, nxt = batch["obs"][g][:, :, spec.slot], batch["next_obs"][g][:, :, spec.slot]  # [T, E, obs]
         act, rew = batch["act"][g][:, :, spec.slot], batch["rew"][g][:, :, spec.slot]  # [T, E, act], [T, E]

@@ -14,10 +14,10 @@ num_envs: 1             # parallel environments per seed
 num_seeds: 1            # independent runs vmapped in one program
 seed: 0                 # seed of the first run; run k uses seed + k
 devices: auto           # devices the seed axis is split over: auto (the most that divide num_seeds) | a count
-batch_size: 1024        # minibatch transitions per agent update
-buffer_size: 1000000    # replay capacity in transitions
-update_every: 100       # transitions between update rounds (openai: t % 100 == 0)
-warmup: 25600           # transitions before the first update (openai: batch_size * max_episode_len)
+batch_size: 1024        # minibatch transitions per agent update (replay learners; on-policy ones ignore it)
+buffer_size: 1000000    # replay capacity in transitions (replay learners; on-policy ones ignore it)
+update_every: 100       # transitions between update rounds (openai: t % 100 == 0) (replay learners; on-policy ones ignore it)
+warmup: 25600           # transitions before the first update (openai: batch_size * max_episode_len) (replay learners; on-policy ones ignore it)
 log_every: 1000         # episodes per training iteration (one jitted lax.scan), rounded to num_envs
 checkpoint_every: 5000  # episodes between checkpoints (rounded up to whole iterations; the end is always saved)
 save_buffer: true       # include the replay buffer in checkpoints (exact resume); false: a resume refills it to warmup before updating

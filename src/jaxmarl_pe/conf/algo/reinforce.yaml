@@ -1,5 +1,5 @@
 # REINFORCE (the paper's Table 1 baseline): Monte-Carlo returns, a batch of 1024 episodes per update, no baseline.
-lr: 0.01                        # Adam learning rate of the policy (and of the value network, unused without a baseline)
+lr: 0.01                        # Adam learning rate of the policy and the value network (fitted to G_t, unused without a baseline)
 gamma: 0.95                     # discount
 grad_clip: 0.5                  # gradient norm bound (see clip_mode)
 clip_mode: per_tensor           # per_tensor (as openai's MADDPG) | global
