@@ -19,11 +19,12 @@ def test_short_run_is_pinned_bit_for_bit():
     """Every leaf of the final learners and of the outputs of `learner_pin`'s run, bit for bit against the file
     made before the interface, on the machine and compile that made it (elsewhere XLA's kernels round otherwise,
     and Adam turns rounding into visible steps, so no tolerance would be honest: the test skips, saying why)."""
-    golden = np.load(learner_pin.PATH)
+    with np.load(learner_pin.PATH) as npz:
+        golden = {name: npz[name] for name in npz.files}
     if str(golden["__fingerprint__"]) != learner_pin.fingerprint():
         pytest.skip(f"pinned on {golden['__fingerprint__']}, this is {learner_pin.fingerprint()}")
     arrays = learner_pin.run_pin()
-    assert sorted(arrays) == sorted(k for k in golden.files if k != "__fingerprint__")
+    assert sorted(arrays) == sorted(k for k in golden if k != "__fingerprint__")
     for name, value in arrays.items():
         np.testing.assert_array_equal(value, golden[name], err_msg=name)
 

@@ -23,12 +23,13 @@ def test_every_scenario_has_both_fixture_sets():
 
 @pytest.mark.parametrize("variant,path,name", CASES, ids=[c[1].split("/")[1][:-4] for c in CASES])
 def test_fixture_trajectory(variant, path, name, x64):
-    data = np.load(FIXTURES / path)
+    with np.load(FIXTURES / path) as npz:
+        data = {k: npz[k] for k in npz.files}
     # float32, what users run, is built with XLA's default backend settings; x64 with the session's (conftest)
     env, step = jitted_step(name, variant, default_compile=not x64)
     atol = ATOL[x64]
     for ep in ("ep0", "ep1"):
-        fields = {k.split("/")[-1]: data[k] for k in data.files if k.startswith(f"{ep}/init/")}
+        fields = {k.split("/")[-1]: data[k] for k in data if k.startswith(f"{ep}/init/")}
         state = inject(env, fields)
         key = jax.random.key(1)
         for t in range(25):
@@ -48,6 +49,6 @@ def test_fixture_trajectory(variant, path, name, x64):
             if t < 24:  # at t == 24 the state has auto-reset; positions are compared through real_next_obs
                 np.testing.assert_allclose(state.p_pos, data[f"{ep}/p_pos"][t], atol=atol, rtol=0, err_msg=ctx)
                 np.testing.assert_allclose(state.p_vel, data[f"{ep}/p_vel"][t], atol=atol, rtol=0, err_msg=ctx)
-                if f"{ep}/c" in data.files:
+                if f"{ep}/c" in data:
                     np.testing.assert_allclose(state.c, data[f"{ep}/c"][t].reshape(state.c.shape), atol=atol,
                                                rtol=0, err_msg=ctx)
