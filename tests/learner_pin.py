@@ -3,11 +3,16 @@
 The learner interface of issue 9 moves MADDPG and DDPG behind a protocol without changing them; this run pins
 what they computed before the move. simple_tag with DDPG predators against a MADDPG prey covers both critics, two
 groups and the sequential order; 2 seeds vmapped, 4 iterations of 20 episodes, 10 update rounds each after the
-warm-up. The file holds every leaf of the final learners, the per-iteration outputs, and the fingerprint of the
-machine and the compile that made it (`fingerprint()`): where the fingerprint matches, the test demands every bit.
+warm-up. The file holds every leaf of the final learners, the per-iteration outputs, and `__fingerprint__`: the
+fingerprints (`fingerprint()`) of the machines and compiles on which the pre-interface code gave exactly these bits.
+Where this machine's fingerprint is listed, the test demands every bit; elsewhere it skips, saying why.
 
 Regenerate (only when a change of results is intended, and say so in the commit):
     .venv/bin/python tests/learner_pin.py --write
+List one more machine: run the pre-interface code (commit 9668c50) there, with this file, and add its fingerprint
+only if its bits equal the file's:
+    git worktree add --detach /tmp/pin 9668c50 && cp tests/learner_pin.py /tmp/pin/tests/
+    cd /tmp/pin && PYTHONPATH=src ../../<this checkout>/.venv/bin/python tests/learner_pin.py --add-machine <this checkout>
 """
 from __future__ import annotations
 
@@ -62,9 +67,33 @@ def run_pin() -> dict[str, np.ndarray]:
     return arrays
 
 
-if __name__ == "__main__":
-    if sys.argv[1:] != ["--write"]:
-        sys.exit("usage: python tests/learner_pin.py --write")
+def load(path=PATH) -> tuple[list[str], dict[str, np.ndarray]]:
+    """(the listed fingerprints, {name: array}) of a pin file."""
+    with np.load(path) as npz:
+        arrays = {name: npz[name] for name in npz.files}
+    return [str(f) for f in np.atleast_1d(arrays.pop("__fingerprint__"))], arrays
+
+
+def _add_machine(checkout: pathlib.Path) -> str:
+    """Run this (pre-interface) code, and list this machine in `checkout`'s pin file if every bit agrees."""
+    path = checkout / "tests" / "fixtures" / PATH.name
+    listed, golden = load(path)
     arrays = run_pin()
-    np.savez_compressed(PATH, __fingerprint__=np.asarray(fingerprint()), **arrays)
-    print(f"wrote {PATH} ({len(arrays)} arrays): {fingerprint()}")
+    differ = sorted(set(arrays) ^ set(golden)) or [k for k in arrays if not np.array_equal(arrays[k], golden[k])]
+    if differ:
+        sys.exit(f"not listed: {len(differ)} arrays differ on this machine, e.g. {differ[:3]}")
+    if fingerprint() not in listed:
+        listed.append(fingerprint())
+        np.savez_compressed(path, __fingerprint__=np.asarray(listed), **golden)
+    return f"{path}: {len(arrays)} arrays agree; listed {len(listed)} fingerprints"
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] == ["--write"]:
+        arrays = run_pin()
+        np.savez_compressed(PATH, __fingerprint__=np.asarray([fingerprint()]), **arrays)
+        print(f"wrote {PATH} ({len(arrays)} arrays): {fingerprint()}")
+    elif len(sys.argv) == 3 and sys.argv[1] == "--add-machine":
+        print(_add_machine(pathlib.Path(sys.argv[2])))
+    else:
+        sys.exit("usage: python tests/learner_pin.py --write | --add-machine CHECKOUT")

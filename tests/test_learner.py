@@ -17,14 +17,13 @@ from jaxmarl_pe.config import compose
 
 def test_short_run_is_pinned_bit_for_bit():
     """Every leaf of the final learners and of the outputs of `learner_pin`'s run, bit for bit against the file
-    made before the interface, on the machine and compile that made it (elsewhere XLA's kernels round otherwise,
-    and Adam turns rounding into visible steps, so no tolerance would be honest: the test skips, saying why)."""
-    with np.load(learner_pin.PATH) as npz:
-        golden = {name: npz[name] for name in npz.files}
-    if str(golden["__fingerprint__"]) != learner_pin.fingerprint():
-        pytest.skip(f"pinned on {golden['__fingerprint__']}, this is {learner_pin.fingerprint()}")
+    made before the interface, on the machines and compiles listed in it (elsewhere XLA's kernels may round
+    otherwise, and Adam turns rounding into visible steps, so no tolerance would be honest: the test skips)."""
+    listed, golden = learner_pin.load()
+    if learner_pin.fingerprint() not in listed:
+        pytest.skip(f"pinned on {' / '.join(listed)}; this is {learner_pin.fingerprint()}")
     arrays = learner_pin.run_pin()
-    assert sorted(arrays) == sorted(k for k in golden if k != "__fingerprint__")
+    assert sorted(arrays) == sorted(golden)
     for name, value in arrays.items():
         np.testing.assert_array_equal(value, golden[name], err_msg=name)
 
