@@ -11,6 +11,8 @@ Rows trained here are levers of `experiments/table1_study.py` (same runs directo
   REINFORCE (their runs take 24,576 episodes, the whole batches within 25,000: 24 updates), 50 for TRPO (500).
 * The other reading of "batch", transitions (the MADDPG code's 1024-transition minibatch): `actor_critic_b40` and
   `reinforce_b40` (40 episodes = 1,000 transitions, 625 updates) and `trpo_b2` (2 episodes = 50 transitions).
+* Why Actor-Critic fails, an ablation (AC_ABLATION): lr 1e-3, and normalised advantages with an entropy bonus,
+  beside the two batch readings, with the listener's entropy and per-update KL from the logs.
 * MADDPG and DDPG rows (faithful and the Table 1 preset) are read from the committed
   experiments/results/table1_study.json, which names the commit and command that produced them; `faithful`, `tuned`
   and `ddpg_faithful` are retrained here for Fig. 4's curves, and the report says whether the retrained runs give
@@ -36,6 +38,8 @@ RESULTS = ROOT / "experiments" / "results"
 BASELINES = ("dqn", "trpo", "actor_critic", "reinforce")  # each method's row, as the paper's appendix reads
 CURVES = ("tuned", "faithful", "ddpg_faithful")  # MADDPG / DDPG retrained here for Fig. 4's curves (their rows: the JSON)
 READINGS = ("actor_critic_b40", "reinforce_b40", "trpo_b2")  # the other reading of "batch": transitions
+AC_ABLATION = ("actor_critic", "actor_critic_lr1e-3", "actor_critic_norm_ent", "actor_critic_b40",
+               "actor_critic_b40_lr1e-3")  # why Actor-Critic fails: its step size and its entropy
 PAPER_ROWS = {"maddpg": ("MADDPG", 84.0, 0.133), "ddpg": ("DDPG", 32.0, 0.456), "dqn": ("DQN", 24.8, 0.754),
               "actor_critic": ("Actor-Critic", 17.2, 2.071), "trpo": ("TRPO", 20.6, 1.573),
               "reinforce": ("REINFORCE", 13.6, 3.333)}
@@ -76,6 +80,30 @@ def _retrained(runs: pathlib.Path, study: dict) -> list[dict]:
                         "identical": now["per_seed"] == then["per_seed"], "now_mean": now["mean"],
                         "now_ci95": now["ci95"], "committed_mean": then["mean"], "committed_ci95": then["ci95"],
                         "committed_commit": study["levers"][name]["provenance"]["commit"]})
+    return out
+
+
+def _ac_ablation(runs: pathlib.Path) -> list[dict]:
+    """Per finished AC_ABLATION run: reach, final d^2, the listener's entropy and per-update KL from its logs."""
+    import numpy as np
+
+    from jaxmarl_pe.logger import read_metrics
+
+    out = []
+    for name in AC_ABLATION:
+        if not t1.is_done(runs, name):
+            continue
+        summary, logs = t1.lever_summary(runs, name), read_metrics(t1.lever_dir(runs, name))
+        series = {k: np.asarray([[r[f"{k}/listener_0"] for r in logs[s]] for s in sorted(logs)])
+                  for k in ("train/entropy", "train/kl", "episode/reward")}
+        late = slice(3 * series["train/kl"].shape[1] // 4, None)
+        out.append({"row": name, "description": t1.LEVERS[name][1],
+                    "reach": _cell(summary["stochastic"], "target_reach_pct"),
+                    "d2": _cell(summary["stochastic"], "avg_dist_sq", 3),
+                    "entropy_early": float(series["train/entropy"][:, 0].mean()),
+                    "entropy_late": float(series["train/entropy"][:, late].mean()),
+                    "kl_late": float(series["train/kl"][:, late].mean()), "kl_max": float(series["train/kl"].max()),
+                    "diverged": int((series["episode/reward"][:, -1] < -150).sum())})
     return out
 
 
@@ -162,12 +190,26 @@ def report(runs: pathlib.Path, command: str) -> int:
         lines += [f"| `{x['row']}` | {x['now_mean']:.1f} [{x['now_ci95'][0]:.1f}, {x['now_ci95'][1]:.1f}] | "
                   f"{x['committed_mean']:.1f} [{x['committed_ci95'][0]:.1f}, {x['committed_ci95'][1]:.1f}] | "
                   f"{x['committed_commit'][:7]} | {'yes' if x['identical'] else 'no'} |" for x in retrained] + [""]
+    ablation = _ac_ablation(runs)
+    if ablation:
+        lines += ["## Why Actor-Critic fails", "",
+                  "The listener's policy entropy (nats; uniform over 5 moves is 1.61) and the KL of each update (old to "
+                  "new policy, from the training logs), mean over the 10 seeds, beside the reach. `early`: the first "
+                  "logged iteration; `late`: the mean over the last quarter of the logged iterations; KL max: the "
+                  "largest per-update KL of any seed; diverged: seeds whose final training return is below -150 (a "
+                  "listener running away; parked at the centroid it is about -35).", "",
+                  "| run | reach % (stoch.) | final d^2 | entropy early | entropy late | KL late | KL max | diverged |",
+                  "|---|---:|---:|---:|---:|---:|---:|---:|"]
+        lines += [f"| `{a['row']}`: {a['description']} | {a['reach']} | {a['d2']} | {a['entropy_early']:.2f} | "
+                  f"{a['entropy_late']:.2f} | {a['kl_late']:.3f} | {a['kl_max']:.3f} | {a['diverged']} |"
+                  for a in ablation] + [""]
     curves = fig4(runs, RESULTS / "table1_fig4.png")
     lines += ["## Fig. 4", "", "![Fig. 4](table1_fig4.png)", "",
               f"Training curves of {', '.join(f'`{n}`' for n in curves)} (mean of 10 seeds, 95% bootstrap band), from "
               "the runs' logs: the listener's return per episode and its mean distance to the goal. On-policy curves "
               "have one point per iteration (1024 episodes for a batch of 1024).", ""]
     out = {"command": command, "commit": commit, "rows": rows, "verdicts": verdicts, "retrained": retrained,
+           "actor_critic_ablation": ablation,
            "paper": {k: {"target_reach_pct": v[1], "avg_dist": v[2]} for k, v in PAPER_ROWS.items()}}
     (RESULTS / "table1_baselines.json").write_text(json.dumps(out, indent=2))
     (RESULTS / "table1_baselines.md").write_text("\n".join(lines) + "\n")
@@ -185,7 +227,7 @@ def main(argv=None) -> int:
     RESULTS = pathlib.Path(args.results)
     runs = pathlib.Path(args.runs)
     if args.command == "all":
-        for name in BASELINES + CURVES + READINGS:
+        for name in dict.fromkeys(BASELINES + CURVES + READINGS + AC_ABLATION):
             t1.run_lever(runs, name)
     command = "python experiments/table1_baselines.py " + " ".join(argv if argv is not None else sys.argv[1:])
     return report(runs, command)

@@ -119,6 +119,14 @@ LEVERS = {
                       "REINFORCE, a batch of 40 episodes (about 1024 transitions; 625 updates)"),
     "trpo_b2": (["good=trpo", "algo.batch_episodes=2", "num_envs=2"],
                 "first-order TRPO, the other reading of its batch: 50 transitions (2 episodes; 12,500 updates)"),
+    # why Actor-Critic fails (table1_baselines.py's ablation): its step size and its entropy
+    "actor_critic_lr1e-3": (["good=actor_critic", "episodes=24576", "num_envs=1024", "algo.lr=0.001"],
+                            "Actor-Critic, batch 1024 episodes, lr 1e-3"),
+    "actor_critic_norm_ent": (["good=actor_critic", "episodes=24576", "num_envs=1024", "algo.normalize_advantage=true",
+                               "algo.entropy_coef=0.01"],
+                              "Actor-Critic, batch 1024 episodes, normalised advantages and an entropy bonus 0.01"),
+    "actor_critic_b40_lr1e-3": (["good=actor_critic", "algo.batch_episodes=40", "num_envs=40", "algo.lr=0.001"],
+                                "Actor-Critic, batch 40 episodes, lr 1e-3"),
 }
 
 
