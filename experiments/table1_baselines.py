@@ -11,8 +11,9 @@ Rows trained here are levers of `experiments/table1_study.py` (same runs directo
   REINFORCE (their runs take 24,576 episodes, the whole batches within 25,000: 24 updates), 50 for TRPO (500).
 * The other reading of "batch", transitions (the MADDPG code's 1024-transition minibatch): `actor_critic_b40` and
   `reinforce_b40` (40 episodes = 1,000 transitions, 625 updates) and `trpo_b2` (2 episodes = 50 transitions).
-* Why Actor-Critic fails, an ablation (AC_ABLATION): lr 1e-3, and normalised advantages with an entropy bonus,
-  beside the two batch readings, with the listener's entropy and per-update KL from the logs.
+* Why Actor-Critic fails, an ablation (AC_ABLATION, trained by `all` too): lr 1e-3 at batch 1024 and at batch 40,
+  and normalised advantages with an entropy bonus 0.01 at batch 1024, beside the two batch readings, with the
+  listener's entropy and KL per update from the logs (each logged row averages its iteration's updates).
 * MADDPG and DDPG rows (faithful and the Table 1 preset) are read from the committed
   experiments/results/table1_study.json, which names the commit and command that produced them; `faithful`, `tuned`
   and `ddpg_faithful` are retrained here for Fig. 4's curves, and the report says whether the retrained runs give
@@ -84,7 +85,11 @@ def _retrained(runs: pathlib.Path, study: dict) -> list[dict]:
 
 
 def _ac_ablation(runs: pathlib.Path) -> list[dict]:
-    """Per finished AC_ABLATION run: reach, final d^2, the listener's entropy and per-update KL from its logs."""
+    """Per finished AC_ABLATION run: reach and final d^2 (per seed), the listener's entropy and KL from its logs.
+
+    A logged row is one iteration of 1000 episodes (1024 at batch 1024): one update at batch 1024, 25 at batch 40,
+    whose metrics the log averages. Runaway seeds: evaluated final d^2 above 4/3, a listener standing still's.
+    """
     import numpy as np
 
     from jaxmarl_pe.logger import read_metrics
@@ -97,13 +102,17 @@ def _ac_ablation(runs: pathlib.Path) -> list[dict]:
         series = {k: np.asarray([[r[f"{k}/listener_0"] for r in logs[s]] for s in sorted(logs)])
                   for k in ("train/entropy", "train/kl", "episode/reward")}
         late = slice(3 * series["train/kl"].shape[1] // 4, None)
+        d2 = summary["stochastic"]["avg_dist_sq"]
         out.append({"row": name, "description": t1.LEVERS[name][1],
+                    "target_reach_pct": summary["stochastic"]["target_reach_pct"], "avg_dist_sq": d2,
                     "reach": _cell(summary["stochastic"], "target_reach_pct"),
                     "d2": _cell(summary["stochastic"], "avg_dist_sq", 3),
-                    "entropy_early": float(series["train/entropy"][:, 0].mean()),
+                    "entropy_first_row": float(series["train/entropy"][:, 0].mean()),
                     "entropy_late": float(series["train/entropy"][:, late].mean()),
                     "kl_late": float(series["train/kl"][:, late].mean()), "kl_max": float(series["train/kl"].max()),
-                    "diverged": int((series["episode/reward"][:, -1] < -150).sum())})
+                    "kl_max_per_seed": series["train/kl"].max(axis=1).tolist(),
+                    "final_return_per_seed": series["episode/reward"][:, -1].tolist(),
+                    "runaway_seeds": int(sum(v > 4 / 3 for v in d2["per_seed"]))})
     return out
 
 
@@ -193,15 +202,17 @@ def report(runs: pathlib.Path, command: str) -> int:
     ablation = _ac_ablation(runs)
     if ablation:
         lines += ["## Why Actor-Critic fails", "",
-                  "The listener's policy entropy (nats; uniform over 5 moves is 1.61) and the KL of each update (old to "
-                  "new policy, from the training logs), mean over the 10 seeds, beside the reach. `early`: the first "
-                  "logged iteration; `late`: the mean over the last quarter of the logged iterations; KL max: the "
-                  "largest per-update KL of any seed; diverged: seeds whose final training return is below -150 (a "
-                  "listener running away; parked at the centroid it is about -35).", "",
-                  "| run | reach % (stoch.) | final d^2 | entropy early | entropy late | KL late | KL max | diverged |",
-                  "|---|---:|---:|---:|---:|---:|---:|---:|"]
-        lines += [f"| `{a['row']}`: {a['description']} | {a['reach']} | {a['d2']} | {a['entropy_early']:.2f} | "
-                  f"{a['entropy_late']:.2f} | {a['kl_late']:.3f} | {a['kl_max']:.3f} | {a['diverged']} |"
+                  "The listener's policy entropy (nats; uniform over 5 moves is 1.61) and the KL from the old to the "
+                  "new policy of an update, from the training logs, mean over the 10 seeds, beside the reach. A logged "
+                  "row is one iteration: one update at batch 1024, the mean of 25 updates at batch 40. `first row`: "
+                  "the first logged iteration (at batch 40, already 25 updates in); `late`: the mean over the last "
+                  "quarter of the rows; KL max: the largest row of any seed (per seed in the JSON); runaway: seeds "
+                  "whose evaluated final d^2 exceeds 4/3, a listener standing still's (parked at the landmarks' "
+                  "centroid it is 4/9).", "",
+                  "| run | reach % (stoch.) | final d^2 | entropy, first row | entropy, late | KL, late | KL max | "
+                  "runaway seeds |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
+        lines += [f"| `{a['row']}`: {a['description']} | {a['reach']} | {a['d2']} | {a['entropy_first_row']:.2f} | "
+                  f"{a['entropy_late']:.2f} | {a['kl_late']:.3f} | {a['kl_max']:.3f} | {a['runaway_seeds']} |"
                   for a in ablation] + [""]
     curves = fig4(runs, RESULTS / "table1_fig4.png")
     lines += ["## Fig. 4", "", "![Fig. 4](table1_fig4.png)", "",

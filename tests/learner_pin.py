@@ -10,14 +10,16 @@ Where this machine's fingerprint is listed, the test demands every bit; elsewher
 Regenerate (only when a change of results is intended, and say so in the commit):
     .venv/bin/python tests/learner_pin.py --write
 List one more machine: run the pre-interface code (commit 9668c50) there, with this file, and add its fingerprint
-only if its bits equal the file's:
+only if its bits equal the file's (CHECKOUT: this checkout's absolute path):
     git worktree add --detach /tmp/pin 9668c50 && cp tests/learner_pin.py /tmp/pin/tests/
-    cd /tmp/pin && PYTHONPATH=src ../../<this checkout>/.venv/bin/python tests/learner_pin.py --add-machine <this checkout>
+    cd /tmp/pin && PYTHONPATH=src CHECKOUT/.venv/bin/python tests/learner_pin.py --add-machine CHECKOUT
+    cd CHECKOUT && git worktree remove --force /tmp/pin
 """
 from __future__ import annotations
 
 import hashlib
 import os
+import subprocess
 import pathlib
 import platform
 import sys
@@ -33,6 +35,7 @@ from jaxmarl_pe.config import compose  # noqa: E402
 from jaxmarl_pe.train import INIT_COMPILER_OPTIONS, make_train  # noqa: E402
 
 PATH = pathlib.Path(__file__).parent / "fixtures" / "learner_pin.npz"
+PINNED_AT = "9668c50"  # the commit whose code made the file: the last before the learner interface
 OVERRIDES = ["scenario=simple_tag", "good=maddpg", "adversary=ddpg", "episodes=80", "log_every=20", "warmup=200",
              "batch_size=32", "buffer_size=2000", "update_every=50", "num_envs=2", "scenario.hidden=[16,16]",
              "progress=false", "tensorboard=false"]
@@ -67,6 +70,12 @@ def run_pin() -> dict[str, np.ndarray]:
     return arrays
 
 
+def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    """Equal dtype, shape and bytes (so -0.0 differs from 0.0, and a NaN equals only the same NaN)."""
+    a, b = np.asarray(a), np.asarray(b)
+    return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
 def load(path=PATH) -> tuple[list[str], dict[str, np.ndarray]]:
     """(the listed fingerprints, {name: array}) of a pin file."""
     with np.load(path) as npz:
@@ -76,10 +85,14 @@ def load(path=PATH) -> tuple[list[str], dict[str, np.ndarray]]:
 
 def _add_machine(checkout: pathlib.Path) -> str:
     """Run this (pre-interface) code, and list this machine in `checkout`'s pin file if every bit agrees."""
-    path = checkout / "tests" / "fixtures" / PATH.name
+    head = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=PATH.parent).stdout
+    pinned = subprocess.run(["git", "rev-parse", PINNED_AT], capture_output=True, text=True, cwd=PATH.parent).stdout
+    if not head.strip() or head != pinned:
+        sys.exit(f"run this in a worktree of {PINNED_AT} (the pre-interface code), not at {head.strip()[:7]!r}")
+    path = checkout.resolve() / "tests" / "fixtures" / PATH.name
     listed, golden = load(path)
     arrays = run_pin()
-    differ = sorted(set(arrays) ^ set(golden)) or [k for k in arrays if not np.array_equal(arrays[k], golden[k])]
+    differ = sorted(set(arrays) ^ set(golden)) or [k for k in arrays if not same_bits(arrays[k], golden[k])]
     if differ:
         sys.exit(f"not listed: {len(differ)} arrays differ on this machine, e.g. {differ[:3]}")
     if fingerprint() not in listed:

@@ -24,8 +24,8 @@ def test_short_run_is_pinned_bit_for_bit():
         pytest.skip(f"pinned on {' / '.join(listed)}; this is {learner_pin.fingerprint()}")
     arrays = learner_pin.run_pin()
     assert sorted(arrays) == sorted(golden)
-    for name, value in arrays.items():
-        np.testing.assert_array_equal(value, golden[name], err_msg=name)
+    differ = [name for name, value in arrays.items() if not learner_pin.same_bits(value, golden[name])]
+    assert not differ, f"{len(differ)} arrays differ from the pin, e.g. {differ[:3]}"
 
 
 # --- the protocol: the trainer composes any learner through it -----------------------------------------
