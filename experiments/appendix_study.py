@@ -151,7 +151,8 @@ def record(runs, name) -> dict:
            "provenance": json.loads((d / "provenance.json").read_text()),
            "evals": {a: json.loads((d / f"eval_{a}.json").read_text()) for a in EVAL_ACTIONS},
            "curves": {"episodes": [x["episode"] for x in rows[seeds[0]]], "seeds": seeds,
-                      **{key: [[value(x, key) for x in rows[s]] for s in seeds] for key, _, _ in CURVES[RUNS[name].table]}}}
+                      **{key: [[value(x, key) for x in rows[s]] for s in seeds] for key, _, _ in CURVES[RUNS[name].table]}},
+           "logged_train_s": logged_train_s(d)}
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp")
     tmp.write_text(json.dumps(rec))
@@ -363,7 +364,7 @@ def run_summary(runs, name) -> dict:
     r, rec = RUNS[name], record(runs, name)
     out = {"name": name, "table": r.table, "setting": r.setting, "agent": r.agent, "adversary": r.adversary,
            "preset": r.preset, "seeds": r.seeds, "config": rec["config"], "provenance": rec["provenance"],
-           "logged_train_s": logged_train_s(run_dir(runs, name))}
+           "logged_train_s": rec["logged_train_s"] if "logged_train_s" in rec else logged_train_s(run_dir(runs, name))}
     for actions in EVAL_ACTIONS:
         ev = rec["evals"][actions]
         seeds = sorted(ev["per_seed"], key=int)
