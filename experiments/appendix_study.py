@@ -23,7 +23,8 @@ DDPG. For predator-prey the paper's "agents" are the predators, MPE's adversary 
 Budget: 60,000 episodes per run (openai's default `--num-episodes`), and the paper's protocol otherwise
 (batch 1024, a round every 100 transitions after 25,600, buffer 1e6, 2x128 MLPs for navigation and
 predator-prey, 2x64 for the others). `--preset tuned` adds the Table 1 preset (`algo=tuned`) as extra
-rows. Results: experiments/results/appendix_table{2,3,4,5}.{json,md}, appendix_fig3_left.png and
+rows; `--preset shaped` adds Table 3 with openai's own `shape` flag turned on (dense distance rewards), a
+lever on its touch counts. Results: experiments/results/appendix_table{2,3,4,5}.{json,md}, appendix_fig3_left.png and
 appendix_curves.png, with the command, each run's resolved config and the commit that trained it.
 """
 from __future__ import annotations
@@ -46,7 +47,11 @@ EPISODES, EVAL_EPISODES, EVAL_SEED = 60000, 1000, 12345
 EVAL_ACTIONS = ("stochastic", "deterministic")
 BASE = ["seed=0", "devices=1", "progress=false", "tensorboard=false"]
 ALGOS = ("maddpg", "ddpg")
-PRESETS = {"faithful": [], "tuned": ["algo=tuned"]}
+PRESETS = {"faithful": [], "tuned": ["algo=tuned"], "shaped": ["scenario.env.shaped=true"]}
+PRESET_TABLES = {"shaped": ("3",)}  # a preset missing here applies to every table
+PRESET_NOTES = {"faithful": "openai's released defaults",
+                "tuned": "`algo=tuned`, the Table 1 preset",
+                "shaped": "`scenario.env.shaped=true`, openai's `shape` flag turned on: a lever, not the paper's setting"}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -94,7 +99,7 @@ def _runs() -> dict:
             for adv in ALGOS:
                 runs[f"t5_{ag}_{adv}{suffix}"] = Run("5", "crypto", ag, adv, 10, (
                     "scenario=simple_crypto", f"good={ag}", f"adversary={adv}"), preset)
-    return runs
+    return {n: r for n, r in runs.items() if r.table in PRESET_TABLES.get(r.preset, (r.table,))}
 
 
 RUNS = _runs()
@@ -436,8 +441,7 @@ def report(runs: pathlib.Path, command: str, tables=("2", "3", "4", "5")) -> dic
             metrics = METRICS[t]
             head = ["setting", "agent", "adversary", "seeds"] + [f"{m}" for m in metrics[:3]] + [
                 "paper", "paper inside our 95% interval", "per seed (first metric)"]
-            lines += [f"## {preset}" + (" (openai's released defaults)" if preset == "faithful" else
-                                        f" (`{' '.join(PRESETS[preset])}`, the Table 1 preset)"), "",
+            lines += [f"## {preset} ({PRESET_NOTES[preset]})", "",
                       "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
             for n in rows:
                 r, s = RUNS[n], summaries[n]
@@ -500,6 +504,8 @@ def status(runs: pathlib.Path, command: str, all_cells: dict) -> None:
     for t in TITLES:
         for preset in PRESETS:
             names = [n for n in RUNS if RUNS[n].table == t and RUNS[n].preset == preset]
+            if not names:
+                continue
             done = [n for n in names if is_done(runs, n)]
             wall = sum(record(runs, n)["provenance"]["train_wall_s"] for n in done)
             total += wall
@@ -578,7 +584,8 @@ def main(argv=None) -> int:
     parser.add_argument("action", choices=["all", "run", "report", "list"])
     parser.add_argument("--only", default="", help="comma-separated run names (default: every faithful run)")
     parser.add_argument("--tables", default="2,3,4,5", help="comma-separated tables (2, 3, 4, 5)")
-    parser.add_argument("--preset", default="faithful", choices=["faithful", "tuned", "both"])
+    parser.add_argument("--preset", default="faithful", choices=["faithful", "tuned", "shaped", "both"],
+                        help="both: faithful and tuned")
     parser.add_argument("--workers", type=int, default=2, help="runs side by side (one per core)")
     parser.add_argument("--mem-gib", type=float, default=20.0,
                         help="memory the side-by-side runs may hold (twice their replay)")
@@ -596,7 +603,7 @@ def main(argv=None) -> int:
     if args.workers < 1:
         print(f"error: --workers {args.workers} must be >= 1", file=sys.stderr)
         return 2
-    presets = list(PRESETS) if args.preset == "both" else [args.preset]
+    presets = ["faithful", "tuned"] if args.preset == "both" else [args.preset]
     names = [n for n in args.only.split(",") if n] or [n for n in RUNS if RUNS[n].table in tables
                                                         and RUNS[n].preset in presets]
     unknown = [n for n in names if n not in RUNS]

@@ -70,6 +70,23 @@ def test_tag_rewards_and_touches_by_hand(variant, x64):
     np.testing.assert_array_equal(jax.jit(env.metrics)(state)["touches"], [1, 0])
 
 
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_tag_shaped_rewards_by_hand(variant, x64):
+    # openai's `shape` branch: the prey adds 0.1 x its distance to every predator; every predator adds
+    # -0.1 x the sum over predators of the distance to the nearest prey.
+    env = jaxmarl_pe.make("simple_tag", variant=variant, num_good=2, num_adversaries=2, num_obstacles=1, shaped=True)
+    d00, d01 = 0.1, math.hypot(1.2, -0.95)  # adversary_0 to agent_0, agent_1
+    d10, d11 = math.hypot(0.4, 0.5), math.hypot(0.7, 1.45)  # adversary_1 to agent_0, agent_1
+    nearest = min(d00, d01) + min(d10, d11)  # 0.1 + 0.6403
+    expected = [10.0 - 0.1 * nearest, 10.0 - 0.1 * nearest, -10.0 + 0.1 * (d00 + d10),
+                -(math.exp(0.4) + 0.5) + 0.1 * (d01 + d11)]
+    np.testing.assert_allclose(jax.jit(env.rewards)(tag_state()), expected, atol=10 * ATOL[x64])
+    np.testing.assert_allclose(expected[:3], [9.92597, 9.92597, -9.92597], atol=1e-5)
+    # Shaping changes rewards only: the touches (the metric) are the unshaped env's.
+    plain = jaxmarl_pe.make("simple_tag", variant=variant, num_good=2, num_adversaries=2, num_obstacles=1)
+    np.testing.assert_array_equal(env.metrics(tag_state())["touches"], plain.metrics(tag_state())["touches"])
+
+
 def test_tag_touch_needs_overlap():
     env = jaxmarl_pe.make("simple_tag", num_good=1, num_adversaries=2, num_obstacles=0)
     # agent_0 is 0.124 from adversary_0 (touch) and 0.126 from adversary_1 (no touch): size sum 0.125.
@@ -117,7 +134,8 @@ def test_tag_reset_ranges():
                                         ({"num_obstacles": -1}, "num_obstacles=-1"),
                                         ({"num_good": 1.5}, "num_good=1.5"),
                                         ({"good_max_speed": 0.0}, "good_max_speed=0.0"),
-                                        ({"adversary_accel": -3.0}, "adversary_accel=-3.0")])
+                                        ({"adversary_accel": -3.0}, "adversary_accel=-3.0"),
+                                        ({"shaped": 1}, "shaped=1 must be true or false")])
 def test_tag_bad_sizes(kwargs, bad):
     with pytest.raises(ValueError, match=bad):
         jaxmarl_pe.make("simple_tag", **kwargs)

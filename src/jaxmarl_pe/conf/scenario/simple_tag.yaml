@@ -5,3 +5,4 @@ env:
   num_adversaries: 3   # predators (adversaries)
   num_obstacles: 2     # obstacles (landmarks); the paper's Table 3: 3
   good_max_speed: 1.3  # the prey's max speed (predators 1.0): the paper's PP1; 2.0 is its PP2
+  shaped: false        # openai's `shape` flag (off as released): +0.1 x distances for the prey, -0.1 x nearest for predators

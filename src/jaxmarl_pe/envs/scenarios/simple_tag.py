@@ -20,6 +20,11 @@ Rewards, with touch(a, g) = d(adversary a, good g) < size_a + size_g (strict):
 * good g: -10 * #{a : touch(a, g)} - sum over x, y of bound(|p_g|) (see `base.bound_penalty`);
 * every adversary: +10 * #{(a, g) : touch(a, g)} (one team reward). Not summed over agents.
 
+`shaped=True` turns on openai's `shape` flag (hard-coded False in both of its reward functions, and in
+mpe2's): good g also gets +0.1 * sum over adversaries a of d(g, a), and every adversary also gets
+-0.1 * sum over adversaries a of min over good g of d(a, g) (again one team reward). Off by default, as
+released; the appendix study uses it as a lever on Table 3's touch counts.
+
 Metrics: `touches` [A] int32, the number of good agents each adversary touches this step
 (openai's benchmark_data); the paper's "# touches per episode" is its sum over steps and adversaries.
 """
@@ -36,6 +41,7 @@ ADVERSARY_SIZE = 0.075
 GOOD_SIZE = 0.05
 OBSTACLE_SIZE = 0.2
 TOUCH_REWARD = 10.0
+SHAPE_WEIGHT = 0.1  # openai's `shape` branch
 
 
 def _check_count(name, value, minimum):
@@ -53,7 +59,10 @@ class SimpleTag(MPEEnv):
 
     def __init__(self, variant: str = "paper", num_good: int = 1, num_adversaries: int = 3, num_obstacles: int = 2,
                  good_max_speed: float = 1.3, good_accel: float = 4.0, adversary_max_speed: float = 1.0,
-                 adversary_accel: float = 3.0, continuous_actions: bool = False):
+                 adversary_accel: float = 3.0, continuous_actions: bool = False, shaped: bool = False):
+        if not isinstance(shaped, bool):
+            raise ValueError(f"simple_tag: shaped={shaped!r} must be true or false")
+        self.shaped = shaped
         _check_count("num_good", num_good, 1)
         _check_count("num_adversaries", num_adversaries, 1)
         _check_count("num_obstacles", num_obstacles, 0)
@@ -95,19 +104,26 @@ class SimpleTag(MPEEnv):
         return (jnp.concatenate([own[:a], good_vel], axis=-1),
                 jnp.concatenate([own[a:], other_good_vel], axis=-1))
 
+    def _distances(self, state: State):
+        """[A, G]: distance from adversary a to good agent g."""
+        a, n = self.num_adversaries, self.num_agents
+        return jnp.sqrt(jnp.sum(jnp.square(state.p_pos[:a, None] - state.p_pos[None, a:n]), axis=-1))
+
     def _touches(self, state: State):
         """[A, G] bool: adversary a touches good agent g."""
-        a, n = self.num_adversaries, self.num_agents
-        dist = jnp.sqrt(jnp.sum(jnp.square(state.p_pos[:a, None] - state.p_pos[None, a:n]), axis=-1))
-        return dist < ADVERSARY_SIZE + GOOD_SIZE
+        return self._distances(state) < ADVERSARY_SIZE + GOOD_SIZE
 
     def rewards(self, state: State) -> jax.Array:
         a, n = self.num_adversaries, self.num_agents
-        touch = self._touches(state)
+        dist = self._distances(state)
+        touch = dist < ADVERSARY_SIZE + GOOD_SIZE
         dtype = state.p_pos.dtype
         adversary = jnp.full((a,), TOUCH_REWARD * jnp.sum(touch), dtype)
         good = (-TOUCH_REWARD * jnp.sum(touch, axis=0).astype(dtype)
                 - jnp.sum(bound_penalty(jnp.abs(state.p_pos[a:n])), axis=-1))
+        if self.shaped:
+            adversary = adversary - SHAPE_WEIGHT * jnp.sum(jnp.min(dist, axis=1))
+            good = good + SHAPE_WEIGHT * jnp.sum(dist, axis=0)
         return jnp.concatenate([adversary, good])
 
     def metrics(self, state: State) -> dict:
