@@ -23,8 +23,7 @@ DDPG. For predator-prey the paper's "agents" are the predators, MPE's adversary 
 Budget: 60,000 episodes per run (openai's default `--num-episodes`), and the paper's protocol otherwise
 (batch 1024, a round every 100 transitions after 25,600, buffer 1e6, 2x128 MLPs for navigation and
 predator-prey, 2x64 for the others). `--preset tuned` adds the Table 1 preset (`algo=tuned`) as extra
-rows; `--preset shaped` adds Table 3 with openai's own `shape` flag turned on (dense distance rewards), a
-lever on its touch counts. Results: experiments/results/appendix_table{2,3,4,5}.{json,md}, appendix_fig3_left.png and
+rows. Results: experiments/results/appendix_table{2,3,4,5}.{json,md}, appendix_fig3_left.png and
 appendix_curves.png, with the command, each run's resolved config and the commit that trained it.
 """
 from __future__ import annotations
@@ -47,11 +46,7 @@ EPISODES, EVAL_EPISODES, EVAL_SEED = 60000, 1000, 12345
 EVAL_ACTIONS = ("stochastic", "deterministic")
 BASE = ["seed=0", "devices=1", "progress=false", "tensorboard=false"]
 ALGOS = ("maddpg", "ddpg")
-PRESETS = {"faithful": [], "tuned": ["algo=tuned"], "shaped": ["scenario.env.shaped=true"]}
-PRESET_TABLES = {"shaped": ("3",)}  # a preset missing here applies to every table
-PRESET_NOTES = {"faithful": "openai's released defaults",
-                "tuned": "`algo=tuned`, the Table 1 preset",
-                "shaped": "`scenario.env.shaped=true`, openai's `shape` flag turned on: a lever, not the paper's setting"}
+PRESETS = {"faithful": [], "tuned": ["algo=tuned"]}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -99,7 +94,7 @@ def _runs() -> dict:
             for adv in ALGOS:
                 runs[f"t5_{ag}_{adv}{suffix}"] = Run("5", "crypto", ag, adv, 10, (
                     "scenario=simple_crypto", f"good={ag}", f"adversary={adv}"), preset)
-    return {n: r for n, r in runs.items() if r.table in PRESET_TABLES.get(r.preset, (r.table,))}
+    return runs
 
 
 RUNS = _runs()
@@ -269,9 +264,11 @@ TITLES = {"2": "Table 2: cooperative navigation (simple_spread), 2x128 MLPs",
           "4": "Table 4: physical deception (simple_adversary)",
           "5": "Table 5: covert communication (simple_crypto)"}
 # Metrics per table: the paper's columns first, then the alternative definitions reported beside them.
+# PAPER_ALT: a table whose paper values are also compared with another of our metrics (the other reading).
+PAPER_ALT = {"3": "predator_return"}
 METRICS = {"2": ("avg_dist", "collisions_per_episode", "agent_collisions_per_episode", "final_avg_dist",
                  "occupied_landmarks"),
-           "3": ("touches_per_episode", "touches_per_predator", "touch_steps_per_episode"),
+           "3": ("touches_per_episode", "touches_per_predator", "touch_steps_per_episode", "predator_return"),
            "4": ("good_success_pct", "adversary_success_pct", "delta_pct") + tuple(
                f"{k}@{r:g}" for r in (0.1, 0.15, 0.3, 0.5) for k in ("good_success_pct", "adversary_success_pct")),
            "5": ("bob_success_pct", "eve_success_pct", "delta_pct")}
@@ -282,7 +279,10 @@ DEFINITIONS = {
          "each agent colliding with itself, 25 per agent per episode, which the paper's 0.209 cannot include).",
     "3": "touches = predator-prey contacts (distance < the two radii) summed over the 25 steps and the 3 "
          "predators, openai's per-predator benchmark_data summed; touches_per_predator = the same / 3; "
-         "touch_steps = steps with any touch.",
+         "touch_steps = steps with any touch; predator_return = each predator's episode return, +10 for every "
+         "touch by any predator (one team reward), so 10 x touches. The paper's PP1 cells (9.4-16.1) sit at 10 x "
+         "our touch counts, not at the counts: we read its '# touches' as this return (the reward's unit), as "
+         "Table 1's 'distance' is d^2. Both readings are compared with the paper below.",
     "4": "success = at the episode's last step (Lowe, openai/maddpg#20) within 0.23 = agent + landmark radii of "
          "the goal, the good team by its closest agent, the adversary by itself; Δ = AG - ADV. The paper's "
          "'small distance' was calibrated visually and is lost, so success at radii 0.1, 0.15, 0.3 and 0.5 is "
@@ -379,6 +379,8 @@ def run_summary(runs, name) -> dict:
                 continue
             vals = [ev["per_seed"][s][k] for s in seeds]
             block[k] = {"per_seed": vals, "mean": float(np.mean(vals)), "ci95": bootstrap_ci(vals)}
+        if r.table == "3":  # every predator gets the team's touch reward, so any predator's return will do
+            block["predator_return"] = block["reward/adversary_0"]
         out[actions] = block
     return out
 
@@ -439,9 +441,12 @@ def report(runs: pathlib.Path, command: str, tables=("2", "3", "4", "5")) -> dic
             if not rows:
                 continue
             metrics = METRICS[t]
+            alt = PAPER_ALT.get(t)
             head = ["setting", "agent", "adversary", "seeds"] + [f"{m}" for m in metrics[:3]] + [
-                "paper", "paper inside our 95% interval", "per seed (first metric)"]
-            lines += [f"## {preset} ({PRESET_NOTES[preset]})", "",
+                "paper", "paper inside our 95% interval"] + ([f"paper inside our {alt} interval"] if alt else []) + [
+                "per seed (first metric)"]
+            lines += [f"## {preset}" + (" (openai's released defaults)" if preset == "faithful" else
+                                        f" (`{' '.join(PRESETS[preset])}`, the Table 1 preset)"), "",
                       "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
             for n in rows:
                 r, s = RUNS[n], summaries[n]
@@ -452,6 +457,9 @@ def report(runs: pathlib.Path, command: str, tables=("2", "3", "4", "5")) -> dic
                 vals = [fmt(st, m, digits) for m in metrics[:3] if m in st]
                 inside = " / ".join("yes" if st[m]["ci95"][0] <= v <= st[m]["ci95"][1] else "no"
                                     for m, v in paper.items())
+                if alt:
+                    inside += " | " + " / ".join("yes" if st[alt]["ci95"][0] <= v <= st[alt]["ci95"][1] else "no"
+                                                 for v in paper.values())
                 lines.append(f"| {r.setting} | {algo_name(r.agent)} | {algo_name(r.adversary)} | {r.seeds} | "
                              + " | ".join(vals) + f" | {' / '.join(str(v) for v in paper.values()) or '-'} | "
                              + f"{inside or '-'} | " + " ".join(f"{v:.{digits}f}" for v in st[metrics[0]]["per_seed"])
@@ -504,8 +512,6 @@ def status(runs: pathlib.Path, command: str, all_cells: dict) -> None:
     for t in TITLES:
         for preset in PRESETS:
             names = [n for n in RUNS if RUNS[n].table == t and RUNS[n].preset == preset]
-            if not names:
-                continue
             done = [n for n in names if is_done(runs, n)]
             wall = sum(record(runs, n)["provenance"]["train_wall_s"] for n in done)
             total += wall
@@ -584,8 +590,7 @@ def main(argv=None) -> int:
     parser.add_argument("action", choices=["all", "run", "report", "list"])
     parser.add_argument("--only", default="", help="comma-separated run names (default: every faithful run)")
     parser.add_argument("--tables", default="2,3,4,5", help="comma-separated tables (2, 3, 4, 5)")
-    parser.add_argument("--preset", default="faithful", choices=["faithful", "tuned", "shaped", "both"],
-                        help="both: faithful and tuned")
+    parser.add_argument("--preset", default="faithful", choices=["faithful", "tuned", "both"])
     parser.add_argument("--workers", type=int, default=2, help="runs side by side (one per core)")
     parser.add_argument("--mem-gib", type=float, default=20.0,
                         help="memory the side-by-side runs may hold (twice their replay)")
@@ -603,7 +608,7 @@ def main(argv=None) -> int:
     if args.workers < 1:
         print(f"error: --workers {args.workers} must be >= 1", file=sys.stderr)
         return 2
-    presets = ["faithful", "tuned"] if args.preset == "both" else [args.preset]
+    presets = list(PRESETS) if args.preset == "both" else [args.preset]
     names = [n for n in args.only.split(",") if n] or [n for n in RUNS if RUNS[n].table in tables
                                                         and RUNS[n].preset in presets]
     unknown = [n for n in names if n not in RUNS]

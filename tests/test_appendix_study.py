@@ -92,3 +92,28 @@ def test_report_writes_tables_from_finished_runs(tmp_path, monkeypatch):
 def test_bad_arguments_exit_2(argv, needle, capsys):
     assert study.main(argv) == 2
     assert needle in capsys.readouterr().err
+
+
+def test_table3_compares_the_paper_with_both_readings(tmp_path, monkeypatch):
+    # The paper's PP1 11.0 lies at 10 x our touch count: the report compares it with the count and with each
+    # predator's episode return (+10 per touch, shared by the team), read from the evaluation's rewards.
+    runs, results = tmp_path / "runs", tmp_path / "results"
+    monkeypatch.setattr(study, "RESULTS", results)
+    d = runs / "t3_pp1_maddpg_maddpg"
+    (d / "metrics").mkdir(parents=True)
+    (d / "config.json").write_text(json.dumps({"scenario": "simple_tag"}))
+    (d / "provenance.json").write_text(json.dumps({"commit": "c", "train_wall_s": 60.0}))
+    touches = (1.0, 1.1, 1.2)
+    for actions in study.EVAL_ACTIONS:
+        per_seed = {str(s): {"touches_per_episode": t, "touches_per_predator": t / 3, "touch_steps_per_episode": t,
+                             "reward/adversary_0": 10 * t, "reward/agent_0": -10 * t - 4.0}
+                    for s, t in enumerate(touches)}
+        (d / f"eval_{actions}.json").write_text(json.dumps({"per_seed": per_seed}))
+    rows = [{"episode": 1000, "episode/touches/0": 0.01, "episode/touches/1": 0.01, "episode/touches/2": 0.02}]
+    for s in range(3):
+        (d / "metrics" / f"seed_{s}.jsonl").write_text(json.dumps(rows[0]) + "\n")
+    study.report(runs, "cmd", tables=("3",))
+    md = (results / "appendix_table3.md").read_text()
+    assert "| pp1 | MADDPG | MADDPG | 3 | 1.10 [" in md and "| 11.0 | no | yes | 1.00 1.10 1.20 |" in md
+    block = json.loads((results / "appendix_table3.json").read_text())["runs"]["t3_pp1_maddpg_maddpg"]["stochastic"]
+    assert np.allclose(block["predator_return"]["per_seed"], [10.0, 11.0, 12.0])

@@ -1,0 +1,32 @@
+"""experiments/table3_diagnose.py: its rollout's predator and prey indexing, on untrained policies."""
+from __future__ import annotations
+
+import pathlib
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "experiments"))
+import table3_diagnose as diag  # noqa: E402
+
+
+def test_touches_are_the_predator_prey_contacts_of_the_positions(monkeypatch):
+    from jaxmarl_pe.config import compose
+    from jaxmarl_pe.envs.scenarios.simple_tag import ADVERSARY_SIZE, GOOD_SIZE
+    from jaxmarl_pe.train import make_train, seed_keys
+
+    monkeypatch.setattr(diag, "EPISODES", 64)
+    config = compose(["scenario=simple_tag", "num_seeds=2", "scenario.env.num_obstacles=0", "progress=false"])
+    tr = make_train(config)
+    learners = jax.vmap(tr.init_learners)(seed_keys(config))
+    keys = jax.vmap(lambda k: jax.random.fold_in(jax.random.key(0), k))(jnp.arange(2))
+    m = jax.device_get(diag.play_fn(tr, tr)(learners, learners, keys))
+    contacts = np.sum(np.asarray(m["dist"]) < ADVERSARY_SIZE + GOOD_SIZE, -1)
+    np.testing.assert_array_equal(np.asarray(m["touches"]), contacts)
+    assert contacts.sum() > 0  # random policies in an obstacle-free world do touch
+    rows = diag.summarize(m)
+    assert len(rows) == 2 and np.isclose(sum(rows[0]["touches_by_step"]), rows[0]["touches_per_episode"])
+    assert np.isclose(rows[0]["prey_touch_penalty"], -10 * rows[0]["touches_per_episode"])
+    np.testing.assert_allclose(rows[0]["nearest_median_at"]["25"], np.median(np.asarray(m["dist"])[0, 24].min(-1)))
