@@ -23,6 +23,12 @@ Settings (the paper's Table 6 / "Table 7"):
   closer to a per-step count). Naming: the paper's Table 6 is "evaluations of the adversary agent" and, as in its
   Table 3, predator-prey's adversary is the prey, i.e. MPE's good agent. So in pp the paper's Adv. is our good
   team and its AG. our predators.
+* pp2017: the same task in the environment the authors ran, MPE e4d8133's unreleased `ensemble_tag` (our
+  scenario of that name: 4 predators, 1 prey twice as agile, 1 obstacle, dense distance rewards; its adversary
+  team is the prey, so the paper's Adv. is our adversary team); metric: frames per episode some predator is
+  within 0.135 of the prey, the 2017 file's own `measure_success` count (experiments/prerelease_mpe.md).
+  The same file's radii for ka and pd are 0.05 and 0.1: the cross-play JSONs hold `adversary_goal_frames@0.05`
+  (ka) and `@0.1` (pd) beside the headline radii.
 The paper's claims checked: ensembles are stronger in both roles. For the adversary: E.Adv does better than S.Adv
 against either agent; for the agent: E.AG does better than S.AG against either adversary. Each comparison is the
 mean over seeds of the paired per-seed difference, with a 95% bootstrap interval (seeds resampled): reproduced when
@@ -56,6 +62,11 @@ SETTINGS = {
            "paper_adv": "good", "adv_better": "lower",
            "label": "predator-prey (N=4, L=1): touches per episode (the paper's Adv. is the prey)",
            "paper": {("S", "S"): 0.201, ("S", "E"): 0.211, ("E", "S"): 0.125, ("E", "E"): 0.17}},
+    "pp2017": {"scenario": "ensemble_tag", "env": [], "K": 2, "metric": "caught_frames_per_episode",
+               "paper_adv": "adversary", "adv_better": "lower",
+               "label": "predator-prey as the authors ran it (ensemble_tag: 4 predators, 1 prey, 1 obstacle): "
+                        "frames per episode the prey is caught",
+               "paper": {("S", "S"): 0.201, ("S", "E"): 0.211, ("E", "S"): 0.125, ("E", "E"): 0.17}},
 }
 # paper cells are keyed (Adv. kind, AG. kind): ("E", "S") = ensemble adversaries against single agents
 

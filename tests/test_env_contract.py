@@ -31,7 +31,11 @@ SPACES = {
     "simple_reference": {"agent_0": (21, 50, 15), "agent_1": (21, 50, 15)},
     "simple_world_comm": {"leadadversary_0": (34, 20, 9), **{f"adversary_{i}": (34, 5, 5) for i in range(3)},
                           "agent_0": (28, 5, 5), "agent_1": (28, 5, 5)},
+    # not in mpe2: MPE e4d8133's 2017 predator-prey (1 prey, 4 predators, 1 obstacle)
+    "ensemble_tag": {"adversary_0": (24, 5, 5), **{f"agent_{i}": (24, 5, 5) for i in range(4)}},
 }
+# The nine released scenarios (with parity fixtures) and the 2017 one, which has none.
+CONTRACT_NAMES = SCENARIO_NAMES + ["ensemble_tag"]
 INFO_KEYS = {"real_next_obs", "terminated", "truncated", "metrics"}
 
 
@@ -133,11 +137,11 @@ def _spread_out(env, state):
 
 # --- registry and spaces -------------------------------------------------------------------------
 
-def test_registry_lists_the_nine_scenarios():
-    assert sorted(SCENARIOS) == sorted(SCENARIO_NAMES) == sorted(SPACES)
+def test_registry_lists_the_nine_scenarios_and_the_2017_one():
+    assert sorted(SCENARIOS) == sorted(CONTRACT_NAMES) == sorted(SPACES)
 
 
-@pytest.mark.parametrize("name", SCENARIO_NAMES)
+@pytest.mark.parametrize("name", CONTRACT_NAMES)
 def test_agents_and_spaces(name):
     disc, cont = _env(name), _env(name, continuous=True)
     assert disc.agents == tuple(SPACES[name])
@@ -190,7 +194,7 @@ def _check_reset_and_step(env, outputs, fdt):
     assert state.p_pos.dtype == state.p_vel.dtype == state.c.dtype == fdt and int(state.step) == 1
 
 
-@pytest.mark.parametrize("name", SCENARIO_NAMES)
+@pytest.mark.parametrize("name", CONTRACT_NAMES)
 def test_jit_reset_and_step_shapes_float32_by_default(name):
     env = _env(name)
     key_reset, key_step = jax.random.split(jax.random.key(0))
@@ -201,7 +205,7 @@ def test_jit_reset_and_step_shapes_float32_by_default(name):
 
 # --- episodes, auto-reset, vmap and retracing ----------------------------------------------------
 
-@pytest.mark.parametrize("name", SCENARIO_NAMES)
+@pytest.mark.parametrize("name", CONTRACT_NAMES)
 def test_episodes_are_25_transitions_with_auto_reset(name):
     env = _env(name)
     reset, step = _reset(name), _step(name)
@@ -225,7 +229,7 @@ def test_episodes_are_25_transitions_with_auto_reset(name):
             _assert_tree_close(state, first_state, f"first state, transition {t}")
 
 
-@pytest.mark.parametrize("name", SCENARIO_NAMES)
+@pytest.mark.parametrize("name", CONTRACT_NAMES)
 def test_vmap_1024_envs_without_retrace(name):
     env = _env(name)
     n = 1024
@@ -264,7 +268,7 @@ def test_vmap_1024_envs_without_retrace(name):
 
 # --- action semantics --------------------------------------------------------------------------
 
-@pytest.mark.parametrize("name", SCENARIO_NAMES)
+@pytest.mark.parametrize("name", CONTRACT_NAMES)
 def test_one_hot_float_actions_move_like_discrete_indices(name):
     env = _env(name)
     by_index = _step(name)
@@ -281,7 +285,7 @@ def test_one_hot_float_actions_move_like_discrete_indices(name):
                                        err_msg=f"{field}, indices {[np.asarray(i) for i in indices]}")
 
 
-@pytest.mark.parametrize("name", SCENARIO_NAMES)
+@pytest.mark.parametrize("name", CONTRACT_NAMES)
 def test_discrete_movement_directions(name):
     # mpe2's indices: 0 no-op, 1 = -x, 2 = +x, 3 = -y, 4 = +y, each worth accel * dt of velocity
     env = _env(name)
@@ -300,7 +304,7 @@ def test_discrete_movement_directions(name):
         np.testing.assert_allclose(dv, expected, atol=ATOL[False], rtol=0, err_msg=f"index {k}")
 
 
-@pytest.mark.parametrize("name", SCENARIO_NAMES)
+@pytest.mark.parametrize("name", CONTRACT_NAMES)
 def test_soft_float_actions_act_linearly(name):
     env = _env(name, continuous=True)
     step = _jit(name, "world_step", continuous=True)
@@ -345,7 +349,7 @@ def _softmax(x):
 
 # --- dict API ----------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("name", SCENARIO_NAMES)
+@pytest.mark.parametrize("name", CONTRACT_NAMES)
 def test_dict_api_agrees_with_array_api(name):
     env = _env(name)
     reset, step = _with_dict_api(name, "reset"), _with_dict_api(name, "step")
@@ -403,6 +407,8 @@ def test_unknown_scenario_variant_and_argument():
     ("simple_tag", {"num_adversaries": 0}),
     ("simple_world_comm", {"num_good": 0}),
     ("simple_world_comm", {"num_adversaries": 0}),
+    ("ensemble_tag", {"num_prey": 0}),
+    ("ensemble_tag", {"num_predators": 0}),
 ], ids=lambda v: v if isinstance(v, str) else "-".join(f"{k}{x}" for k, x in v.items()))
 def test_impossible_sizes(name, sizes):
     (arg, value), = sizes.items()
@@ -410,7 +416,7 @@ def test_impossible_sizes(name, sizes):
     assert re.search(rf"(?<![\w.]){value}(?![\w.])", message), message
 
 
-@pytest.mark.parametrize("name", SCENARIO_NAMES)
+@pytest.mark.parametrize("name", CONTRACT_NAMES)
 def test_bad_actions(name):
     env = _env(name)
     _, state = _reset(name)(jax.random.key(8))
@@ -449,7 +455,7 @@ def _cleared_caches():
     jax.clear_caches()
 
 
-@pytest.mark.parametrize("name", SCENARIO_NAMES)
+@pytest.mark.parametrize("name", CONTRACT_NAMES)
 def test_float64_under_x64(name, _cleared_caches):
     with jax.enable_x64(True):
         env = jaxmarl_pe.make(name)

@@ -152,7 +152,7 @@ def test_episode_frames_make_a_gif_of_every_state(tmp_path):
 
 @pytest.mark.parametrize("args,needle", [
     (["scenario=simple_spread", "colour=red"], "bad argument 'colour=red'"),
-    (["scenario=simple_nope"], "scenario='simple_nope' is not valid; valid: ['simple', "),
+    (["scenario=simple_nope"], "scenario='simple_nope' is not valid; valid: ['ensemble_tag', 'simple', "),
     (["scenario=simple", "policy=greedy"], "valid: ['random', 'scripted']"),
     (["scenario=simple", "variant=openai"], "valid: ['paper', 'mpe2']"),
     (["scenario=simple", "episodes=0"], "episodes=0 is out of range; valid: 1..100"),

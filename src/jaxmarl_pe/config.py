@@ -145,6 +145,7 @@ RANGES: dict[str, Range] = {
     "scenario.env.good_max_speed": _positive(), "scenario.env.good_accel": _positive(),
     "scenario.env.adversary_max_speed": _positive(), "scenario.env.adversary_accel": _positive(),
     "scenario.env.local_ratio": Range(float, 0.0, 1.0),
+    "scenario.env.num_prey": _count(), "scenario.env.num_predators": _count(),
 }
 
 

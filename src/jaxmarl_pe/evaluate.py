@@ -29,13 +29,18 @@ Definitions (the paper does not give its thresholds; ours are the entities' touc
 * tag / world_comm: `touches_per_episode` = predator-prey touches summed over steps and predators
   (openai's per-predator `benchmark_data` summed); `touches_per_predator` the same over predators'
   mean; `touch_steps_per_episode` = steps with at least one touch.
+* ensemble_tag (the 2017 predator-prey; its adversary is the prey): `caught_frames_per_episode` = steps
+  per episode some predator is within 0.135 of a prey (openai's `measure_success` count of the prey, summed
+  over prey), `catch_frames_per_episode` the same summed over predators, `touches_per_episode` contacts
+  (d < the radii) summed over steps and predators.
 * adversary: success at the episode's end within 0.15 + 0.08 = 0.23 (agent + landmark radii), good
   agents by the closest good agent (Lowe, openai/maddpg#20), adversary by its own distance. The
   paper's "small distance" is lost, so `good_success_pct@r`, `adversary_success_pct@r` and
   `delta_pct@r` give the same at every r of DECEPTION_THRESHOLDS. `adversary_goal_frames` (Table 6) =
   steps per episode the adversary is within 0.23 of the goal (`@r` at the other radii).
 * crypto: Bob's and Eve's success = argmax of their message equals the goal, at the last step.
-* push: `adversary_goal_frames` = steps per episode the adversary is within 0.1 of the goal.
+* push: `adversary_goal_frames` = steps per episode the adversary is within 0.1 of the goal (`@0.05`: within
+  0.05, the radius of MPE e4d8133's unreleased ensemble_push).
 * simple / reference: final distances.
 Every raw per-step metric is also saved as its episode mean (`raw/<name>`).
 """
@@ -84,6 +89,11 @@ def summarize(scenario: str, m: dict) -> dict:
         out.update(touches_per_episode=float(np.mean(touches.sum(-1).sum(0))),
                    touches_per_predator=float(np.mean(touches.sum(0))),
                    touch_steps_per_episode=float(np.mean((touches.sum(-1) > 0).sum(0))))
+    elif scenario == "ensemble_tag":
+        caught, catches, touches = m["caught"], m["catches"], m["touches"]  # [25, episodes, prey / predators]
+        out.update(caught_frames_per_episode=float(np.mean(caught.sum(-1).sum(0))),
+                   catch_frames_per_episode=float(np.mean(catches.sum(-1).sum(0))),
+                   touches_per_episode=float(np.mean(touches.sum(-1).sum(0))))
     elif scenario == "simple_adversary":
         good, adv = _final(m, "good_dist"), _final(m, "adversary_dist")
         out.update(good_success_pct=100.0 * float(np.mean(good < 0.23)),
@@ -103,6 +113,8 @@ def summarize(scenario: str, m: dict) -> dict:
     elif scenario == "simple_push":
         out.update(adversary_goal_frames=float(np.mean((m["adversary_dist"] < 0.1).sum(0))),
                    agent_final_dist=float(np.mean(_final(m, "agent_dist"))))
+        # MPE e4d8133's ensemble_push counts success within the agent's own radius, 0.05
+        out["adversary_goal_frames@0.05"] = float(np.mean((m["adversary_dist"] <= 0.05).sum(0)))
     elif scenario in ("simple", "simple_reference"):
         out.update(final_dist=float(np.mean(_final(m, "dist"))))
     return out

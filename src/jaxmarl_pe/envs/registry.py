@@ -17,6 +17,7 @@ SCENARIOS = {
     "simple_crypto": ("simple_crypto", "SimpleCrypto"),
     "simple_reference": ("simple_reference", "SimpleReference"),
     "simple_world_comm": ("simple_world_comm", "SimpleWorldComm"),
+    "ensemble_tag": ("ensemble_tag", "EnsembleTag"),  # the 2017 predator-prey of Table 6 (MPE e4d8133)
 }
 
 

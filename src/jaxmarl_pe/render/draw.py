@@ -68,6 +68,13 @@ def _tag(env, state):
                            np.tile(_grey(0.25), (env.num_landmarks, 1))])
 
 
+def _ensemble_tag(env, state):
+    # predators red and prey green, as simple_tag draws them (in this scenario the prey is the adversary team)
+    return np.concatenate([np.tile([0.35, 0.85, 0.35], (env.num_prey, 1)),
+                           np.tile([0.85, 0.35, 0.35], (env.num_predators, 1)),
+                           np.tile(_grey(0.25), (env.num_landmarks, 1))])
+
+
 def _crypto(env, state):
     # openai: landmark colours are one-hot of length dim_c = 4; drawn here by their first 3 channels
     landmarks = np.eye(3)[: env.num_landmarks]
@@ -96,7 +103,7 @@ def _world_comm(env, state):
 SCENARIO_COLOURS = {
     "simple": _simple, "simple_speaker_listener": _speaker_listener, "simple_spread": _spread,
     "simple_push": _push, "simple_adversary": _adversary, "simple_tag": _tag, "simple_crypto": _crypto,
-    "simple_reference": _reference, "simple_world_comm": _world_comm,
+    "simple_reference": _reference, "simple_world_comm": _world_comm, "ensemble_tag": _ensemble_tag,
 }
 
 

@@ -61,6 +61,11 @@ def scripted_targets(env, state):
         targets, msg = pos, jnp.stack([alice, alice, state.goal.astype(jnp.int32)])
     elif name in ("simple_tag", "simple_world_comm"):
         targets = _pursue_flee(env, pos)
+    elif name == "ensemble_tag":  # the prey comes first here: flee, then the predators pursue
+        y = env.num_prey
+        d = jnp.sum(jnp.square(pos[:y, None] - pos[None, y:]), -1)  # [Y, P]
+        threat = pos[y:][jnp.argmin(d, axis=1)]
+        targets = jnp.concatenate([2 * pos[:y] - threat, pos[:y][jnp.argmin(d, axis=0)]])
     else:
         raise ValueError(f"no scripted policy for scenario {name!r}")
     return targets, msg
