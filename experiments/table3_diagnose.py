@@ -13,10 +13,11 @@ actions as openai's `--benchmark`. It measures, per seed:
 * the prey's episode return split into its touch penalty and its boundary penalty.
 Then, per run, cross-play against an untrained team (the run's own seed-k initialisation): trained predators
 against an untrained prey (can the predators catch at all?) and untrained predators against the trained prey
-(how much of the count is chance). Where two runs of one pairing differ only in reward switches (the study's
-`shaped` preset against faithful), their teams are also swapped: shaped predators against the faithful prey and
-faithful predators against the shaped prey, seed k against seed k. Touches do not depend on the rewards, so the
-swap tells whether a lever changed the count through the predators or through the prey.
+(how much of the count is chance). Then a round robin: every run's prey against every run's predators, among the
+runs of one environment (same scenario, variant, sizes and seeds; the algorithms and reward switches such as
+`scenario.env.shaped` may differ, since touches do not depend on the rewards), seed k against seed k. Its row
+means rank the prey by how hard they are to catch for every predator team, its column means the predators by
+how often they catch every prey, apart from the partner each was trained with.
 Writes experiments/results/table3_diagnosis.{json,md}.
 """
 from __future__ import annotations
@@ -37,7 +38,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "experiments" / "results"
 EPISODES, KEY = 1000, 777
 STEPS_SHOWN = (1, 5, 10, 15, 20, 25)
-REWARD_ONLY = ("shaped",)  # env arguments that change rewards only: runs differing in them may be swapped
+REWARD_ONLY = ("shaped",)  # env arguments that change rewards only: runs differing in them share a world
 
 
 def load(run_dir):
@@ -101,15 +102,10 @@ def summarize(m: dict) -> dict:
     return out
 
 
-def reward_switches(config) -> dict:
-    return {k: config.env.get(k, False) for k in REWARD_ONLY}
-
-
-def pairing_key(config) -> tuple:
-    """What must match for two runs' teams to be swapped: everything but the reward switches."""
+def world_key(config) -> tuple:
+    """What must match for two runs' teams to meet: the world (everything but the algorithms and reward switches)."""
     env = {k: v for k, v in config.env.items() if k not in REWARD_ONLY}
-    return (config.scenario, config.variant, json.dumps(env, sort_keys=True), config.good, config.adversary,
-            config.num_seeds)
+    return (config.scenario, config.variant, json.dumps(env, sort_keys=True), config.num_seeds)
 
 
 def diagnose(runs_dir: pathlib.Path, names: list) -> dict:
@@ -124,15 +120,17 @@ def diagnose(runs_dir: pathlib.Path, names: list) -> dict:
                      "untrained_prey": summarize(jax.device_get(play(untrained, trained, ks))),
                      "untrained_predators": summarize(jax.device_get(play(trained, untrained, ks))),
                      "untrained_both": summarize(jax.device_get(play(untrained, untrained, ks)))}
-    swaps = {}
+    robin = {}  # the prey of n against the predators of m
     for n, (cfg_n, tr_n, trained_n, _) in loaded.items():
         for m, (cfg_m, tr_m, trained_m, _) in loaded.items():
-            if n == m or pairing_key(cfg_n) != pairing_key(cfg_m) or reward_switches(cfg_n) == reward_switches(cfg_m):
+            if world_key(cfg_n) != world_key(cfg_m):
+                continue
+            if n == m:
+                robin[(n, m)] = result[n]["trained"]
                 continue
             ks = keys(jnp.arange(cfg_n.num_seeds))
-            # the prey of n against the predators of m
-            swaps[f"prey {n} v predators {m}"] = summarize(jax.device_get(play_fn(tr_n, tr_m)(trained_n, trained_m, ks)))
-    return {"runs": result, "swaps": swaps}
+            robin[(n, m)] = summarize(jax.device_get(play_fn(tr_n, tr_m)(trained_n, trained_m, ks)))
+    return {"runs": result, "round_robin": robin}
 
 
 def mean(rows, key):
@@ -141,7 +139,9 @@ def mean(rows, key):
 
 def write(result: dict, command: str) -> None:
     commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=ROOT).stdout.strip()
-    payload = {"command": command, "commit": commit, "episodes": EPISODES, "eval_key": KEY, **result}
+    robin = result["round_robin"]
+    payload = {"command": command, "commit": commit, "episodes": EPISODES, "eval_key": KEY, "runs": result["runs"],
+               "round_robin": [{"prey_of": n, "predators_of": m, "seeds": rows} for (n, m), rows in robin.items()]}
     (RESULTS / "table3_diagnosis.json").write_text(json.dumps(payload, indent=2))
     lines = ["# Table 3 diagnosis: what the predator-prey teams do", "", f"Command: `{command}` at {commit[:7]}. "
              f"{EPISODES} episodes per seed (evaluation key {KEY}), stochastic actions; means over seeds, each seed "
@@ -163,8 +163,17 @@ def write(result: dict, command: str) -> None:
         for kind, label in (("trained", "trained v trained"), ("untrained_prey", "untrained v trained"),
                             ("untrained_predators", "trained v untrained"), ("untrained_both", "untrained v untrained")):
             row(n, label, r[kind])
-    for label, rows in result["swaps"].items():
-        row("swap", label, rows)
+    preys = list(dict.fromkeys(n for n, _ in robin))
+    lines += ["", "Round robin: touches per episode, the prey of the row's run against the predators of the column's "
+              "run, seed k v seed k (mean over seeds; the diagonal is each run's own pairing):", "",
+              "| prey (row) v predators (column) | " + " | ".join(f"`{m}`" for m in preys) + " | row mean |",
+              "|---|" + "---:|" * (len(preys) + 1)]
+    for n in preys:
+        vals = [mean(robin[(n, m)], "touches_per_episode") for m in preys if (n, m) in robin]
+        lines.append(f"| `{n}` | " + " | ".join(f"{mean(robin[(n, m)], 'touches_per_episode'):.2f}" if (n, m) in robin
+                                             else "-" for m in preys) + f" | {np.mean(vals):.2f} |")
+    cols = [np.mean([mean(robin[(n, m)], "touches_per_episode") for n in preys if (n, m) in robin]) for m in preys]
+    lines.append("| column mean | " + " | ".join(f"{c:.2f}" for c in cols) + " | |")
     lines += ["", "Touches by step (mean over seeds and episodes, trained v trained):", "",
               "| run | " + " | ".join(f"t={s}" for s in STEPS_SHOWN) + " |", "|---|" + "---:|" * len(STEPS_SHOWN)]
     for n, r in result["runs"].items():
