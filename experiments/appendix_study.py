@@ -280,10 +280,9 @@ DEFINITIONS = {
     "3": "touches = predator-prey contacts (distance < the two radii) summed over the 25 steps and the 3 "
          "predators, openai's per-predator benchmark_data summed; touches_per_predator = the same / 3; "
          "touch_steps = steps with any touch; predator_return = each predator's episode return, +10 for every "
-         "touch by any predator (one team reward), so 10 x touches. The paper's PP1 values (9.4-16.1) are ten "
-         "times our counts in scale: its two cells with a MADDPG prey (11.0, 10.3) lie inside our intervals of this "
-         "return, which may be what it tabulated (openai's train.py prints each agent's episode reward), as Table "
-         "1's 'distance' is d^2. Both readings are compared with the paper below.",
+         "touch by any predator (one team reward), so 10 x touches: the other reading of the paper's values, "
+         "which are 10-21 times our counts (openai's train.py prints each agent's episode reward). Both readings "
+         "are compared with the paper below. With 3 seeds a 95% bootstrap interval is the seeds' range.",
     "4": "success = at the episode's last step (Lowe, openai/maddpg#20) within 0.23 = agent + landmark radii of "
          "the goal, the good team by its closest agent, the adversary by itself; Δ = AG - ADV. The paper's "
          "'small distance' was calibrated visually and is lost, so success at radii 0.1, 0.15, 0.3 and 0.5 is "
