@@ -280,3 +280,16 @@ def test_coincident_entities_stay_finite(name, x64):
     for x in (*obs, *rewards, new_state.p_pos, new_state.p_vel, jax.jit(env.rewards)(state)):
         assert np.all(np.isfinite(x))
     assert np.all(metrics["touches"] == env.groups[-1].num)  # everyone touches everyone
+
+
+def test_tag_pp2_cap_binds_only_above_the_pushed_speed():
+    # With damping 0.25 and dt 0.1 a constant push tops out at 0.4 * accel: the prey's 1.6 at accel 4 stays under
+    # PP2's cap of 2.0 (60% faster than the predators' capped 1.0, not 100%); accel 5 reaches the cap.
+    for accel, top in ((4.0, 1.6), (5.0, 2.0)):
+        env = jaxmarl_pe.make("simple_tag", num_good=1, num_adversaries=1, num_obstacles=0, good_max_speed=2.0,
+                              good_accel=accel)
+        state = make_state([[-5.0, 0.0], [0.0, 0.0]], 2, num_agents=2)
+        step = jax.jit(env.world_step)
+        for _ in range(60):
+            state = step(state, (jnp.array([2]), jnp.array([2])))
+        np.testing.assert_allclose(np.linalg.norm(np.asarray(state.p_vel), axis=-1), [1.0, top], rtol=1e-4)

@@ -7,7 +7,10 @@ Agents, in order: adversary_0..A-1 (size 0.075, accel `adversary_accel`, max spe
 `adversary_max_speed`), then agent_0..G-1 (size 0.05, accel `good_accel`, max speed
 `good_max_speed`); all collide and are silent (dim_c 2, c always zero). Landmarks: L obstacles
 (size 0.2, collide, immovable). The defaults are the paper's PP1 setting ("prey 30% faster":
-1.3 vs 1.0); the paper's PP2 ("prey 100% faster") is `good_max_speed=2.0`.
+1.3 vs 1.0); the paper's PP2 ("prey 100% faster") is taken as `good_max_speed=2.0`. Mind that the cap binds only
+above the speed the push reaches, accel * dt / damping = 0.4 * accel: 1.6 for the prey at accel 4 (1.2 for the
+predators, so their cap of 1.0 binds). So `good_max_speed=2.0` alone makes the prey 60% faster, not 100%; a top
+speed of 2.0 needs `good_accel >= 5`.
 
 Reset: agents U(-1, 1)^2, obstacles U(-0.9, 0.9)^2, velocities and messages zero.
 
