@@ -14,8 +14,8 @@ collide, immovable).
 Reset: obstacles U(-1, 1)^2; then each agent in order, prey U(-0.5, 0.5)^2 and predators in the corner bands
 (|x|, |y| ~ U(0.5, 1), each sign drawn), redrawn while it overlaps an earlier agent or an obstacle (distance below
 the two radii + 0.01). openai redraws without limit; we draw 32 candidates per agent and keep the first that fits
-(the last if none does: at the defaults each candidate fits with probability > 1/2, so that happens with
-probability < 1e-9 per agent). Velocities and messages zero.
+(the last if none does: by a geometric estimate, not measured, each candidate fits with probability about 1/2 or
+more at the defaults, so that happens with probability below about 1e-9 per agent). Velocities and messages zero.
 
 Observation of every agent: [vel(2), pos - 1(2), pos + 1(2), rel(obstacles)(2L), then for each other agent in
 `env.agents` order its rel position(2) and velocity(2)]: 6 + 2L + 4(N - 1), 24 at the defaults.
@@ -63,7 +63,6 @@ class EnsembleTag(MPEEnv):
         groups = [Group("adversary", "adversary", tuple(f"adversary_{i}" for i in range(y)), 0, obs_dim=obs_dim,
                         move=True, msg=0),
                   Group("agent", "good", tuple(f"agent_{i}" for i in range(p)), y, obs_dim=obs_dim, move=True, msg=0)]
-        self.agent_size = (PREY_SIZE,) * y + (PREDATOR_SIZE,) * p
         self._build(variant, groups, num_landmarks=n_obs, dim_c=2,
                     size=[PREY_SIZE] * y + [PREDATOR_SIZE] * p + [OBSTACLE_SIZE] * n_obs,
                     movable=[True] * n + [False] * n_obs, collide=[True] * (n + n_obs), max_speed=[None] * (n + n_obs),
@@ -83,11 +82,11 @@ class EnsembleTag(MPEEnv):
                 cand = sign * uniform(k_pos, (CANDIDATES, 2), 0.5, 1.0)
             fits = jnp.ones((CANDIDATES,), bool)
             for j, q in enumerate(placed):
-                gap = self.agent_size[i] + self.agent_size[j] + 0.01
+                gap = self.size[i] + self.size[j] + 0.01
                 fits &= jnp.sqrt(jnp.sum(jnp.square(cand - q), -1)) >= gap
             if self.num_obstacles:
                 d = jnp.sqrt(jnp.sum(jnp.square(cand[:, None] - obstacles[None]), -1))  # [C, L]
-                fits &= jnp.all(d >= self.agent_size[i] + OBSTACLE_SIZE + 0.01, -1)
+                fits &= jnp.all(d >= self.size[i] + OBSTACLE_SIZE + 0.01, -1)
             first = jnp.where(jnp.any(fits), jnp.argmax(fits), CANDIDATES - 1)
             placed.append(cand[first])
         p_pos = jnp.concatenate([jnp.stack(placed), obstacles])
