@@ -24,7 +24,8 @@ import json, sys, time
 import jax, jax.numpy as jnp
 import jaxmarl_pe
 from jaxmarl_pe.config import compose
-from jaxmarl_pe.train import make_train, seed_keys, place, update_schedule
+from jaxmarl_pe.placement import place
+from jaxmarl_pe.train import make_train, seed_keys, update_schedule
 cfg = compose([f"scenario={sys.argv[1]}", "devices=1"])
 tr = make_train(cfg)
 p = place(tr, 1)

@@ -34,7 +34,8 @@ import jaxmarl_pe
 from benchmarks import env_throughput, machine_info
 from benchmarks.train_throughput import iteration_times
 from jaxmarl_pe.config import compose
-from jaxmarl_pe.train import make_train, place, update_schedule
+from jaxmarl_pe.placement import place
+from jaxmarl_pe.train import make_train, update_schedule
 
 DEFAULT_OUT = pathlib.Path(__file__).parent / "results"
 FULL = {"num_seeds": 1000, "buffer_size": 100_000, "episodes_per_iter": 40, "batch_size": 1024, "repeats": 3,
@@ -64,7 +65,7 @@ def seeds_scale(num_seeds: int, buffer_size: int, episodes_per_iter: int, batch_
                    f"batch_size={batch_size}", f"log_every={episodes_per_iter}", f"episodes={10 * episodes_per_iter}"])
     tr = make_train(cfg)
     tic = time.perf_counter()
-    placed = place(tr, 1)  # the trainer's own init: the learners' program compiled apart (train.place)
+    placed = place(tr, 1)  # the trainer's own init: the learners' program compiled apart (placement.place)
     runner = jax.block_until_ready(placed.init(placed.seeds))
     init_s = time.perf_counter() - tic
     steps = cfg.iteration_steps

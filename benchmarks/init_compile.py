@@ -1,6 +1,6 @@
-"""First-call time of a run's initial state: one default-compiled program against `train.place`'s two programs.
+"""First-call time of a run's initial state: one default-compiled program against `placement.place`'s two programs.
 
-`train.place` compiles the learners' initialisation with `train.INIT_COMPILER_OPTIONS` (XLA's unoptimised
+`placement.place` compiles the learners' initialisation with `placement.INIT_COMPILER_OPTIONS` (XLA's unoptimised
 backend) and the env reset and replay buffer with the default settings. Before, all of it was one program compiled
 with the default settings. For each scenario's paper protocol (`devices=1`, `--seeds` vmapped seeds) two fresh
 processes, each with an empty compilation cache, time the first call (trace, lower, compile, run) of one way each
@@ -29,7 +29,8 @@ import sys, time
 import jax, jax.numpy as jnp, numpy as np
 import jaxmarl_pe
 from jaxmarl_pe.config import compose
-from jaxmarl_pe.train import make_train, place
+from jaxmarl_pe.placement import place
+from jaxmarl_pe.train import make_train
 scenario, seeds, way, out = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4]
 tr = make_train(compose([f"scenario={scenario}", "devices=1", f"num_seeds={seeds}"]))
 p = place(tr, 1)
@@ -75,7 +76,7 @@ def run(quick: bool = False, scenarios=SCENARIOS, seeds: int = 1) -> dict:
 
 def markdown(result: dict) -> str:
     """The report of `run`'s result."""
-    lines = ["## First call of a run's initial state: one default-compiled program against `train.place`", "",
+    lines = ["## First call of a run's initial state: one default-compiled program against `placement.place`", "",
              f"{result['meta']['date']}, jax {result['meta']['jax']}, commit {result['meta']['git_commit']}"
              f"{' (with uncommitted changes)' if result['meta']['git_dirty'] else ''}. "
              f"Paper protocol, {result['seeds']} seed(s), `devices=1`, an empty compilation cache per process "

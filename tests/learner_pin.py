@@ -32,7 +32,8 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from jaxmarl_pe.config import compose  # noqa: E402
-from jaxmarl_pe.train import INIT_COMPILER_OPTIONS, make_train  # noqa: E402
+from jaxmarl_pe.placement import INIT_COMPILER_OPTIONS  # noqa: E402
+from jaxmarl_pe.train import make_train  # noqa: E402
 
 PATH = pathlib.Path(__file__).parent / "fixtures" / "learner_pin.npz"
 PINNED_AT = "9668c50"  # the commit whose code made the file: the last before the learner interface

@@ -15,6 +15,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import jaxmarl_pe.cli as cli_mod
+import jaxmarl_pe.rundir as rundir_mod
 import jaxmarl_pe.train as train_mod
 from jaxmarl_pe import make
 from jaxmarl_pe.algos import learner as learner_mod
@@ -116,7 +118,7 @@ def test_ranges_accept_the_defaults_and_the_edges():
 def test_help_lists_every_key_with_its_default_and_meaning(capsys):
     assert train_mod.main(["--help"]) == 0
     text = capsys.readouterr().out
-    assert text == help_text(train_mod.RUNTIME_HELP) + "\n"
+    assert text == help_text(cli_mod.RUNTIME_HELP) + "\n"
     keys = config_keys()
     for doc in keys:
         assert doc.meaning, f"{doc.key} has no comment in {CONF_DIR} (its meaning in --help)"
@@ -130,7 +132,7 @@ def test_help_lists_every_key_with_its_default_and_meaning(capsys):
         for field in dataclasses.fields(family.config):
             assert (f"algo.{field.name}" if field.name != "hidden" else "scenario.hidden") in listed, field.name
     assert {"scenario", "algo", "scenario.env.N", "scenario.env.num_forests"} <= listed
-    for runtime in train_mod.RUNTIME_KEYS:
+    for runtime in cli_mod.RUNTIME_KEYS:
         assert runtime in text
 
 
@@ -162,8 +164,8 @@ def test_an_empty_or_foreign_directory_is_used(tmp_path):
     (tmp_path / "locked").mkdir()
     (tmp_path / "locked" / ".lock").write_text("123")
     for name in ("empty", "locked"):
-        config = train_mod.check(TINY + [f"run_dir={tmp_path / name}"])
-        assert train_mod.run_directory(config) == tmp_path / name
+        config = cli_mod.check(TINY + [f"run_dir={tmp_path / name}"])
+        assert rundir_mod.run_directory(config) == tmp_path / name
 
 
 def test_default_names_take_a_suffix_when_taken(tmp_path, monkeypatch):
@@ -175,12 +177,12 @@ def test_default_names_take_a_suffix_when_taken(tmp_path, monkeypatch):
             return cls(2026, 1, 2, 3, 4, 5)
 
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(train_mod.datetime, "datetime", Frozen)
+    monkeypatch.setattr(rundir_mod.datetime, "datetime", Frozen)
     config = compose(TINY)
-    first = train_mod.run_directory(config)
+    first = rundir_mod.run_directory(config)
     assert first.name.endswith("-20260102-030405")
     _fake_run(first)
-    assert train_mod.run_directory(config) == first.with_name(first.name + "-2")
+    assert rundir_mod.run_directory(config) == first.with_name(first.name + "-2")
 
 
 def test_study_relaunch_of_an_unfinished_run_is_accepted(tmp_path, monkeypatch):
@@ -198,7 +200,7 @@ def test_study_relaunch_of_an_unfinished_run_is_accepted(tmp_path, monkeypatch):
     def fake_run(cmd, **kwargs):
         if "jaxmarl_pe.train" in cmd:
             args = cmd[cmd.index("jaxmarl_pe.train") + 1:]
-            train_mod.run_directory(train_mod.check(args))  # raises if the directory still held a run
+            rundir_mod.run_directory(cli_mod.check(args))  # raises if the directory still held a run
             launched.append(args)
         return subprocess.CompletedProcess(cmd, 0, stdout="", stderr="")
 
@@ -220,7 +222,7 @@ def test_resume_without_buffer_refills_before_updating():
 def test_resume_cannot_change_save_buffer(tmp_path, capsys):
     run = _fake_run(tmp_path / "run", ["save_buffer=false"])
     _fails_cleanly([f"resume={run}", "save_buffer=true"], capsys, "save_buffer")
-    assert train_mod.check([f"resume={run}", "episodes=80"]).episodes == 80
+    assert cli_mod.check([f"resume={run}", "episodes=80"]).episodes == 80
 
 
 # --- the array API checks concrete Discrete indices -------------------------------------------------------

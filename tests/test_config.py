@@ -55,7 +55,7 @@ def test_iterations_tile_the_run_exactly():
 def test_resume_overrides_parse_strings_and_numbers(tmp_path):
     import json
 
-    from jaxmarl_pe.train import config_from_argv
+    from jaxmarl_pe.cli import config_from_argv
 
     (tmp_path / "config.json").write_text(json.dumps(compose(["episodes=100"]).to_dict()))
     cfg = config_from_argv([f"resume={tmp_path}", "episodes=200", "good=ddpg", "progress=false"])

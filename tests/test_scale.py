@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from jaxmarl_pe.config import compose
-from jaxmarl_pe.train import device_count
+from jaxmarl_pe.placement import device_count
 
 from conftest import free_port, subprocess_env  # tests/ is on sys.path (pytest's rootdir-relative import)
 
@@ -48,7 +48,8 @@ FORCED = textwrap.dedent("""
     import jax, numpy as np
     import jaxmarl_pe
     from jaxmarl_pe.config import compose
-    from jaxmarl_pe.train import make_train, place, update_schedule
+    from jaxmarl_pe.placement import place
+    from jaxmarl_pe.train import make_train, update_schedule
     assert len(jax.devices()) == 4, jax.devices()
     cfg = compose(json.loads(sys.argv[1]))
     tr = make_train(cfg)

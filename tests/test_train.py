@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import jaxmarl_pe.train as train_mod
+from jaxmarl_pe import placement
 from jaxmarl_pe.checkpoint import Checkpointer
 from jaxmarl_pe.config import compose, from_dict
 from jaxmarl_pe.logger import read_metrics
@@ -35,13 +36,13 @@ def _leaves_equal(a, b) -> bool:
 
 
 def _learners(tr, keys):
-    """tr.init_learners over `keys` ([S], vmapped, or one key), compiled apart as train.place does."""
+    """tr.init_learners over `keys` ([S], vmapped, or one key), compiled apart as placement.place does."""
     fn = jax.vmap(tr.init_learners) if keys.ndim else tr.init_learners
-    return jax.jit(fn, compiler_options=train_mod.INIT_COMPILER_OPTIONS)(keys)
+    return jax.jit(fn, compiler_options=placement.INIT_COMPILER_OPTIONS)(keys)
 
 
 def _sweep(tr, keys):
-    """jit(vmap(tr.run)) over `keys` [S], with the learners' init compiled apart as train.place does."""
+    """jit(vmap(tr.run)) over `keys` [S], with the learners' init compiled apart as placement.place does."""
     return jax.jit(jax.vmap(tr.run))(keys, _learners(tr, keys))
 
 
@@ -101,7 +102,7 @@ def test_placed_init_learners_are_the_default_compile_bit_for_bit():
     # protocol: benchmarks/init_compile.py
     cfg = compose(SMALL + ["num_seeds=2"])
     tr = make_train(cfg)
-    placed = train_mod.place(tr, 1)
+    placed = placement.place(tr, 1)
     default = jax.jit(jax.vmap(lambda s: tr.init_learners(jax.random.key(s))),
                       compiler_options=DEFAULT_COMPILE)(placed.seeds)  # XLA's defaults, whatever the session's
     assert _leaves_equal(jax.device_get(placed.init(placed.seeds).learners), jax.device_get(default))

@@ -24,12 +24,9 @@ The host loop (`main`) runs only between iterations: logging, progress, checkpoi
 
 CLI: `python -m jaxmarl_pe.train scenario=simple_tag num_seeds=3 good=maddpg adversary=ddpg ...`;
 `--help` lists every key with its default and meaning (from the comments of conf/), `--check` validates the
-overrides and the run directory and exits without compiling or writing anything.
-
-Run directories: a fresh run never writes into a directory that already holds a run (config.json,
-checkpoints/, metrics/, tb/ or learning_curve.png): `run_dir=<such a dir>` is refused with exit status 2, and
-`resume=<dir>` is the only way to continue one. A default name (no run_dir=) that is already taken gets a
-suffix -2, -3, ... An empty directory, or one holding only other files (a study's lock), is used as it is.
+overrides and the run directory and exits without compiling or writing anything (`jaxmarl_pe.cli`).
+The seed axis goes over devices by `jaxmarl_pe.placement`. Run directories follow `jaxmarl_pe.rundir`: a fresh
+run never writes into a directory that holds a run (exit status 2), and `resume=<dir>` continues one.
 
 Resuming a run saved with `save_buffer=false` refills the replay buffer: no update round runs until
 `warmup` new transitions are in it again (a note on stderr says so), so such a resume is not exact. On-policy runs
@@ -38,9 +35,7 @@ keep no replay, so their resume is exact either way.
 from __future__ import annotations
 
 import dataclasses
-import datetime
 import json
-import os
 import pathlib
 import sys
 import time
@@ -50,13 +45,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from flax import struct
-from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from jaxmarl_pe import buffer
 from jaxmarl_pe.algos.learner import Learner, make_learner
 from jaxmarl_pe.algos.maddpg import AgentSpec
-from jaxmarl_pe.config import TrainConfig, compose, from_dict, help_text
+from jaxmarl_pe.cli import RUNTIME_HELP, check, claim_run_dir, split_runtime
+from jaxmarl_pe.config import TrainConfig, help_text
 from jaxmarl_pe.envs import MAX_STEPS, make
+from jaxmarl_pe.placement import device_count, place
+from jaxmarl_pe.rundir import run_directory, write_json_atomic
 
 
 @struct.dataclass
@@ -318,139 +315,6 @@ def seed_keys(config: TrainConfig):
     return jax.vmap(jax.random.key)(jnp.arange(config.seed, config.seed + config.num_seeds))
 
 
-# --- placement: the seed axis over devices and processes ---------------------------------------------
-def device_count(config: TrainConfig, available: int | None = None, processes: int | None = None) -> int:
-    """Devices the seed axis is split over: `config.devices`, or for "auto" the most that divide num_seeds.
-
-    available: devices in the run (default: jax.device_count(), all processes); processes: jax.process_count().
-    Each device gets num_seeds / count seeds, and under jax.distributed every process the same number of
-    devices. Raises ValueError naming the bad value and the valid counts.
-    """
-    available = jax.device_count() if available is None else available
-    processes = jax.process_count() if processes is None else processes
-    seeds = config.num_seeds
-    valid = [d for d in range(1, available + 1) if seeds % d == 0 and d % processes == 0]
-    if config.devices == "auto":
-        if not valid:
-            raise ValueError(f"num_seeds={seeds} cannot be split evenly over {processes} processes; "
-                             f"use a multiple of {processes}")
-        return valid[-1]
-    if config.devices not in valid:
-        raise ValueError(f"devices={config.devices} is not valid for num_seeds={seeds} on {available} devices "
-                         f"and {processes} process(es); valid: 'auto' or one of {valid}")
-    return config.devices
-
-
-def seed_mesh(count: int) -> Mesh:
-    """A 1-D Mesh ("seed",) of `count` devices, the same number from every process (in process order)."""
-    per_process = count // jax.process_count()
-    devices = [d for p in range(jax.process_count())
-               for d in sorted((d for d in jax.devices() if d.process_index == p), key=lambda d: d.id)[:per_process]]
-    return Mesh(np.array(devices), ("seed",))
-
-
-@dataclasses.dataclass(frozen=True)
-class Placement:
-    """How a run's `num_seeds` runs sit on devices: the jitted init and iteration, and the host gathers.
-
-    init(seeds [S] int32) -> RunnerState [S, ...] (two programs: the learners, compiled with
-    INIT_COMPILER_OPTIONS, then the rest); iteration(runner, update_counts [steps] numpy) ->
-    (runner, metrics); both vmap the seed axis, split over `mesh` by `shard_map` (every device runs the
-    one-seed program vmapped over its own seeds, with no collective) when the mesh has more than one device.
-    """
-
-    mesh: Mesh
-    init: Callable
-    iteration: Callable
-    seeds: jax.Array  # [S] int32 global array of the run's seeds, sharded over the mesh
-
-    def gather(self, tree):
-        """Every seed's values as host numpy arrays, on every process."""
-        if jax.process_count() == 1:
-            return jax.device_get(tree)
-        from jax.experimental import multihost_utils
-
-        return multihost_utils.process_allgather(tree, tiled=True)
-
-
-# The learners' initial parameters are random integer bits turned into floats by exact operations and scaled by
-# constants, so XLA's unoptimised backend computes them bit for bit as the default one does (tests/test_train.py
-# compares them) and compiles them faster: the learner init is chains of random-number fusions, run once. The
-# initial state's first call takes 1.5-2.5x less time than as one default-compiled program
-# (benchmarks/init_compile.py). The env reset and the buffer keep the default compile: their float arithmetic
-# may round differently without it.
-INIT_COMPILER_OPTIONS = {"xla_backend_optimization_level": 0}
-
-
-def place(tr: Train, count: int | None = None) -> Placement:
-    """The Placement of `tr` over `count` devices (default: `device_count(tr.config)`)."""
-    config = tr.config
-    count = device_count(config) if count is None else count
-    mesh = seed_mesh(count)
-    learners = jax.vmap(lambda s: tr.init_learners(jax.random.key(s)))
-    rest = jax.vmap(lambda s, lg: tr.init(jax.random.key(s), lg))
-    iteration = jax.vmap(tr.iteration, in_axes=(0, None))
-    seeds = np.arange(config.seed, config.seed + config.num_seeds, dtype=np.int32)
-    if mesh.size > 1 or jax.process_count() > 1:
-        spec = PartitionSpec("seed")
-        # check_vma=False: the per-device program has no collective, so nothing needs the varying-axis types
-        learners = jax.shard_map(learners, mesh=mesh, in_specs=spec, out_specs=spec, check_vma=False)
-        rest = jax.shard_map(rest, mesh=mesh, in_specs=(spec, spec), out_specs=spec, check_vma=False)
-        iteration = jax.shard_map(iteration, mesh=mesh, in_specs=(spec, PartitionSpec()), out_specs=spec,
-                                  check_vma=False)
-        seeds = jax.make_array_from_callback(seeds.shape, NamedSharding(mesh, spec), lambda index: seeds[index])
-    else:
-        seeds = jnp.asarray(seeds)
-    learners, rest = jax.jit(learners, compiler_options=INIT_COMPILER_OPTIONS), jax.jit(rest)
-    return Placement(mesh, lambda s: rest(s, learners(s)), jax.jit(iteration, donate_argnums=0), seeds)
-
-
-def default_run_dir(config: TrainConfig) -> pathlib.Path:
-    """runs/<scenario>-<variant>-<good>-<adversary>-s<seed>x<num_seeds>-<time>, with -2, -3, ... appended
-    when that name already holds a run (two runs started in the same second)."""
-    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
-    base = pathlib.Path("runs") / (f"{config.scenario}-{config.variant}-{config.good}-{config.adversary}"
-                                   f"-s{config.seed}x{config.num_seeds}-{stamp}")
-    path, suffix = base, 1
-    while run_files(path):
-        suffix += 1
-        path = base.with_name(f"{base.name}-{suffix}")
-    return path
-
-
-RUN_FILES = ("config.json", "checkpoints", "metrics", "tb", "learning_curve.png")  # what a run writes
-
-
-def run_files(path: pathlib.Path) -> list[str]:
-    """The entries of RUN_FILES that `path` holds (empty when it is no run directory or does not exist)."""
-    return [name for name in RUN_FILES if (path / name).exists()]
-
-
-def run_directory(config: TrainConfig) -> pathlib.Path:
-    """The directory this run writes: `resume`, else `run_dir`, else a new default name.
-
-    A fresh run never writes into a run directory: ValueError when `run_dir` already holds a run's files
-    (continue that run with resume=<dir>, or choose another run_dir).
-    """
-    if config.resume:
-        return pathlib.Path(config.resume)
-    if config.run_dir is None:
-        return default_run_dir(config)
-    path = pathlib.Path(config.run_dir)
-    found = run_files(path)
-    if found:
-        raise ValueError(f"run_dir={config.run_dir!r} already holds a run ({', '.join(found)}); continue it with "
-                         f"resume={config.run_dir}, or choose another run_dir")
-    return path
-
-
-def write_json_atomic(path: pathlib.Path, obj) -> None:
-    """Write JSON through a temporary file and an atomic rename."""
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=2, default=list))
-    os.replace(tmp, path)
-
-
 def iteration_log(train: Train, out, num_updates_before) -> dict:
     """Host-side flat metrics dict {name: [S] or [S, k]} from one iteration's outputs."""
     env = train.env
@@ -549,90 +413,6 @@ def train(config: TrainConfig, run_dir: pathlib.Path | None = None) -> pathlib.P
     return run_dir
 
 
-def _parse_value(text: str):
-    """A command-line value: JSON (numbers, true/false, null, lists) or else the plain string."""
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError:
-        return text
-
-
-def config_from_argv(argv: list[str]) -> TrainConfig:
-    """Overrides -> TrainConfig; `resume=<dir>` reloads that run's saved config (other overrides on top)."""
-    resume = [a.split("=", 1)[1] for a in argv if a.startswith("resume=")]
-    if resume:
-        path = pathlib.Path(resume[0]) / "config.json"
-        if not path.exists():
-            raise ValueError(f"resume={resume[0]!r}: no {path} (not a run directory)")
-        raw = json.loads(path.read_text())
-        raw.setdefault("devices", "auto")  # runs saved before the key existed
-        saved_buffer = raw["save_buffer"]
-        for arg in argv:
-            key, _, value = arg.partition("=")
-            if key not in raw:
-                raise ValueError(f"unknown override {key!r} with resume; valid: {sorted(raw)}")
-            raw[key] = value if key in ("resume", "run_dir") else _parse_value(value)
-        if raw["save_buffer"] != saved_buffer:
-            raise ValueError(f"save_buffer={raw['save_buffer']!r} with resume: the run's checkpoints were saved with "
-                             f"save_buffer={saved_buffer!r}, which a resume cannot change")
-        return from_dict(raw)
-    return compose(argv)
-
-
-RUNTIME_KEYS = ("coordinator", "num_processes", "process_id")  # jax.distributed; not part of the config
-RUNTIME_HELP = {"coordinator=host:port": "jax.distributed coordinator (process 0's address); needs run_dir=",
-                "num_processes=N": "processes of the run; num_seeds must be a multiple of N",
-                "process_id=i": "this process, in [0, N); process 0 writes the config, metrics and plots"}
-
-
-def split_runtime(argv: list[str]) -> tuple[list[str], dict]:
-    """Separate the jax.distributed keys (`coordinator=host:port num_processes=N process_id=i`) from the
-    config overrides. Returns (overrides, {key: value}); raises ValueError for a bad or missing value."""
-    rest, runtime = [], {}
-    for arg in argv:
-        key, _, value = arg.partition("=")
-        if key in RUNTIME_KEYS:
-            runtime[key] = value
-        else:
-            rest.append(arg)
-    if runtime:
-        missing = [k for k in RUNTIME_KEYS if k not in runtime]
-        if missing:
-            raise ValueError(f"jax.distributed needs all of {list(RUNTIME_KEYS)}; missing {missing}")
-        for key in ("num_processes", "process_id"):
-            if not runtime[key].isdigit():
-                raise ValueError(f"{key}={runtime[key]!r} must be a non-negative int")
-            runtime[key] = int(runtime[key])
-        if runtime["num_processes"] < 1 or runtime["process_id"] >= runtime["num_processes"]:
-            raise ValueError(f"process_id={runtime['process_id']} must be in [0, num_processes="
-                             f"{runtime['num_processes']})")
-        if ":" not in runtime["coordinator"]:
-            raise ValueError(f"coordinator={runtime['coordinator']!r} must be host:port")
-    return rest, runtime
-
-
-def check(argv: list[str]) -> TrainConfig:
-    """Everything `main` checks before it starts, with nothing compiled, initialized or written: the overrides,
-    the value ranges, the jax.distributed keys, the device count and the run directory. ValueError otherwise."""
-    argv, runtime = split_runtime(argv)
-    config = config_from_argv(argv)  # builds the env, but runs nothing on JAX's backend
-    if runtime and not (config.run_dir or config.resume):
-        raise ValueError("under jax.distributed every process must name the same run: give "
-                         "run_dir=<dir> (or resume=<dir>)")
-    if not runtime:
-        device_count(config)  # under jax.distributed the devices are known only after initialize
-    _claim_run_dir(config, runtime)
-    return config
-
-
-def _claim_run_dir(config: TrainConfig, runtime: dict) -> pathlib.Path:
-    """`run_directory(config)`, decided by the process that writes the run's files: under jax.distributed
-    process 0 alone checks (before initialize), so that no other process sees its first files and refuses."""
-    if runtime and runtime["process_id"] != 0:
-        return pathlib.Path(config.resume or config.run_dir)
-    return run_directory(config)
-
-
 def main(argv: list[str] | None = None) -> int:
     """CLI entry point; returns the exit status (0 done, 2 bad config or run directory, 3 diverged).
 
@@ -647,7 +427,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         config = check(argv)
         _, runtime = split_runtime(argv)
-        run_dir = _claim_run_dir(config, runtime)
+        run_dir = claim_run_dir(config, runtime)
         if dry:
             print(json.dumps({"config": config.to_dict(), "run_dir": str(run_dir)}, indent=2, default=list))
             return 0
