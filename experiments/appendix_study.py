@@ -98,8 +98,9 @@ def _runs() -> dict:
 
 
 RUNS = _runs()
-# Order of `all`: the cheap tables first, so that whole tables land early.
-ORDER = ("5", "4:N=2", "2:N=3", "3:pp1", "3:pp2", "4:N=4", "2:N=6")
+# Order of `all`: the cheap tables first, so that whole tables land early (navigation N = 6, 3 seeds, before
+# deception N = 4, 10 seeds with 7.7 GiB of replay each).
+ORDER = ("5", "4:N=2", "2:N=3", "3:pp1", "3:pp2", "2:N=6", "4:N=4")
 
 
 def ordered(names) -> list:
