@@ -23,7 +23,10 @@ DDPG. For predator-prey the paper's "agents" are the predators, MPE's adversary 
 Budget: 60,000 episodes per run (openai's default `--num-episodes`), and the paper's protocol otherwise
 (batch 1024, a round every 100 transitions after 25,600, buffer 1e6, 2x128 MLPs for navigation and
 predator-prey, 2x64 for the others). `--preset tuned` adds the Table 1 preset (`algo=tuned`) as extra
-rows. Results: experiments/results/appendix_table{2,3,4,5}.{json,md}, appendix_fig3_left.png and
+rows. Levers (`--preset accel5`) are named deviations run on a few cells to test an explanation of a shortfall:
+`accel5` gives PP2's prey `good_accel=5`, so that it reaches its cap of 2.0 (at openai's accel 4 it tops out at
+1.6), on the two pairings that decide PP2's claim; their rows are reported apart and decide no claim.
+Results: experiments/results/appendix_table{2,3,4,5}.{json,md}, appendix_fig3_left.png and
 appendix_curves.png, with the command, each run's resolved config and the commit that trained it.
 """
 from __future__ import annotations
@@ -47,6 +50,12 @@ EVAL_ACTIONS = ("stochastic", "deterministic")
 BASE = ["seed=0", "devices=1", "progress=false", "tensorboard=false"]
 ALGOS = ("maddpg", "ddpg")
 PRESETS = {"faithful": [], "tuned": ["algo=tuned"]}
+# Levers: named deviations run on a few cells only, to test an explanation of a shortfall (not in `all`'s default).
+# accel5: PP2 with a prey that reaches its cap of 2.0 (a constant push tops out at 0.4 x accel, 1.6 at openai's
+# accel 4; see simple_tag), on the two pairings that decide PP2's claim.
+LEVERS = {"accel5": ["scenario.env.good_accel=5"]}
+LEVER_NOTES = {"accel5": "PP2's prey reaches 2.0, twice the predators' speed (openai's accel 4 tops out at 1.6)"}
+OVERRIDES = {**PRESETS, **LEVERS}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -68,7 +77,7 @@ class Run:
         every = max(min(10000, EPISODES // 2), 1)
         return ["python", "-m", "jaxmarl_pe.train", f"num_seeds={self.seeds}", f"episodes={EPISODES}"] + BASE \
             + [f"checkpoint_every={every}", f"log_every={min(1000, every)}"] + list(self.overrides) \
-            + PRESETS[self.preset]
+            + OVERRIDES[self.preset]
 
 
 def _runs() -> dict:
@@ -94,6 +103,10 @@ def _runs() -> dict:
             for adv in ALGOS:
                 runs[f"t5_{ag}_{adv}{suffix}"] = Run("5", "crypto", ag, adv, 10, (
                     "scenario=simple_crypto", f"good={ag}", f"adversary={adv}"), preset)
+    for ag, adv in (("maddpg", "ddpg"), ("ddpg", "maddpg")):  # the accel5 lever: PP2's deciding pair
+        runs[f"t3_pp2_{ag}_{adv}+accel5"] = Run("3", "pp2", ag, adv, 3, (
+            "scenario=simple_tag", "scenario.env.num_obstacles=3", "scenario.env.good_max_speed=2.0",
+            f"adversary={ag}", f"good={adv}"), "accel5")
     return runs
 
 
@@ -437,7 +450,7 @@ def report(runs: pathlib.Path, command: str, tables=("2", "3", "4", "5")) -> dic
                       "(MPE's adversary team, `adversary=`) and its adversary column the prey (MPE's good agent, "
                       "`good=`). Pairings below are written the paper's way.", ""]
         cells = {}
-        for preset in PRESETS:
+        for preset in OVERRIDES:
             rows = [n for n in names if RUNS[n].preset == preset]
             if not rows:
                 continue
@@ -446,8 +459,9 @@ def report(runs: pathlib.Path, command: str, tables=("2", "3", "4", "5")) -> dic
             head = ["setting", "agent", "adversary", "seeds"] + [f"{m}" for m in metrics[:3]] + [
                 "paper", "paper inside our 95% interval"] + ([f"paper inside our {alt} interval"] if alt else []) + [
                 "per seed (first metric)"]
-            lines += [f"## {preset}" + (" (openai's released defaults)" if preset == "faithful" else
-                                        f" (`{' '.join(PRESETS[preset])}`, the Table 1 preset)"), "",
+            about = ("openai's released defaults" if preset == "faithful" else
+                     f"`{' '.join(OVERRIDES[preset])}`, " + LEVER_NOTES.get(preset, "the Table 1 preset"))
+            lines += [f"## {preset} ({about})", "",
                       "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
             for n in rows:
                 r, s = RUNS[n], summaries[n]
@@ -511,8 +525,10 @@ def status(runs: pathlib.Path, command: str, all_cells: dict) -> None:
              "|---|---|---:|---:|---|"]
     total = 0.0
     for t in TITLES:
-        for preset in PRESETS:
+        for preset in OVERRIDES:
             names = [n for n in RUNS if RUNS[n].table == t and RUNS[n].preset == preset]
+            if not names:
+                continue
             done = [n for n in names if is_done(runs, n)]
             wall = sum(record(runs, n)["provenance"]["train_wall_s"] for n in done)
             total += wall
@@ -591,7 +607,8 @@ def main(argv=None) -> int:
     parser.add_argument("action", choices=["all", "run", "report", "list"])
     parser.add_argument("--only", default="", help="comma-separated run names (default: every faithful run)")
     parser.add_argument("--tables", default="2,3,4,5", help="comma-separated tables (2, 3, 4, 5)")
-    parser.add_argument("--preset", default="faithful", choices=["faithful", "tuned", "both"])
+    parser.add_argument("--preset", default="faithful", choices=["faithful", "tuned", "both", *LEVERS],
+                        help="both = faithful and tuned; a lever's name runs its few cells")
     parser.add_argument("--workers", type=int, default=2, help="runs side by side (one per core)")
     parser.add_argument("--mem-gib", type=float, default=20.0,
                         help="memory the side-by-side runs may hold (twice their replay)")

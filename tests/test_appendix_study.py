@@ -94,21 +94,25 @@ def test_bad_arguments_exit_2(argv, needle, capsys):
     assert needle in capsys.readouterr().err
 
 
+def _fake_tag_run(d, per_seed):
+    """A finished predator-prey run directory with `per_seed` as both evaluations; metrics/ left empty."""
+    (d / "metrics").mkdir(parents=True)
+    (d / "config.json").write_text(json.dumps({"scenario": "simple_tag"}))
+    (d / "provenance.json").write_text(json.dumps({"commit": "c", "train_wall_s": 60.0}))
+    for actions in study.EVAL_ACTIONS:
+        (d / f"eval_{actions}.json").write_text(json.dumps({"per_seed": per_seed}))
+    return d
+
+
 def test_table3_compares_the_paper_with_both_readings(tmp_path, monkeypatch):
     # The paper's PP1 11.0 lies at 10 x our touch count: the report compares it with the count and with each
     # predator's episode return (+10 per touch, shared by the team), read from the evaluation's rewards.
     runs, results = tmp_path / "runs", tmp_path / "results"
     monkeypatch.setattr(study, "RESULTS", results)
-    d = runs / "t3_pp1_maddpg_maddpg"
-    (d / "metrics").mkdir(parents=True)
-    (d / "config.json").write_text(json.dumps({"scenario": "simple_tag"}))
-    (d / "provenance.json").write_text(json.dumps({"commit": "c", "train_wall_s": 60.0}))
     touches = (1.0, 1.1, 1.2)
-    for actions in study.EVAL_ACTIONS:
-        per_seed = {str(s): {"touches_per_episode": t, "touches_per_predator": t / 3, "touch_steps_per_episode": t,
-                             "reward/adversary_0": 10 * t, "reward/agent_0": -10 * t - 4.0}
-                    for s, t in enumerate(touches)}
-        (d / f"eval_{actions}.json").write_text(json.dumps({"per_seed": per_seed}))
+    d = _fake_tag_run(runs / "t3_pp1_maddpg_maddpg", {
+        str(s): {"touches_per_episode": t, "touches_per_predator": t / 3, "touch_steps_per_episode": t,
+                 "reward/adversary_0": 10 * t, "reward/agent_0": -10 * t - 4.0} for s, t in enumerate(touches)})
     rows = [{"episode": 1000, "episode/touches/0": 0.01, "episode/touches/1": 0.01, "episode/touches/2": 0.02}]
     for s in range(3):
         (d / "metrics" / f"seed_{s}.jsonl").write_text(json.dumps(rows[0]) + "\n")
@@ -117,3 +121,30 @@ def test_table3_compares_the_paper_with_both_readings(tmp_path, monkeypatch):
     assert "| pp1 | MADDPG | MADDPG | 3 | 1.10 [" in md and "| 11.0 | no | yes | 1.00 1.10 1.20 |" in md
     block = json.loads((results / "appendix_table3.json").read_text())["runs"]["t3_pp1_maddpg_maddpg"]["stochastic"]
     assert np.allclose(block["predator_return"]["per_seed"], [10.0, 11.0, 12.0])
+
+
+def test_the_accel5_lever_runs_only_pp2s_deciding_pair_and_stays_out_of_the_claims(tmp_path, monkeypatch):
+    levers = sorted(n for n in study.RUNS if study.RUNS[n].preset == "accel5")
+    assert levers == ["t3_pp2_ddpg_maddpg+accel5", "t3_pp2_maddpg_ddpg+accel5"]
+    cmd = study.RUNS["t3_pp2_maddpg_ddpg+accel5"].command()
+    assert cmd[-1] == "scenario.env.good_accel=5" and "scenario.env.good_max_speed=2.0" in cmd
+    from jaxmarl_pe.config import compose
+
+    assert compose(cmd[3:]).env["good_accel"] == 5
+    # `all` takes the faithful runs by default: no lever among them; a lever sorts after every faithful run
+    assert all(study.RUNS[n].preset == "faithful" for n in study.ordered(study.RUNS)[:24])
+    # a lever's result is a row of its own, and never one of the cells the paper's orderings are judged on
+    runs, results = tmp_path / "runs", tmp_path / "results"
+    monkeypatch.setattr(study, "RESULTS", results)
+    d = _fake_tag_run(runs / "t3_pp2_maddpg_ddpg+accel5", {
+        str(s): {"touches_per_episode": 0.3, "touches_per_predator": 0.1, "touch_steps_per_episode": 0.3,
+                 "reward/adversary_0": 3.0} for s in range(3)})
+    (d / "metrics" / "seed_0.jsonl").write_text(json.dumps({"episode": 1000, "episode/touches/0": 0.01}) + "\n")
+    monkeypatch.setattr(study, "archive_path", lambda name: tmp_path / "none" / f"{name}.json")
+    study.report(runs, "cmd", tables=("3",))
+    md = (results / "appendix_table3.md").read_text()
+    assert "## accel5 (`scenario.env.good_accel=5`, PP2's prey reaches 2.0" in md
+    assert "| pp2 | MADDPG | DDPG | 3 | 0.30 [" in md and "| claim | reproduced |" in md
+    claims = json.loads((results / "appendix_table3.json").read_text())["claims"]
+    assert all(c["reproduced"] is None for c in claims)  # the lever's row decides nothing
+    assert "| 3 | accel5 | 1 / 2 |" in (results / "appendix_study.md").read_text()

@@ -21,7 +21,8 @@ def test_defaults_are_the_paper_protocol():
 def test_scenario_group_sets_paper_widths_and_sizes():
     tag = compose(["scenario=simple_tag", "good=ddpg", "num_seeds=3", "episodes=100"])
     assert tag.scenario == "simple_tag" and tag.learner.hidden == (128, 128)
-    assert tag.env == {"num_good": 1, "num_adversaries": 3, "num_obstacles": 2, "good_max_speed": 1.3, "shaped": False}
+    assert tag.env == {"num_good": 1, "num_adversaries": 3, "num_obstacles": 2, "good_max_speed": 1.3, "good_accel": 4.0,
+                       "shaped": False}
     assert (tag.good, tag.adversary, tag.num_seeds, tag.episodes) == ("ddpg", "maddpg", 3, 100)
     spread = compose(["scenario=simple_spread", "scenario.env.N=6", "algo=modern"])
     assert spread.env == {"N": 6} and spread.learner.update_order == "simultaneous"
