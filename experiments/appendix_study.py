@@ -516,10 +516,17 @@ def report(runs: pathlib.Path, command: str, tables=("2", "3", "4", "5")) -> dic
     return all_cells
 
 
+def faithful_cells(runs: pathlib.Path, table: str) -> dict:
+    """{(setting, agent, adversary): stochastic summary} of the finished faithful runs of `table`."""
+    return {(r.setting, r.agent, r.adversary): run_summary(runs, n)["stochastic"] for n, r in RUNS.items()
+            if r.table == table and r.preset == "faithful" and is_done(runs, n)}
+
+
 def status(runs: pathlib.Path, command: str, all_cells: dict) -> None:
     """appendix_study.md: which runs have finished, their training wall time, and every claim's verdict so far.
 
-    all_cells: report's {table: (faithful cells, summaries)} for the tables it wrote."""
+    all_cells: report's {table: (faithful cells, summaries)} for the tables it wrote; the other tables' cells are
+    read from their finished runs, so a report of one table keeps every table's verdicts."""
     lines = ["# Appendix study: status", "", f"Command: `{command}`.", "",
              "| table | preset | runs finished | training wall time (sum, min) | claims reproduced / decided / all |",
              "|---|---|---:|---:|---|"]
@@ -534,7 +541,7 @@ def status(runs: pathlib.Path, command: str, all_cells: dict) -> None:
             total += wall
             claims = ""
             if preset == "faithful":
-                cells = all_cells.get(t, ({}, {}))[0]
+                cells = all_cells[t][0] if t in all_cells else faithful_cells(runs, t)
                 v = [verdict(test, cells) for table, _, test in CLAIMS if table == t]
                 claims = f"{sum(x is True for x in v)} / {sum(x is not None for x in v)} / {len(v)}"
             lines.append(f"| {t} | {preset} | {len(done)} / {len(names)} | {wall / 60:.0f} | {claims} |")

@@ -94,10 +94,10 @@ def test_bad_arguments_exit_2(argv, needle, capsys):
     assert needle in capsys.readouterr().err
 
 
-def _fake_tag_run(d, per_seed):
-    """A finished predator-prey run directory with `per_seed` as both evaluations; metrics/ left empty."""
+def _fake_tag_run(d, per_seed, scenario="simple_tag"):
+    """A finished run directory with `per_seed` as both evaluations; metrics/ left empty."""
     (d / "metrics").mkdir(parents=True)
-    (d / "config.json").write_text(json.dumps({"scenario": "simple_tag"}))
+    (d / "config.json").write_text(json.dumps({"scenario": scenario}))
     (d / "provenance.json").write_text(json.dumps({"commit": "c", "train_wall_s": 60.0}))
     for actions in study.EVAL_ACTIONS:
         (d / f"eval_{actions}.json").write_text(json.dumps({"per_seed": per_seed}))
@@ -148,3 +148,18 @@ def test_the_accel5_lever_runs_only_pp2s_deciding_pair_and_stays_out_of_the_clai
     claims = json.loads((results / "appendix_table3.json").read_text())["claims"]
     assert all(c["reproduced"] is None for c in claims)  # the lever's row decides nothing
     assert "| 3 | accel5 | 1 / 2 |" in (results / "appendix_study.md").read_text()
+
+
+def test_a_report_of_one_table_keeps_the_other_tables_verdicts(tmp_path, monkeypatch):
+    runs, results = tmp_path / "runs", tmp_path / "results"
+    monkeypatch.setattr(study, "RESULTS", results)
+    monkeypatch.setattr(study, "archive_path", lambda name: tmp_path / "none" / f"{name}.json")
+    for (_, ag, adv), vals in study.PAPER["5"].items():  # Table 5 finished, with the paper's own numbers
+        _fake_tag_run(runs / f"t5_{ag}_{adv}", {str(s): vals for s in range(3)}, scenario="simple_crypto")
+    _fake_tag_run(runs / "t3_pp1_maddpg_maddpg", {str(s): {"touches_per_episode": 1.0, "reward/adversary_0": 10.0}
+                                                  for s in range(3)})
+    for d in runs.iterdir():
+        (d / "metrics" / "seed_0.jsonl").write_text(json.dumps({"episode": 1000}) + "\n")
+    study.report(runs, "cmd", tables=("3",))
+    status = (results / "appendix_study.md").read_text()
+    assert "| 5 | faithful | 4 / 4 | 4 | 3 / 3 / 3 |" in status and "| 3 | faithful | 1 / 8 | 1 | 0 / 0 / 3 |" in status
