@@ -31,12 +31,13 @@ bench: $(STAMP)
 	$(PY) -m benchmarks.run
 
 # The paper's tables: Table 1's four rows, then Tables 2-5 and Fig. 3 (left) with the faithful and the preset
-# rows, then Table 3's diagnosis (what the trained predator-prey teams do). Hours on 2 cores (the README gives
-# the measured total); the studies resume where they stopped.
+# rows and the accel5 lever's, then Table 3's diagnosis (what the trained predator-prey teams do). Hours on
+# 2 cores (the README gives the measured total); the studies resume where they stopped.
 reproduce: $(STAMP)
 	bash experiments/table1_speaker_listener.sh
 	$(PY) experiments/table1_baselines.py all
 	$(PY) experiments/appendix_study.py all --preset both --workers 2
+	$(PY) experiments/appendix_study.py all --preset accel5 --tables 3 --workers 2
 	$(PY) experiments/table3_diagnose.py
 
 # Optional: BenchMARL (PyTorch) MADDPG, measured beside ours by `make bench` when present.
