@@ -37,7 +37,7 @@ reproduce: $(STAMP)
 	bash experiments/table1_speaker_listener.sh
 	$(PY) experiments/table1_baselines.py all
 	$(PY) experiments/appendix_study.py all --preset both --workers 2
-	$(PY) experiments/appendix_study.py all --preset accel5 --tables 3 --workers 2
+	$(PY) experiments/appendix_study.py all --preset accel5 --workers 2
 	$(PY) experiments/table3_diagnose.py
 
 # Optional: BenchMARL (PyTorch) MADDPG, measured beside ours by `make bench` when present.

@@ -612,7 +612,7 @@ def main(argv=None) -> int:
     global EPISODES, EVAL_EPISODES, RESULTS
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("action", choices=["all", "run", "report", "list"])
-    parser.add_argument("--only", default="", help="comma-separated run names (default: every faithful run)")
+    parser.add_argument("--only", default="", help="comma-separated run names (default: every run of --tables and --preset)")
     parser.add_argument("--tables", default="2,3,4,5", help="comma-separated tables (2, 3, 4, 5)")
     parser.add_argument("--preset", default="faithful", choices=["faithful", "tuned", "both", *LEVERS],
                         help="both = faithful and tuned; a lever's name runs its few cells")

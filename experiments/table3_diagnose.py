@@ -33,6 +33,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxmarl_pe.envs.base import bound_penalty
+from jaxmarl_pe.envs.registry import scenario_arguments
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "experiments" / "results"
@@ -103,8 +104,12 @@ def summarize(m: dict) -> dict:
 
 
 def world_key(config) -> tuple:
-    """What must match for two runs' teams to meet: the world (everything but the algorithms and reward switches)."""
-    env = {k: v for k, v in config.env.items() if k not in REWARD_ONLY}
+    """What must match for two runs' teams to meet: the world (everything but the algorithms and reward switches).
+
+    The env arguments are completed with the scenario's defaults, so a run whose saved config lists a default
+    (e.g. `good_accel: 4.0`, in the yaml since the accel5 lever) meets one whose config left it out."""
+    env = {**scenario_arguments(config.scenario), **config.env}
+    env = {k: v for k, v in env.items() if k not in REWARD_ONLY}
     return (config.scenario, config.variant, json.dumps(env, sort_keys=True), config.num_seeds)
 
 

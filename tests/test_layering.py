@@ -132,7 +132,7 @@ def test_generic_modules_import_no_other_package_module(owner, allowed):
 
 def test_algorithms_know_no_env_buffer_or_driver():
     banned = ["jaxmarl_pe.envs", "jaxmarl_pe.buffer", "jaxmarl_pe.train", "jaxmarl_pe.checkpoint", "jaxmarl_pe.logger",
-              "jaxmarl_pe.evaluate"]
+              "jaxmarl_pe.evaluate", "jaxmarl_pe.cli", "jaxmarl_pe.placement", "jaxmarl_pe.rundir"]
     assert _violations(_modules_within("jaxmarl_pe.algos"), lambda _, i: any(_within(i, b) for b in banned)) == []
 
 

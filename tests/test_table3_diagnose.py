@@ -30,3 +30,17 @@ def test_touches_are_the_predator_prey_contacts_of_the_positions(monkeypatch):
     assert len(rows) == 2 and np.isclose(sum(rows[0]["touches_by_step"]), rows[0]["touches_per_episode"])
     assert np.isclose(rows[0]["prey_touch_penalty"], -10 * rows[0]["touches_per_episode"])
     np.testing.assert_allclose(rows[0]["nearest_median_at"]["25"], np.median(np.asarray(m["dist"])[0, 24].min(-1)))
+
+
+def test_runs_meet_when_their_worlds_differ_only_by_listed_defaults_or_reward_switches():
+    import dataclasses
+
+    from jaxmarl_pe.config import compose
+
+    new = compose(["scenario=simple_tag", "num_seeds=3", "scenario.env.num_obstacles=3"])  # lists good_accel: 4.0
+    old = dataclasses.replace(new, env={k: v for k, v in new.env.items() if k != "good_accel"})  # saved before it
+    assert "good_accel" in new.env and diag.world_key(old) == diag.world_key(new)
+    shaped = compose(["scenario=simple_tag", "num_seeds=3", "scenario.env.num_obstacles=3", "scenario.env.shaped=true"])
+    assert diag.world_key(shaped) == diag.world_key(new)
+    fast = compose(["scenario=simple_tag", "num_seeds=3", "scenario.env.num_obstacles=3", "scenario.env.good_accel=5"])
+    assert diag.world_key(fast) != diag.world_key(new)
