@@ -53,9 +53,9 @@ PRESETS = {"faithful": [], "tuned": ["algo=tuned"]}
 # Levers: named deviations run on a few cells only, to test an explanation of a shortfall (not in `all`'s default).
 # accel5: PP2 with a prey that reaches its cap of 2.0 (a constant push tops out at 0.4 x accel, 1.6 at openai's
 # accel 4; see simple_tag), on the two pairings that decide PP2's claim.
-LEVERS = {"accel5": ["scenario.env.good_accel=5"]}
-LEVER_NOTES = {"accel5": "PP2's prey reaches 2.0, twice the predators' speed (openai's accel 4 tops out at 1.6)"}
-OVERRIDES = {**PRESETS, **LEVERS}
+LEVERS = {"accel5": (["scenario.env.good_accel=5"],
+                     "PP2's prey reaches 2.0, twice the predators' speed (openai's accel 4 tops out at 1.6)")}
+OVERRIDES = {**PRESETS, **{name: overrides for name, (overrides, _) in LEVERS.items()}}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -103,10 +103,8 @@ def _runs() -> dict:
             for adv in ALGOS:
                 runs[f"t5_{ag}_{adv}{suffix}"] = Run("5", "crypto", ag, adv, 10, (
                     "scenario=simple_crypto", f"good={ag}", f"adversary={adv}"), preset)
-    for ag, adv in (("maddpg", "ddpg"), ("ddpg", "maddpg")):  # the accel5 lever: PP2's deciding pair
-        runs[f"t3_pp2_{ag}_{adv}+accel5"] = Run("3", "pp2", ag, adv, 3, (
-            "scenario=simple_tag", "scenario.env.num_obstacles=3", "scenario.env.good_max_speed=2.0",
-            f"adversary={ag}", f"good={adv}"), "accel5")
+    for pair in ("maddpg_ddpg", "ddpg_maddpg"):  # the accel5 lever: PP2's deciding pair, its overrides on top
+        runs[f"t3_pp2_{pair}+accel5"] = dataclasses.replace(runs[f"t3_pp2_{pair}"], preset="accel5")
     return runs
 
 
@@ -460,7 +458,7 @@ def report(runs: pathlib.Path, command: str, tables=("2", "3", "4", "5")) -> dic
                 "paper", "paper inside our 95% interval"] + ([f"paper inside our {alt} interval"] if alt else []) + [
                 "per seed (first metric)"]
             about = ("openai's released defaults" if preset == "faithful" else
-                     f"`{' '.join(OVERRIDES[preset])}`, " + LEVER_NOTES.get(preset, "the Table 1 preset"))
+                     f"`{' '.join(OVERRIDES[preset])}`, " + (LEVERS[preset][1] if preset in LEVERS else "the Table 1 preset"))
             lines += [f"## {preset} ({about})", "",
                       "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
             for n in rows:
@@ -511,7 +509,7 @@ def report(runs: pathlib.Path, command: str, tables=("2", "3", "4", "5")) -> dic
         all_cells[t] = (cells, summaries)
     fig3(all_cells, plt)
     curves(runs, tables, plt)
-    status(runs, command, all_cells)
+    status(runs, command)
     print(f"wrote {RESULTS}/appendix_table{{{','.join(tables)}}}.{{json,md}}, appendix_study.md and figures")
     return all_cells
 
@@ -522,11 +520,9 @@ def faithful_cells(runs: pathlib.Path, table: str) -> dict:
             if r.table == table and r.preset == "faithful" and is_done(runs, n)}
 
 
-def status(runs: pathlib.Path, command: str, all_cells: dict) -> None:
-    """appendix_study.md: which runs have finished, their training wall time, and every claim's verdict so far.
-
-    all_cells: report's {table: (faithful cells, summaries)} for the tables it wrote; the other tables' cells are
-    read from their finished runs, so a report of one table keeps every table's verdicts."""
+def status(runs: pathlib.Path, command: str) -> None:
+    """appendix_study.md: which runs have finished, their training wall time, and every claim's verdict so far,
+    every table's read from its finished runs (so a report of one table keeps the others' verdicts)."""
     lines = ["# Appendix study: status", "", f"Command: `{command}`.", "",
              "| table | preset | runs finished | training wall time (sum, min) | claims reproduced / decided / all |",
              "|---|---|---:|---:|---|"]
@@ -541,7 +537,7 @@ def status(runs: pathlib.Path, command: str, all_cells: dict) -> None:
             total += wall
             claims = ""
             if preset == "faithful":
-                cells = all_cells[t][0] if t in all_cells else faithful_cells(runs, t)
+                cells = faithful_cells(runs, t)
                 v = [verdict(test, cells) for table, _, test in CLAIMS if table == t]
                 claims = f"{sum(x is True for x in v)} / {sum(x is not None for x in v)} / {len(v)}"
             lines.append(f"| {t} | {preset} | {len(done)} / {len(names)} | {wall / 60:.0f} | {claims} |")

@@ -14,8 +14,7 @@ collide, immovable).
 Reset: obstacles U(-1, 1)^2; then each agent in order, prey U(-0.5, 0.5)^2 and predators in the corner bands
 (|x|, |y| ~ U(0.5, 1), each sign drawn), redrawn while it overlaps an earlier agent or an obstacle (distance below
 the two radii + 0.01). openai redraws without limit; we draw 32 candidates per agent and keep the first that fits
-(the last if none does: by a geometric estimate, not measured, each candidate fits with probability about 1/2 or
-more at the defaults, so that happens with probability below about 1e-9 per agent). Velocities and messages zero.
+(the last if none does; how often that happens has not been measured). Velocities and messages zero.
 
 Observation of every agent: [vel(2), pos - 1(2), pos + 1(2), rel(obstacles)(2L), then for each other agent in
 `env.agents` order its rel position(2) and velocity(2)]: 6 + 2L + 4(N - 1), 24 at the defaults.
