@@ -145,12 +145,22 @@ def _final_learners(run_dir):
 
 @pytest.mark.parametrize("learner", [[], ["good=trpo", "algo.batch_episodes=10", "scenario.hidden=16"]],
                          ids=["maddpg", "on_policy"])
-def test_resume_is_bit_identical(tmp_path, learner):
+def test_resume_is_bit_identical(tmp_path, learner, monkeypatch):
     straight, stopped = tmp_path / "straight", tmp_path / "stopped"
     common = SMALL + ["num_seeds=2", "checkpoint_every=20"] + learner
     assert train_mod.main(common + ["episodes=80", f"run_dir={straight}"]) == 0
     assert train_mod.main(common + ["episodes=40", f"run_dir={stopped}"]) == 0
+    real, targets = Checkpointer.restore, []
+
+    def restore(self, target, step=None):
+        targets.append(jax.tree.leaves(target))
+        return real(self, target, step)
+
+    monkeypatch.setattr(Checkpointer, "restore", restore)
     assert train_mod.main([f"resume={stopped}", "episodes=80"]) == 0
+    # the resume reads into an abstract target: no fresh buffer stays alive beside the restored one
+    assert len(targets) == 1 and targets[0] and not any(isinstance(x, jax.Array) for x in targets[0])
+    assert all(x.sharding is not None for x in targets[0] if isinstance(x, jax.ShapeDtypeStruct))
     step_a, a, _ = _final_learners(straight)
     step_b, b, meta = _final_learners(stopped)
     assert step_a == step_b == 4 and meta["episode"] == 80

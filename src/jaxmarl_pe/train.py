@@ -348,6 +348,11 @@ def _checkpoint_state(runner, config: TrainConfig):
     return runner if config.save_buffer else runner.replace(buffer=None)
 
 
+def _abstract(leaf):
+    """A jax array's shape, dtype and sharding (a restore target that holds no memory); other leaves as they are."""
+    return jax.ShapeDtypeStruct(leaf.shape, leaf.dtype, sharding=leaf.sharding) if isinstance(leaf, jax.Array) else leaf
+
+
 def train(config: TrainConfig, run_dir: pathlib.Path | None = None) -> pathlib.Path:
     """Run the host loop for `config`; returns the run directory.
 
@@ -372,9 +377,13 @@ def train(config: TrainConfig, run_dir: pathlib.Path | None = None) -> pathlib.P
     start, warmup = 0, config.warmup
     steps = config.iteration_steps
     if config.resume and ckpt.latest_step() is not None:
-        target = _checkpoint_state(runner, config)
+        # An abstract target (shapes, dtypes, shardings) and the fresh state dropped before the read, so the
+        # restore holds one replay buffer, not the fresh one beside the restored one for the rest of the run.
+        target = jax.tree.map(_abstract, _checkpoint_state(runner, config))
+        kept = None if config.save_buffer else runner.buffer
+        del runner
         restored, meta = ckpt.restore(target)
-        runner = restored if config.save_buffer else restored.replace(buffer=runner.buffer)
+        runner = restored if config.save_buffer else restored.replace(buffer=kept)
         start = int(meta["iteration"])
         if not config.save_buffer and not config.batch_episodes:  # on-policy learners keep no replay
             warmup = start * steps * config.num_envs + config.warmup  # refill the empty buffer first
