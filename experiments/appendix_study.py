@@ -23,7 +23,7 @@ DDPG. For predator-prey the paper's "agents" are the predators, MPE's adversary 
 Budget: 60,000 episodes per run (openai's default `--num-episodes`), and the paper's protocol otherwise
 (batch 1024, a round every 100 transitions after 25,600, buffer 1e6, 2x128 MLPs for navigation and
 predator-prey, 2x64 for the others). `--preset tuned` adds the Table 1 preset (`algo=tuned`) as extra
-rows. Levers (`--preset accel5`) are named deviations run on a few cells to test an explanation of a shortfall:
+rows, on the tables whose rewards are distances (2, 4, 5; `PRESET_TABLES` says why not Table 3). Levers (`--preset accel5`) are named deviations run on a few cells to test an explanation of a shortfall:
 `accel5` gives PP2's prey `good_accel=5`, so that it reaches its cap of 2.0 (at openai's accel 4 it tops out at
 1.6), on the two pairings that decide PP2's claim; their rows are reported apart and decide no claim.
 Results: experiments/results/appendix_table{2,3,4,5}.{json,md}, appendix_fig3_left.png and
@@ -50,6 +50,11 @@ EVAL_ACTIONS = ("stochastic", "deterministic")
 BASE = ["seed=0", "devices=1", "progress=false", "tensorboard=false"]
 ALGOS = ("maddpg", "ddpg")
 PRESETS = {"faithful": [], "tuned": ["algo=tuned"]}
+# Where the Table 1 preset applies: the tables whose rewards are distances. Its value transform h(Q) (with the
+# reward scale 10) was chosen to resolve Q near a goal where a -d^2 reward is flat (conf/algo/tuned.yaml):
+# navigation (-distances), deception (distances) and covert communication (squared errors of the decoded message)
+# have such rewards; predator-prey's are +-10 per touch and a boundary penalty, where that reason does not hold.
+PRESET_TABLES = {"tuned": ("2", "4", "5")}
 # Levers: named deviations run on a few cells only, to test an explanation of a shortfall (not in `all`'s default).
 # accel5: PP2 with a prey that reaches its cap of 2.0 (a constant push tops out at 0.4 x accel, 1.6 at openai's
 # accel 4; see simple_tag), on the two pairings that decide PP2's claim.
@@ -105,7 +110,7 @@ def _runs() -> dict:
                     "scenario=simple_crypto", f"good={ag}", f"adversary={adv}"), preset)
     for pair in ("maddpg_ddpg", "ddpg_maddpg"):  # the accel5 lever: PP2's deciding pair, its overrides on top
         runs[f"t3_pp2_{pair}+accel5"] = dataclasses.replace(runs[f"t3_pp2_{pair}"], preset="accel5")
-    return runs
+    return {n: r for n, r in runs.items() if r.preset not in PRESET_TABLES or r.table in PRESET_TABLES[r.preset]}
 
 
 RUNS = _runs()
@@ -635,6 +640,10 @@ def main(argv=None) -> int:
     unknown = [n for n in names if n not in RUNS]
     if unknown:
         print(f"error: unknown run(s) {unknown}; valid: {list(RUNS)}", file=sys.stderr)
+        return 2
+    if not names and args.action in ("run", "all"):
+        print(f"error: no runs for --tables {args.tables} --preset {args.preset}; the preset 'tuned' applies to "
+              f"tables {', '.join(PRESET_TABLES['tuned'])} (PRESET_TABLES)", file=sys.stderr)
         return 2
     runs = pathlib.Path(args.runs)
     command = "python experiments/appendix_study.py " + " ".join(argv if argv is not None else sys.argv[1:])

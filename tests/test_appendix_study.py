@@ -24,6 +24,9 @@ def test_registry_maps_the_papers_columns_onto_mpe_teams():
         assert "good=ddpg" in r.overrides and "adversary=maddpg" in r.overrides and r.seeds == 10
     assert study.RUNS["t2_n6_ddpg+tuned"].command()[-1] == "algo=tuned"
     assert len([n for n in study.RUNS if study.RUNS[n].preset == "faithful"]) == 4 + 8 + 8 + 4
+    # the Table 1 preset only where the rewards are distances: not predator-prey
+    tuned = {study.RUNS[n].table for n in study.RUNS if study.RUNS[n].preset == "tuned"}
+    assert tuned == {"2", "4", "5"} and len([n for n in study.RUNS if n.endswith("+tuned")]) == 4 + 8 + 4
     # every run composes into a valid training config
     from jaxmarl_pe.config import compose
 
@@ -163,3 +166,10 @@ def test_a_report_of_one_table_keeps_the_other_tables_verdicts(tmp_path, monkeyp
     study.report(runs, "cmd", tables=("3",))
     status = (results / "appendix_study.md").read_text()
     assert "| 5 | faithful | 4 / 4 | 4 | 3 / 3 / 3 |" in status and "| 3 | faithful | 1 / 8 | 1 | 0 / 0 / 3 |" in status
+
+
+def test_a_preset_that_has_no_runs_in_the_tables_is_one_line(tmp_path, capsys):
+    assert study.main(["run", "--tables", "3", "--preset", "tuned", "--runs", str(tmp_path / "runs")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--preset tuned" in err[0] and "tables 2, 4, 5" in err[0]
+    assert not (tmp_path / "runs").exists()
