@@ -27,6 +27,7 @@ SECTIONS = {
     "protocol": "protocol",  # the training CLI end to end, today's code against a baseline commit
     "compile_cache": "compile_cache",  # one iteration's compile from an empty and from a filled cache
     "init_compile": "init_compile",  # the initial state's first call: one default program against placement.place
+    "checkpoint_memory": "checkpoint_memory",  # peak memory: background against synchronous saves, and a resume
 }
 DEFAULT_OUT = pathlib.Path(__file__).parent / "results"
 

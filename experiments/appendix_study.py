@@ -47,7 +47,10 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "experiments" / "results"
 EPISODES, EVAL_EPISODES, EVAL_SEED = 60000, 1000, 12345
 EVAL_ACTIONS = ("stochastic", "deterministic")
-BASE = ["seed=0", "devices=1", "progress=false", "tensorboard=false"]
+# checkpoint_async=false: a checkpoint is written while training waits, with no second copy of the replay, so two
+# runs of 7.7 GiB fit side by side (runs finished before this was set saved in the background; results are the same)
+BASE = ["seed=0", "devices=1", "progress=false", "tensorboard=false", "checkpoint_async=false"]
+PROCESS_GIB = 1.5  # a training process's memory beyond its replay (measured: 6.5-7.2 GB RSS for 5.2 GiB of replay)
 ALGOS = ("maddpg", "ddpg")
 PRESETS = {"faithful": [], "tuned": ["algo=tuned"]}
 # Where the Table 1 preset applies: the tables whose rewards are distances. Its value transform h(Q) (with the
@@ -178,8 +181,7 @@ def record(runs, name) -> dict:
 
 
 def replay_gib(name: str) -> float:
-    """Replay memory of a run's seeds in GiB (buffer 1e6 per seed). The scheduler counts it twice: an
-    asynchronous checkpoint copies the buffer before writing it."""
+    """Replay memory of a run's seeds in GiB (buffer 1e6 per seed)."""
     from jaxmarl_pe.envs.registry import make
 
     r = RUNS[name]
@@ -195,6 +197,11 @@ def replay_gib(name: str) -> float:
     return r.seeds * 1e6 * (per_agent + 1) / 2 ** 30
 
 
+def memory_gib(name: str) -> float:
+    """What the scheduler counts for a run: its replay and PROCESS_GIB (its checkpoints make no copy)."""
+    return replay_gib(name) + PROCESS_GIB
+
+
 def evaluations() -> dict:
     return {f"eval_{a}.json": [f"episodes={EVAL_EPISODES}", f"actions={a}", f"seed={EVAL_SEED}"] for a in EVAL_ACTIONS}
 
@@ -208,7 +215,7 @@ def run_one(runs: pathlib.Path, name: str) -> None:
 
 
 def run_pool(runs: pathlib.Path, names: list, workers: int, mem_gib: float) -> list:
-    """Run `names` in order, up to `workers` at a time within `mem_gib` (twice each run's replay); returns the failed.
+    """Run `names` in order, up to `workers` at a time within `mem_gib` (`memory_gib` each); returns the failed.
 
     Runs that another live process holds (their `.lock`; an earlier pool's workers, say) count against the
     workers and the memory until they end, and are then picked up here when unfinished.
@@ -226,12 +233,12 @@ def run_pool(runs: pathlib.Path, names: list, workers: int, mem_gib: float) -> l
                     failed.append(n)
         others = [n for n in todo if locked_by_other(run_dir(runs, n))]
         todo = [n for n in todo if n in others or not is_done(runs, n)]
-        used = sum(g for _, g in active.values()) + sum(2 * replay_gib(n) for n in others)
+        used = sum(g for _, g in active.values()) + sum(memory_gib(n) for n in others)
         busy = len(active) + len(others)
         for n in [n for n in todo if n not in others]:
             if busy >= workers:
                 break
-            need = 2 * replay_gib(n)
+            need = memory_gib(n)
             if busy and used + need > mem_gib:
                 continue  # a smaller run may fit beside the active ones
             todo.remove(n)
@@ -242,7 +249,7 @@ def run_pool(runs: pathlib.Path, names: list, workers: int, mem_gib: float) -> l
                                     stdout=log, stderr=subprocess.STDOUT)
             active[n] = (proc, need)
             used, busy = used + need, busy + 1
-            print(f"[{n}] started ({need / 2:.1f} GiB replay; {len(todo)} waiting)", flush=True)
+            print(f"[{n}] started ({replay_gib(n):.1f} GiB replay; {len(todo)} waiting)", flush=True)
         if not active and todo and all(n in others for n in todo):
             time.sleep(25)  # only other processes' runs are left: wait for them
         time.sleep(5)
@@ -619,7 +626,7 @@ def main(argv=None) -> int:
                         help="both = faithful and tuned; a lever's name runs its few cells")
     parser.add_argument("--workers", type=int, default=2, help="runs side by side (one per core)")
     parser.add_argument("--mem-gib", type=float, default=20.0,
-                        help="memory the side-by-side runs may hold (twice their replay)")
+                        help="memory the side-by-side runs may hold (each its replay and PROCESS_GIB)")
     parser.add_argument("--runs", default=str(ROOT / "runs" / "appendix_study"))
     parser.add_argument("--episodes", type=int, default=EPISODES, help="training episodes per run (a smoke test: fewer)")
     parser.add_argument("--eval-episodes", type=int, default=EVAL_EPISODES)

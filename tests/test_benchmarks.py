@@ -251,3 +251,13 @@ def test_init_compile_report():
     report = init_compile.markdown(fake)
     assert "| simple_tag | 44.0 | 22.0 | 2.0x | yes |" in report and "| simple | 10.0 | 5.0 | 2.0x | NO |" in report
     assert SECTIONS["init_compile"] == "init_compile"
+
+
+def test_checkpoint_memory_report():
+    from benchmarks import checkpoint_memory
+    from benchmarks.run import SECTIONS
+
+    fake = {"meta": {"date": "d", "jax": "j"}, "config": ["scenario=simple_spread"],
+            "rows": {"synchronous saves": {"code": 0, "peak_rss_gb": 2.163, "replay_gb": 1.52}}}
+    assert "| synchronous saves | 2.16 | 1.52 |" in checkpoint_memory.markdown(fake)
+    assert SECTIONS["checkpoint_memory"] == "checkpoint_memory"

@@ -65,3 +65,14 @@ def test_resume_overrides_parse_strings_and_numbers(tmp_path):
         config_from_argv([f"resume={tmp_path}", "good=ppo"])
     with pytest.raises(ValueError, match="unknown override 'bogus'"):
         config_from_argv([f"resume={tmp_path}", "bogus=1"])
+
+
+def test_a_saved_config_without_checkpoint_async_loads_with_the_default():
+    from jaxmarl_pe.config import from_dict
+
+    raw = compose([]).to_dict()
+    del raw["checkpoint_async"]
+    assert from_dict(raw).checkpoint_async is True
+    raw["checkpoint_async"] = "no"
+    with pytest.raises(ValueError, match="checkpoint_async='no' must be of type bool"):
+        from_dict(raw)

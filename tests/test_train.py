@@ -151,13 +151,21 @@ def test_resume_is_bit_identical(tmp_path, learner, monkeypatch):
     assert train_mod.main(common + ["episodes=80", f"run_dir={straight}"]) == 0
     assert train_mod.main(common + ["episodes=40", f"run_dir={stopped}"]) == 0
     real, targets = Checkpointer.restore, []
+    real_save, waits = Checkpointer.save, []
 
     def restore(self, target, step=None):
         targets.append(jax.tree.leaves(target))
         return real(self, target, step)
 
+    def save(self, step, state, metadata, *, wait=True):
+        waits.append(wait)
+        return real_save(self, step, state, metadata, wait=wait)
+
     monkeypatch.setattr(Checkpointer, "restore", restore)
-    assert train_mod.main([f"resume={stopped}", "episodes=80"]) == 0
+    monkeypatch.setattr(Checkpointer, "save", save)
+    # the resumed half saves synchronously (no copy of the state): the same checkpoints as the background saves
+    assert train_mod.main([f"resume={stopped}", "episodes=80", "checkpoint_async=false"]) == 0
+    assert waits == [True, True]
     # the resume reads into an abstract target: no fresh buffer stays alive beside the restored one
     assert len(targets) == 1 and targets[0] and not any(isinstance(x, jax.Array) for x in targets[0])
     assert all(x.sharding is not None for x in targets[0] if isinstance(x, jax.ShapeDtypeStruct))

@@ -31,6 +31,7 @@ def config_from_argv(argv: list[str]) -> TrainConfig:
             raise ValueError(f"resume={resume[0]!r}: no {path} (not a run directory)")
         raw = json.loads(path.read_text())
         raw.setdefault("devices", "auto")  # runs saved before the key existed
+        raw.setdefault("checkpoint_async", True)
         saved_buffer = raw["save_buffer"]
         for arg in argv:
             key, _, value = arg.partition("=")

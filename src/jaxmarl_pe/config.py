@@ -45,6 +45,7 @@ class TrainConfig:
     log_every: int
     checkpoint_every: int
     save_buffer: bool
+    checkpoint_async: bool
     run_dir: str | None
     resume: str | None
     tensorboard: bool
@@ -176,7 +177,7 @@ def _hidden(value) -> tuple:
     return tuple(widths)
 
 
-_BOOL = ("save_buffer", "tensorboard", "progress")
+_BOOL = ("save_buffer", "checkpoint_async", "tensorboard", "progress")
 
 
 def _check_type(name, value, kind):
@@ -213,6 +214,7 @@ def from_dict(raw: dict) -> TrainConfig:
     """
     raw = dict(raw)
     learner_raw = dict(raw.pop("learner"))
+    raw.setdefault("checkpoint_async", True)  # config.json of runs made before the key existed
     for name in _BOOL:
         _check_type(name, raw[name], bool)
     raw.setdefault("devices", "auto")  # config.json of runs made before the key existed

@@ -413,8 +413,9 @@ def train(config: TrainConfig, run_dir: pathlib.Path | None = None) -> pathlib.P
                 log.log(episode, logs, sps)
             if (it + 1) % every == 0 or it + 1 == config.num_iterations:
                 meta = {"iteration": it + 1, "episode": episode, "config": json.loads(json.dumps(config.to_dict()))}
-                # wait=False: the arrays are copied, then written in the background while training goes on
-                ckpt.save(it + 1, _checkpoint_state(runner, config), meta, wait=False)
+                # checkpoint_async: the arrays are copied, then written in the background while training goes
+                # on; otherwise training waits for the write, and no second copy of the state (its replay) is made
+                ckpt.save(it + 1, _checkpoint_state(runner, config), meta, wait=not config.checkpoint_async)
     finally:
         if log is not None:
             log.close()

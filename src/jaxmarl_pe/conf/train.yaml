@@ -20,6 +20,7 @@ update_every: 100       # transitions between update rounds (openai: t % 100 == 
 warmup: 25600           # transitions before the first update (openai: batch_size * max_episode_len) (replay learners; on-policy ones ignore it)
 log_every: 1000         # episodes per training iteration (one jitted lax.scan), rounded to num_envs
 checkpoint_every: 5000  # episodes between checkpoints (rounded up to whole iterations; the end is always saved)
+checkpoint_async: true  # write checkpoints in the background from a copy of the state (peak memory 2x the state); false: training waits for the write, no copy
 save_buffer: true       # include the replay buffer in checkpoints (exact resume); false: a resume refills it to warmup before updating
 run_dir: null           # default: runs/<scenario>-<variant>-<good>-<adversary>-s<seed>x<num_seeds>-<time>; one holding a run is refused
 resume: null            # a run directory to continue from its last checkpoint (the only way to continue a run)

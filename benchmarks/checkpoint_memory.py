@@ -1,0 +1,87 @@
+"""Peak memory of a training process around its checkpoints: background (`checkpoint_async=true`, the default) against
+synchronous saves, and a resume.
+
+Each case is a fresh process that runs `jaxmarl_pe.train.main` on the paper protocol of cooperative navigation with
+3 seeds (buffer 1e6 each) for 2000 episodes, a checkpoint every 1000, and prints its peak resident memory
+(`ru_maxrss`). Then the synchronous run is resumed to 3000 episodes, in a fresh process. The replay is the
+largest part of the state, so a background save, which first copies the state, shows about one more replay in
+the peak; a synchronous one does not. A resume reads into an abstract target, so it never holds a fresh state
+beside the restored one; while orbax reads, the replay is briefly in host memory and on the device.
+A section of `make bench` (`python -m benchmarks.run --only checkpoint_memory`). Results: benchmarks/results/checkpoint_memory.{json,md}.
+
+    python -m benchmarks.checkpoint_memory [--out DIR]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import subprocess
+import sys
+import tempfile
+
+REPO = pathlib.Path(__file__).resolve().parents[1]
+CHILD = """
+import json, resource, sys
+import jax
+from jaxmarl_pe.cli import config_from_argv
+from jaxmarl_pe.train import main, make_train, seed_keys
+code = main(sys.argv[1:])
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6
+config = config_from_argv(sys.argv[1:])
+state = jax.eval_shape(jax.vmap(make_train(config).init), seed_keys(config))
+replay = sum(x.size * x.dtype.itemsize for x in jax.tree.leaves(state.buffer)) / 1e9
+print(json.dumps({"code": code, "peak_rss_gb": peak, "replay_gb": replay}))
+"""
+BASE = ["scenario=simple_spread", "num_seeds=3", "devices=1", "log_every=1000", "checkpoint_every=1000",
+        "progress=false", "tensorboard=false"]
+
+
+def child(args: list) -> dict:
+    """Run one training process; returns its printed record."""
+    out = subprocess.run([sys.executable, "-c", CHILD, *args], check=True, capture_output=True, text=True,
+                         cwd=REPO).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def run(quick: bool = False) -> dict:
+    """The three cases (quick: 1 seed instead of 3); a JSON-able dict."""
+    from benchmarks import machine_info
+
+    base = [a if not (quick and a.startswith("num_seeds=")) else "num_seeds=1" for a in BASE]
+    rows = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = pathlib.Path(tmp)
+        rows["background saves (default)"] = child(base + ["episodes=2000", f"run_dir={tmp / 'async'}"])
+        rows["synchronous saves"] = child(base + ["episodes=2000", "checkpoint_async=false", f"run_dir={tmp / 'sync'}"])
+        rows["resume of the synchronous run"] = child([f"resume={tmp / 'sync'}", "episodes=3000"])
+    return {"meta": machine_info(), "config": base, "rows": rows}
+
+
+def markdown(result: dict) -> str:
+    """The report of `run`'s result."""
+    lines = ["## Peak memory around checkpoints", "",
+             f"{result['meta']['date']}, jax {result['meta']['jax']} (`python -m benchmarks.checkpoint_memory`). "
+             f"`python -m jaxmarl_pe.train {' '.join(result['config'])}`, 2000 episodes (two checkpoints), each case "
+             "a fresh process; then the synchronous run resumed to 3000 episodes. The resume's peak is transient: "
+             "orbax reads the replay into host memory before it is placed.", "",
+             "| case | peak RSS GB | replay GB |", "|---|---:|---:|"]
+    lines += [f"| {name} | {r['peak_rss_gb']:.2f} | {r['replay_gb']:.2f} |" for name, r in result["rows"].items()]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> dict:
+    """CLI: run, print the report, write checkpoint_memory.{json,md} under --out."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=pathlib.Path, default=REPO / "benchmarks" / "results")
+    args = parser.parse_args(argv)
+    result = run(False)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "checkpoint_memory.json").write_text(json.dumps(result, indent=1))
+    (args.out / "checkpoint_memory.md").write_text(markdown(result))
+    print(markdown(result))
+    return result
+
+
+if __name__ == "__main__":
+    main()
