@@ -2,7 +2,7 @@
 physical deception and predator-prey.
 
     python experiments/ensembles.py all [--only ka pd pp]   # train + cross-play evaluate (resumes), then report
-    python experiments/ensembles.py report                  # tables + figure from what has finished
+    python experiments/ensembles.py report                  # tables + figure from the settings recorded
 
 Per setting, two runs of MADDPG against MADDPG, the faithful configuration, training seeds 0..SEEDS-1 vmapped:
 * `S`: single policies (the paper protocol);
@@ -33,7 +33,10 @@ The paper's claims checked: ensembles are stronger in both roles. For the advers
 against either agent; for the agent: E.AG does better than S.AG against either adversary. Each comparison is the
 mean over seeds of the paired per-seed difference, with a 95% bootstrap interval (seeds resampled): reproduced when
 the interval excludes 0 on the paper's side, "same sign" when only the mean agrees.
-Output: experiments/results/ensembles.{json,md,png}.
+Output: experiments/results/ensembles.{json,md,png} at the default budget (60,000 episodes, 3 seeds), else
+ensembles_<episodes>x<seeds>.{json,md,png}, built from each finished setting's durable record
+(experiments/results/ensembles_runs/<setting>_<episodes>x<seeds>.json: the four cross-play results, both runs'
+configs and provenance). A setting with a record is not run again; the run directories are needed only until then.
 """
 from __future__ import annotations
 
@@ -50,6 +53,7 @@ from study_common import ROOT, bootstrap_ci, train_and_evaluate
 
 RESULTS = ROOT / "experiments" / "results"
 SEEDS, EPISODES, EVAL_EPISODES, EVAL_SEED, BUFFER = 3, 60000, 1000, 12345, 1_000_000
+DEFAULTS = (EPISODES, SEEDS)
 SETTINGS = {
     "ka": {"scenario": "simple_push", "env": [], "K": 3, "metric": "adversary_goal_frames", "paper_adv": "adversary",
            "adv_better": "higher", "label": "keep-away (N=M=1): frames the adversary is at the goal",
@@ -96,8 +100,39 @@ def cell_file(runs: pathlib.Path, setting: str, good: str, adv: str) -> pathlib.
     return runs / f"{setting}_{good}" / f"cross_vs_{setting}_{adv}.json"
 
 
+def record_path(setting: str) -> pathlib.Path:
+    """The durable record of a setting at this budget: RESULTS/ensembles_runs/<setting>_<episodes>x<seeds>.json."""
+    return RESULTS / "ensembles_runs" / f"{setting}_{EPISODES}x{SEEDS}.json"
+
+
+def write_record(runs: pathlib.Path, setting: str) -> dict:
+    """Gather a finished setting's four cross-play results and both runs' configs and provenance into its record
+    (committed, a few kB), so the report needs no run directory: runs/ holds gigabytes and does not outlive the
+    machine. Written atomically; returns it."""
+    rec = {"setting": setting, "episodes": EPISODES, "seeds": SEEDS,
+           "cross_play": {f"{g}_v_{a}": json.loads(cell_file(runs, setting, g, a).read_text())
+                          for g in ("S", "E") for a in ("S", "E")},
+           "configs": {k: json.loads((runs / f"{setting}_{k}" / "config.json").read_text()) for k in ("S", "E")},
+           "provenance": {k: json.loads((runs / f"{setting}_{k}" / "provenance.json").read_text()) for k in ("S", "E")}}
+    path = record_path(setting)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(rec, indent=1))
+    tmp.replace(path)
+    return rec
+
+
+def load_record(setting: str) -> dict | None:
+    path = record_path(setting)
+    return json.loads(path.read_text()) if path.exists() else None
+
+
 def run_setting(runs: pathlib.Path, setting: str) -> None:
-    """Train both runs of `setting` (resuming unfinished ones), then cross-play every missing pairing."""
+    """Train both runs of `setting` (resuming unfinished ones), cross-play every missing pairing, and write the
+    setting's record; a setting whose record exists is skipped."""
+    if load_record(setting) is not None:
+        print(f"[{setting}] recorded in {record_path(setting)}", flush=True)
+        return
     for kind in ("S", "E"):
         train_and_evaluate(runs / f"{setting}_{kind}", run_args(setting, kind), {}, resume=True)
         print(f"[{setting}_{kind}] trained", flush=True)
@@ -110,7 +145,8 @@ def run_setting(runs: pathlib.Path, setting: str) -> None:
                                 f"adversary_run={runs / f'{setting}_{adv}'}", f"episodes={EVAL_EPISODES}",
                                 f"seed={EVAL_SEED}", f"out={out.name}"], check=True, env=env, cwd=ROOT,
                                stdout=subprocess.DEVNULL)
-    print(f"[{setting}] evaluated", flush=True)
+    write_record(runs, setting)
+    print(f"[{setting}] evaluated and recorded in {record_path(setting)}", flush=True)
 
 
 def _paired_ci(a, b, n: int = 10000, seed: int = 0) -> tuple[float, float]:
@@ -121,17 +157,16 @@ def _paired_ci(a, b, n: int = 10000, seed: int = 0) -> tuple[float, float]:
     return float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
 
 
-def _cells(runs: pathlib.Path, setting: str) -> dict | None:
-    """{(Adv. kind, AG. kind): per-seed metric values} of a setting, or None while any pairing is missing."""
-    s, cells = SETTINGS[setting], {}
+def _cells(rec: dict | None) -> dict | None:
+    """{(Adv. kind, AG. kind): per-seed metric values} of a setting's record, or None when it has none."""
+    if rec is None:
+        return None
+    s, cells = SETTINGS[rec["setting"]], {}
     for adv_kind in ("S", "E"):
         for ag_kind in ("S", "E"):
-            good, adv = team_runs(setting, adv_kind, ag_kind)
-            path = cell_file(runs, setting, good, adv)
-            if not path.exists():
-                return None
-            per_seed = json.loads(path.read_text())["per_seed"]
-            cells[(adv_kind, ag_kind)] = [v[s["metric"]] for _, v in sorted(per_seed.items())]
+            good, adv = team_runs(rec["setting"], adv_kind, ag_kind)
+            per_seed = rec["cross_play"][f"{good}_v_{adv}"]["per_seed"]
+            cells[(adv_kind, ag_kind)] = [v[s["metric"]] for _, v in sorted(per_seed.items(), key=lambda x: int(x[0]))]
     return cells
 
 
@@ -179,7 +214,13 @@ def replay_memory(setting: str) -> dict:
     return out
 
 
-def report(runs: pathlib.Path, command: str) -> int:
+def report_stem() -> str:
+    """The report's file stem: `ensembles` at the default budget, `ensembles_<episodes>x<seeds>` otherwise (a pilot)."""
+    return "ensembles" if (EPISODES, SEEDS) == DEFAULTS else f"ensembles_{EPISODES}x{SEEDS}"
+
+
+def report(command: str) -> int:
+    """Write RESULTS/<report_stem()>.{json,md,png} from the records of this budget's finished settings."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -194,11 +235,12 @@ def report(runs: pathlib.Path, command: str) -> int:
              "mean [95% bootstrap interval] over seeds, every seed after it, the paper beside. See "
              "experiments/ensembles.py for the settings, metrics and naming.", ""]
     for setting, s in SETTINGS.items():
-        cells = _cells(runs, setting)
+        rec = load_record(setting)
+        cells = _cells(rec)
         if cells is None:
             lines += [f"## {s['label']}", "", "not finished yet", ""]
             continue
-        prov = {kind: json.loads((runs / f"{setting}_{kind}" / "provenance.json").read_text()) for kind in ("S", "E")}
+        prov = rec["provenance"]
         block = {"cells": {f"{a}.Adv v {g}.AG": {"per_seed": v, "mean": float(np.mean(v)), "ci95": bootstrap_ci(v),
                                                  "paper": s["paper"][(a, g)]} for (a, g), v in cells.items()},
                  "claims": claims(setting, cells), "K": s["K"], "metric": s["metric"],
@@ -221,6 +263,8 @@ def report(runs: pathlib.Path, command: str) -> int:
                          f"{c['advantage_ci95'][1]:+.3f}] | {c['paper_advantage']:+.3f} | {c['verdict']} |")
         lines += ["", f"Training wall time: S {prov['S']['train_wall_s'] / 60:.0f} min, E {prov['E']['train_wall_s'] / 60:.0f} "
                   f"min. Commands: `{prov['S']['command']}`; `{prov['E']['command']}`.", ""]
+        if rec.get("reconstructed_from"):
+            lines += [f"Record reconstructed from {rec['reconstructed_from']}.", ""]
     lines += ["## Replay memory per seed", "",
               "Each sub-policy keeps its own replay D^(k) (the paper's Sec. 4.3), rather than one replay whose items are "
               "tagged with the sub-policy: a tagged replay would need a per-tag index to sample one sub-policy's "
@@ -237,8 +281,9 @@ def report(runs: pathlib.Path, command: str) -> int:
         lines.append(f"| {setting} (K = {mem['K']}) | {cell(mem['S'])} | {cell(mem['E'])} | "
                      f"{cell(mem['E, 1e6 per sub-policy'])} |")
     lines.append("")
-    (RESULTS / "ensembles.json").write_text(json.dumps(out, indent=2))
-    (RESULTS / "ensembles.md").write_text("\n".join(lines) + "\n")
+    stem = report_stem()
+    (RESULTS / f"{stem}.json").write_text(json.dumps(out, indent=2))
+    (RESULTS / f"{stem}.md").write_text("\n".join(lines) + "\n")
     done = [k for k in SETTINGS if k in out["settings"]]
     if done:  # Fig. 3 (right): 0-1 normalised score of the paper's agent, over the four pairings of each setting
         order = [("S", "S"), ("E", "S"), ("S", "E"), ("E", "E")]  # (Adv., AG.)
@@ -253,9 +298,9 @@ def report(runs: pathlib.Path, command: str) -> int:
         ax.set_xticks(range(4), [f"{g}. AG v {a}. Adv" for a, g in order])
         ax.set_ylabel("0-1 normalised score (agent v adversary)"), ax.legend(fontsize=8)
         ax.set_title(f"ensemble (E) v single (S), {EPISODES:,} episodes, {SEEDS} seeds")
-        fig.tight_layout(), fig.savefig(RESULTS / "ensembles.png", dpi=120)
+        fig.tight_layout(), fig.savefig(RESULTS / f"{stem}.png", dpi=120)
         plt.close(fig)
-    print(f"wrote {RESULTS}/ensembles.{{json,md}}" + (" and ensembles.png" if done else ""))
+    print(f"wrote {RESULTS}/{stem}.{{json,md}}" + (f" and {stem}.png" if done else ""))
     return 0
 
 
@@ -275,7 +320,7 @@ def main(argv=None) -> int:
         for setting in args.only:
             run_setting(runs, setting)
     command = "python experiments/ensembles.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    return report(runs, command)
+    return report(command)
 
 
 if __name__ == "__main__":

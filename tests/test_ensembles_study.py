@@ -2,6 +2,7 @@
 Adv. maps onto the right MPE team (the prey: simple_tag's good agent, ensemble_tag's adversary)."""
 from __future__ import annotations
 
+import json
 import pathlib
 import sys
 
@@ -26,3 +27,33 @@ def test_the_papers_adversary_is_the_prey():
     assert study.team_runs("pp2017", "E", "S") == ("S", "E")  # ensemble_tag: the prey is MPE's adversary
     assert study.team_runs("ka", "E", "S") == ("S", "E")
     assert study.SETTINGS["pp2017"]["metric"] == "caught_frames_per_episode"
+
+
+def test_a_finished_setting_is_recorded_and_reported_without_its_run_directories(tmp_path, monkeypatch):
+    import shutil
+
+    runs, results = tmp_path / "runs", tmp_path / "results"
+    monkeypatch.setattr(study, "RESULTS", results)
+    metric = study.SETTINGS["pp"]["metric"]
+    for kind in ("S", "E"):
+        d = runs / f"pp_{kind}"
+        d.mkdir(parents=True)
+        (d / "config.json").write_text(json.dumps({"kind": kind}))
+        (d / "provenance.json").write_text(json.dumps({"train_wall_s": 60.0, "command": f"train {kind}"}))
+        for adv in ("S", "E"):  # pp: the run named first supplies the prey (the paper's Adv.)
+            value = {"SS": 1.0, "SE": 2.0, "ES": 3.0, "EE": 4.0}[kind + adv]
+            per_seed = {str(i): {metric: value + i / 10} for i in range(study.SEEDS)}
+            (d / f"cross_vs_pp_{adv}.json").write_text(json.dumps({"per_seed": per_seed}))
+    rec = study.write_record(runs, "pp")
+    assert study.record_path("pp") == results / "ensembles_runs" / f"pp_{study.EPISODES}x{study.SEEDS}.json"
+    shutil.rmtree(runs)  # the report and a rerun need only the record
+    study.run_setting(runs, "pp")  # skipped: recorded
+    assert not runs.exists() and study.load_record("pp") == rec
+    cells = study._cells(rec)
+    assert cells[("E", "S")] == [3.0, 3.1, 3.2]  # E prey (good run E) v S predators (adversary run S)
+    assert study.report("cmd") == 0
+    out = json.loads((results / "ensembles.json").read_text())
+    assert list(out["settings"]) == ["pp"] and out["settings"]["pp"]["cells"]["E.Adv v S.AG"]["per_seed"] == [3.0, 3.1, 3.2]
+    assert "not finished yet" in (results / "ensembles.md").read_text()  # the other settings
+    monkeypatch.setattr(study, "EPISODES", 15000)
+    assert study.report_stem() == "ensembles_15000x3" and study.load_record("pp") is None
