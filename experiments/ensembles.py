@@ -2,6 +2,7 @@
 physical deception and predator-prey.
 
     python experiments/ensembles.py all [--only ka pd pp]   # train + cross-play evaluate (resumes), then report
+    python experiments/ensembles.py all --only pp2017 --kinds E   # beside one with --kinds S: a core each
     python experiments/ensembles.py report                  # tables + figure from the settings recorded
 
 Per setting, two runs of MADDPG against MADDPG, the faithful configuration, training seeds 0..SEEDS-1 vmapped:
@@ -49,7 +50,7 @@ import sys
 
 import numpy as np
 
-from study_common import ROOT, bootstrap_ci, train_and_evaluate
+from study_common import ROOT, bootstrap_ci, locked_by_other, train_and_evaluate
 
 RESULTS = ROOT / "experiments" / "results"
 SEEDS, EPISODES, EVAL_EPISODES, EVAL_SEED, BUFFER = 3, 60000, 1000, 12345, 1_000_000
@@ -78,7 +79,8 @@ SETTINGS = {
 def base_args(setting: str) -> list:
     s = SETTINGS[setting]
     return [f"scenario={s['scenario']}", *s["env"], f"num_seeds={SEEDS}", "seed=0", f"episodes={EPISODES}",
-            "progress=false", "tensorboard=false", f"checkpoint_every={min(5000, EPISODES)}"]
+            "progress=false", "tensorboard=false", f"checkpoint_every={min(5000, EPISODES)}",
+            "checkpoint_async=false"]  # no copy of the replay at a checkpoint: an E run and an S run fit side by side
 
 
 def run_args(setting: str, kind: str) -> list:
@@ -127,15 +129,21 @@ def load_record(setting: str) -> dict | None:
     return json.loads(path.read_text()) if path.exists() else None
 
 
-def run_setting(runs: pathlib.Path, setting: str) -> None:
-    """Train both runs of `setting` (resuming unfinished ones), cross-play every missing pairing, and write the
-    setting's record; a setting whose record exists is skipped."""
+def run_setting(runs: pathlib.Path, setting: str, kinds=("S", "E")) -> None:
+    """Train the runs `kinds` of `setting` (resuming unfinished ones); once both S and E are trained and no other
+    live process holds either, cross-play every missing pairing and write the setting's record. A setting whose
+    record exists is skipped. Two processes may split a setting's training: `--kinds S` and `--kinds E`."""
     if load_record(setting) is not None:
         print(f"[{setting}] recorded in {record_path(setting)}", flush=True)
         return
-    for kind in ("S", "E"):
+    for kind in kinds:
         train_and_evaluate(runs / f"{setting}_{kind}", run_args(setting, kind), {}, resume=True)
         print(f"[{setting}_{kind}] trained", flush=True)
+    pending = [k for k in ("S", "E") if not (runs / f"{setting}_{k}" / "provenance.json").exists()
+               or locked_by_other(runs / f"{setting}_{k}")]
+    if pending:
+        print(f"[{setting}] cross-play waits for {[f'{setting}_{k}' for k in pending]}", flush=True)
+        return
     env = dict(__import__("os").environ, PYTHONPATH=str(ROOT / "src"))
     for good in ("S", "E"):
         for adv in ("S", "E"):
@@ -313,12 +321,14 @@ def main(argv=None) -> int:
     parser.add_argument("--results", default=str(RESULTS), help="where the report goes")
     parser.add_argument("--episodes", type=int, default=EPISODES, help="training budget (default: openai's 60,000)")
     parser.add_argument("--seeds", type=int, default=SEEDS, help="training seeds per run (default: 3)")
+    parser.add_argument("--kinds", nargs="+", choices=("S", "E"), default=("S", "E"),
+                        help="which runs of each setting this process trains (two processes may split them)")
     args = parser.parse_args(argv)
     RESULTS, SEEDS, EPISODES = pathlib.Path(args.results), args.seeds, args.episodes
     runs = pathlib.Path(args.runs)
     if args.command == "all":
         for setting in args.only:
-            run_setting(runs, setting)
+            run_setting(runs, setting, args.kinds)
     command = "python experiments/ensembles.py " + " ".join(argv if argv is not None else sys.argv[1:])
     return report(command)
 

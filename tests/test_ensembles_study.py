@@ -57,3 +57,14 @@ def test_a_finished_setting_is_recorded_and_reported_without_its_run_directories
     assert "not finished yet" in (results / "ensembles.md").read_text()  # the other settings
     monkeypatch.setattr(study, "EPISODES", 15000)
     assert study.report_stem() == "ensembles_15000x3" and study.load_record("pp") is None
+
+
+def test_a_process_that_trained_one_run_leaves_the_cross_play_to_the_other(tmp_path, monkeypatch, capsys):
+    runs = tmp_path / "runs"
+    monkeypatch.setattr(study, "RESULTS", tmp_path / "results")
+    d = runs / "pp_S"
+    d.mkdir(parents=True)
+    (d / "provenance.json").write_text("{}")  # trained: train_and_evaluate starts nothing
+    study.run_setting(runs, "pp", ("S",))
+    assert "cross-play waits for ['pp_E']" in capsys.readouterr().out
+    assert study.load_record("pp") is None and not (d / ".lock").exists()
