@@ -532,11 +532,17 @@ def faithful_cells(runs: pathlib.Path, table: str) -> dict:
             if r.table == table and r.preset == "faithful" and is_done(runs, n)}
 
 
+def train_s(rec: dict) -> float:
+    """A finished run's training seconds: its logged iterations' sum, else (no rates logged) the final attempt's wall."""
+    logged = rec.get("logged_train_s")
+    return logged if logged is not None else rec["provenance"]["train_wall_s"]
+
+
 def status(runs: pathlib.Path, command: str) -> None:
     """appendix_study.md: which runs have finished, their training wall time, and every claim's verdict so far,
     every table's read from its finished runs (so a report of one table keeps the others' verdicts)."""
     lines = ["# Appendix study: status", "", f"Command: `{command}`.", "",
-             "| table | preset | runs finished | training wall time (sum, min) | claims reproduced / decided / all |",
+             "| table | preset | runs finished | training time (sum, min) | claims reproduced / decided / all |",
              "|---|---|---:|---:|---|"]
     total = 0.0
     for t in TITLES:
@@ -545,7 +551,7 @@ def status(runs: pathlib.Path, command: str) -> None:
             if not names:
                 continue
             done = [n for n in names if is_done(runs, n)]
-            wall = sum(record(runs, n)["provenance"]["train_wall_s"] for n in done)
+            wall = sum(train_s(record(runs, n)) for n in done)
             total += wall
             claims = ""
             if preset == "faithful":
@@ -553,8 +559,11 @@ def status(runs: pathlib.Path, command: str) -> None:
                 v = [verdict(test, cells) for table, _, test in CLAIMS if table == t]
                 claims = f"{sum(x is True for x in v)} / {sum(x is not None for x in v)} / {len(v)}"
             lines.append(f"| {t} | {preset} | {len(done)} / {len(names)} | {wall / 60:.0f} | {claims} |")
-    lines += ["", f"Total training wall time of the finished runs: {total / 3600:.1f} h, two runs side by side on 2 "
-              "cores (so about half of it in elapsed time), plus about a minute of evaluation per run."]
+    lines += ["", f"Total training time of the finished runs: {total / 3600:.1f} h, two runs side by side on 2 cores (so "
+              "about half of it in elapsed time), plus about a minute of evaluation per run. A run's time is the sum "
+              "over its logged iterations (`logged_train_s`: interrupted and resumed attempts count every iteration "
+              "once; compiles and checkpoint writes are left out), or its final attempt's wall time where it logged "
+              "no rates."]
     (RESULTS / "appendix_study.md").write_text("\n".join(lines) + "\n")
 
 

@@ -173,3 +173,9 @@ def test_a_preset_that_has_no_runs_in_the_tables_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--preset tuned" in err[0] and "tables 2, 4, 5" in err[0]
     assert not (tmp_path / "runs").exists()
+
+
+def test_a_runs_training_time_counts_its_interrupted_attempts():
+    # provenance holds the final attempt's wall time only; the logged iterations cover every attempt
+    assert study.train_s({"logged_train_s": 3600.0, "provenance": {"train_wall_s": 60.0}}) == 3600.0
+    assert study.train_s({"logged_train_s": None, "provenance": {"train_wall_s": 60.0}}) == 60.0
