@@ -51,6 +51,8 @@ def test_a_finished_setting_is_recorded_and_reported_without_its_run_directories
     assert not runs.exists() and study.load_record("pp") == rec
     cells = study._cells(rec)
     assert cells[("E", "S")] == [3.0, 3.1, 3.2]  # E prey (good run E) v S predators (adversary run S)
+    mem = {"streams": 1, "capacity": 1, "bytes_per_seed": 1}  # the replay sizes are not what this test checks
+    monkeypatch.setattr(study, "replay_memory", lambda setting: {"S": mem, "E": mem, "E, 1e6 per sub-policy": mem, "K": 2})
     assert study.report("cmd") == 0
     out = json.loads((results / "ensembles.json").read_text())
     assert list(out["settings"]) == ["pp"] and out["settings"]["pp"]["cells"]["E.Adv v S.AG"]["per_seed"] == [3.0, 3.1, 3.2]
