@@ -27,11 +27,11 @@ import jax
 from jaxmarl_pe.cli import config_from_argv
 from jaxmarl_pe.train import main, make_train, seed_keys
 code = main(sys.argv[1:])
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2 ** 20  # KiB -> GiB
 config = config_from_argv(sys.argv[1:])
 state = jax.eval_shape(jax.vmap(make_train(config).init), seed_keys(config))
-replay = sum(x.size * x.dtype.itemsize for x in jax.tree.leaves(state.buffer)) / 1e9
-print(json.dumps({"code": code, "peak_rss_gb": peak, "replay_gb": replay}))
+replay = sum(x.size * x.dtype.itemsize for x in jax.tree.leaves(state.buffer)) / 2 ** 30
+print(json.dumps({"code": code, "peak_rss_gib": peak, "replay_gib": replay}))
 """
 BASE = ["scenario=simple_spread", "num_seeds=3", "devices=1", "log_every=1000", "checkpoint_every=1000",
         "progress=false", "tensorboard=false"]
@@ -65,8 +65,8 @@ def markdown(result: dict) -> str:
              f"`python -m jaxmarl_pe.train {' '.join(result['config'])}`, 2000 episodes (two checkpoints), each case "
              "a fresh process; then the synchronous run resumed to 3000 episodes. The resume's peak is transient: "
              "orbax reads the replay into host memory before it is placed.", "",
-             "| case | peak RSS GB | replay GB |", "|---|---:|---:|"]
-    lines += [f"| {name} | {r['peak_rss_gb']:.2f} | {r['replay_gb']:.2f} |" for name, r in result["rows"].items()]
+             "| case | peak RSS GiB | replay GiB |", "|---|---:|---:|"]
+    lines += [f"| {name} | {r['peak_rss_gib']:.2f} | {r['replay_gib']:.2f} |" for name, r in result["rows"].items()]
     return "\n".join(lines) + "\n"
 
 

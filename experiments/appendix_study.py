@@ -47,10 +47,10 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "experiments" / "results"
 EPISODES, EVAL_EPISODES, EVAL_SEED = 60000, 1000, 12345
 EVAL_ACTIONS = ("stochastic", "deterministic")
-# checkpoint_async=false: a checkpoint is written while training waits, with no second copy of the replay, so two
-# runs of 7.7 GiB fit side by side (runs finished before this was set saved in the background; results are the same)
+# checkpoint_async=false: a checkpoint is written while training waits, with no second copy of the replay beside a
+# neighbour's peak (runs finished before this was set saved in the background; results are the same)
 BASE = ["seed=0", "devices=1", "progress=false", "tensorboard=false", "checkpoint_async=false"]
-PROCESS_GIB = 1.5  # a training process's memory beyond its replay (measured: 6.5-7.2 GB RSS for 5.2 GiB of replay)
+PROCESS_GIB = 1.5  # a training process's memory beyond its replay
 ALGOS = ("maddpg", "ddpg")
 PRESETS = {"faithful": [], "tuned": ["algo=tuned"]}
 # Where the Table 1 preset applies: the tables whose rewards are distances. Its value transform h(Q) (with the
@@ -198,8 +198,10 @@ def replay_gib(name: str) -> float:
 
 
 def memory_gib(name: str) -> float:
-    """What the scheduler counts for a run: its replay and PROCESS_GIB (its checkpoints make no copy)."""
-    return replay_gib(name) + PROCESS_GIB
+    """What the scheduler counts for a run: twice its replay and PROCESS_GIB. Its checkpoints make no copy, but a
+    resume and the final evaluation read the replay into host memory before placing it (a resume peaks at 3.06 GiB
+    for 1.41 GiB of replay, a synchronous save at 1.98: benchmarks/results/checkpoint_memory.md)."""
+    return 2 * replay_gib(name) + PROCESS_GIB
 
 
 def evaluations() -> dict:
@@ -635,7 +637,7 @@ def main(argv=None) -> int:
                         help="both = faithful and tuned; a lever's name runs its few cells")
     parser.add_argument("--workers", type=int, default=2, help="runs side by side (one per core)")
     parser.add_argument("--mem-gib", type=float, default=20.0,
-                        help="memory the side-by-side runs may hold (each its replay and PROCESS_GIB)")
+                        help="memory the side-by-side runs may hold (each twice its replay and PROCESS_GIB)")
     parser.add_argument("--runs", default=str(ROOT / "runs" / "appendix_study"))
     parser.add_argument("--episodes", type=int, default=EPISODES, help="training episodes per run (a smoke test: fewer)")
     parser.add_argument("--eval-episodes", type=int, default=EVAL_EPISODES)
@@ -658,8 +660,9 @@ def main(argv=None) -> int:
         print(f"error: unknown run(s) {unknown}; valid: {list(RUNS)}", file=sys.stderr)
         return 2
     if not names and args.action in ("run", "all"):
-        print(f"error: no runs for --tables {args.tables} --preset {args.preset}; the preset 'tuned' applies to "
-              f"tables {', '.join(PRESET_TABLES['tuned'])} (PRESET_TABLES)", file=sys.stderr)
+        has = sorted({RUNS[n].table for n in RUNS if RUNS[n].preset in presets})
+        print(f"error: no runs for --tables {args.tables} --preset {args.preset}; that preset has runs in tables "
+              f"{', '.join(has)}", file=sys.stderr)
         return 2
     runs = pathlib.Path(args.runs)
     command = "python experiments/appendix_study.py " + " ".join(argv if argv is not None else sys.argv[1:])

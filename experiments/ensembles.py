@@ -110,7 +110,12 @@ def record_path(setting: str) -> pathlib.Path:
 def write_record(runs: pathlib.Path, setting: str) -> dict:
     """Gather a finished setting's four cross-play results and both runs' configs and provenance into its record
     (committed, a few kB), so the report needs no run directory: runs/ holds gigabytes and does not outlive the
-    machine. Written atomically; returns it."""
+    machine. Written atomically; returns it. ValueError when a run directory was trained at another budget."""
+    for k in ("S", "E"):
+        cfg = json.loads((runs / f"{setting}_{k}" / "config.json").read_text())
+        if (cfg["episodes"], cfg["num_seeds"]) != (EPISODES, SEEDS):
+            raise ValueError(f"{runs / f'{setting}_{k}'} was trained for {cfg['episodes']} episodes x {cfg['num_seeds']} "
+                             f"seeds, not --episodes {EPISODES} --seeds {SEEDS}: use another --runs")
     rec = {"setting": setting, "episodes": EPISODES, "seeds": SEEDS,
            "cross_play": {f"{g}_v_{a}": json.loads(cell_file(runs, setting, g, a).read_text())
                           for g in ("S", "E") for a in ("S", "E")},

@@ -58,7 +58,7 @@ def train_and_evaluate(d: pathlib.Path, train_args: list, evals: dict, resume: b
     if not (d / "provenance.json").exists():
         attempts = d / "attempts.jsonl"
         if resume and _has_checkpoint(d):
-            args = [f"resume={d}"]
+            args = [f"resume={d}"] + [a for a in train_args if a == "checkpoint_async=false"]  # changes no result
         else:
             if d.exists():
                 shutil.rmtree(d)  # an unfinished run of this study: start it again

@@ -6,6 +6,8 @@ import json
 import pathlib
 import sys
 
+import pytest
+
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "experiments"))
 import ensembles as study  # noqa: E402
 
@@ -38,12 +40,16 @@ def test_a_finished_setting_is_recorded_and_reported_without_its_run_directories
     for kind in ("S", "E"):
         d = runs / f"pp_{kind}"
         d.mkdir(parents=True)
-        (d / "config.json").write_text(json.dumps({"kind": kind}))
+        (d / "config.json").write_text(json.dumps({"episodes": study.EPISODES, "num_seeds": study.SEEDS}))
         (d / "provenance.json").write_text(json.dumps({"train_wall_s": 60.0, "command": f"train {kind}"}))
         for adv in ("S", "E"):  # pp: the run named first supplies the prey (the paper's Adv.)
             value = {"SS": 1.0, "SE": 2.0, "ES": 3.0, "EE": 4.0}[kind + adv]
             per_seed = {str(i): {metric: value + i / 10} for i in range(study.SEEDS)}
             (d / f"cross_vs_pp_{adv}.json").write_text(json.dumps({"per_seed": per_seed}))
+    monkeypatch.setattr(study, "EPISODES", 15000)
+    with pytest.raises(ValueError, match="was trained for 60000 episodes x 3 seeds, not --episodes 15000"):
+        study.write_record(runs, "pp")  # a pilot's report cannot take the full budget's runs for its own
+    monkeypatch.setattr(study, "EPISODES", 60000)
     rec = study.write_record(runs, "pp")
     assert study.record_path("pp") == results / "ensembles_runs" / f"pp_{study.EPISODES}x{study.SEEDS}.json"
     shutil.rmtree(runs)  # the report and a rerun need only the record
