@@ -50,7 +50,9 @@ EVAL_ACTIONS = ("stochastic", "deterministic")
 # checkpoint_async=false: a checkpoint is written while training waits, with no second copy of the replay beside a
 # neighbour's peak (runs finished before this was set saved in the background; results are the same)
 BASE = ["seed=0", "devices=1", "progress=false", "tensorboard=false", "checkpoint_async=false"]
-PROCESS_GIB = 1.5  # a training process's memory beyond its replay
+# A training process's memory beyond its replay: 0.57 GiB measured for 3 seeds of navigation with synchronous saves
+# (1.98 GiB peak for 1.41 of replay, benchmarks/results/checkpoint_memory.md); 1.5 leaves room for more seeds and agents.
+PROCESS_GIB = 1.5
 ALGOS = ("maddpg", "ddpg")
 PRESETS = {"faithful": [], "tuned": ["algo=tuned"]}
 # Where the Table 1 preset applies: the tables whose rewards are distances. Its value transform h(Q) (with the

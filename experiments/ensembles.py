@@ -80,7 +80,7 @@ def base_args(setting: str) -> list:
     s = SETTINGS[setting]
     return [f"scenario={s['scenario']}", *s["env"], f"num_seeds={SEEDS}", "seed=0", f"episodes={EPISODES}",
             "progress=false", "tensorboard=false", f"checkpoint_every={min(5000, EPISODES)}",
-            "checkpoint_async=false"]  # no copy of the replay at a checkpoint: an E run and an S run fit side by side
+            "checkpoint_async=false"]  # no copy of the replay at a checkpoint (benchmarks/results/checkpoint_memory.md)
 
 
 def run_args(setting: str, kind: str) -> list:
@@ -111,21 +111,20 @@ def write_record(runs: pathlib.Path, setting: str) -> dict:
     """Gather a finished setting's four cross-play results and both runs' configs and provenance into its record
     (committed, a few kB), so the report needs no run directory: runs/ holds gigabytes and does not outlive the
     machine. Written atomically; returns it. ValueError when a run directory was trained at another budget."""
-    for k in ("S", "E"):
-        cfg = json.loads((runs / f"{setting}_{k}" / "config.json").read_text())
+    from jaxmarl_pe.rundir import write_json_atomic
+
+    configs = {k: json.loads((runs / f"{setting}_{k}" / "config.json").read_text()) for k in ("S", "E")}
+    for k, cfg in configs.items():
         if (cfg["episodes"], cfg["num_seeds"]) != (EPISODES, SEEDS):
             raise ValueError(f"{runs / f'{setting}_{k}'} was trained for {cfg['episodes']} episodes x {cfg['num_seeds']} "
                              f"seeds, not --episodes {EPISODES} --seeds {SEEDS}: use another --runs")
     rec = {"setting": setting, "episodes": EPISODES, "seeds": SEEDS,
            "cross_play": {f"{g}_v_{a}": json.loads(cell_file(runs, setting, g, a).read_text())
                           for g in ("S", "E") for a in ("S", "E")},
-           "configs": {k: json.loads((runs / f"{setting}_{k}" / "config.json").read_text()) for k in ("S", "E")},
+           "configs": configs,
            "provenance": {k: json.loads((runs / f"{setting}_{k}" / "provenance.json").read_text()) for k in ("S", "E")}}
-    path = record_path(setting)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(rec, indent=1))
-    tmp.replace(path)
+    record_path(setting).parent.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(record_path(setting), rec)
     return rec
 
 
