@@ -14,7 +14,9 @@ these 2 cores two in-process devices make a sweep only 1.2-1.4x faster, while tw
 
 A run whose two evaluations exist is skipped, so the study resumes where it stopped: an unfinished run
 resumes exactly from its last checkpoint (every 10,000 episodes, with the replay buffer), and a run
-directory whose `.lock` names a live process is left to it.
+directory whose `.lock` names a live process is left to it. To stop a study without losing the episodes since
+the last checkpoint, send SIGTERM to its trainers (`pkill -TERM -f "m jaxmarl_pe.train"`): each ends after
+the iteration in flight, at a checkpoint, and the study then starts nothing more and exits with status 4.
 
 Pairings are written paper-first: "MADDPG vs DDPG" is the paper's agent column MADDPG, adversary column
 DDPG. For predator-prey the paper's "agents" are the predators, MPE's adversary team, and its
@@ -41,7 +43,7 @@ import time
 
 import numpy as np
 
-from study_common import bootstrap_ci, locked_by_other, train_and_evaluate
+from study_common import STOPPED, bootstrap_ci, locked_by_other, train_and_evaluate
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "experiments" / "results"
@@ -218,21 +220,27 @@ def run_one(runs: pathlib.Path, name: str) -> None:
     print(f"[{name}] finished", flush=True)
 
 
-def run_pool(runs: pathlib.Path, names: list, workers: int, mem_gib: float) -> list:
-    """Run `names` in order, up to `workers` at a time within `mem_gib` (`memory_gib` each); returns the failed.
+def run_pool(runs: pathlib.Path, names: list, workers: int, mem_gib: float) -> tuple[list, list]:
+    """Run `names` in order, up to `workers` at a time within `mem_gib` (`memory_gib` each); returns (the failed,
+    the stopped).
 
     Runs that another live process holds (their `.lock`; an earlier pool's workers, say) count against the
-    workers and the memory until they end, and are then picked up here when unfinished.
+    workers and the memory until they end, and are then picked up here when unfinished. A run whose trainer was
+    stopped by a signal at a checkpoint (exit STOPPED) ends the pool: nothing more starts, the active runs go on.
     """
     todo = [n for n in ordered(names) if not is_done(runs, n)]
-    active, failed = {}, []
+    active, failed, stopped = {}, [], []
     log_dir = runs / "logs"
     log_dir.mkdir(parents=True, exist_ok=True)
     while todo or active:
         for n, (proc, _) in list(active.items()):
             if proc.poll() is not None:
                 del active[n]
-                if proc.returncode != 0:
+                if proc.returncode == STOPPED:
+                    print(f"[{n}] stopped at a checkpoint; starting nothing more (the same command resumes)", flush=True)
+                    stopped.append(n)
+                    todo = []
+                elif proc.returncode != 0:
                     print(f"[{n}] FAILED (exit {proc.returncode}); log: {log_dir / (n + '.log')}", flush=True)
                     failed.append(n)
         others = [n for n in todo if locked_by_other(run_dir(runs, n))]
@@ -251,13 +259,14 @@ def run_pool(runs: pathlib.Path, names: list, workers: int, mem_gib: float) -> l
                                      "--episodes", str(EPISODES), "--eval-episodes", str(EVAL_EPISODES),
                                      "--results", str(RESULTS)],
                                     stdout=log, stderr=subprocess.STDOUT)
+            log.close()  # the worker holds its own copy of the descriptor
             active[n] = (proc, need)
             used, busy = used + need, busy + 1
             print(f"[{n}] started ({replay_gib(n):.1f} GiB replay; {len(todo)} waiting)", flush=True)
         if not active and todo and all(n in others for n in todo):
             time.sleep(25)  # only other processes' runs are left: wait for them
         time.sleep(5)
-    return failed
+    return failed, stopped
 
 
 # ------------------------------------------------------------------------------------------------
@@ -674,12 +683,14 @@ def main(argv=None) -> int:
     elif args.action == "run" and len(names) == 1:
         run_one(runs, names[0])
     elif args.action in ("run", "all"):
-        failed = run_pool(runs, names, args.workers, args.mem_gib)
-        if args.action == "all":
+        failed, stopped = run_pool(runs, names, args.workers, args.mem_gib)
+        if args.action == "all" and not stopped:
             report(runs, command, tables)
         if failed:
             print(f"failed runs: {failed}", file=sys.stderr)
             return 1
+        if stopped:
+            return STOPPED
     else:
         report(runs, command, tables)
     return 0

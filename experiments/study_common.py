@@ -13,6 +13,16 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))  # this checkout's jaxmarl_pe, as the runs' PYTHONPATH=src
 
 from jaxmarl_pe.evaluate import bootstrap_ci  # noqa: E402,F401  (the studies' 95% interval over seeds: one definition)
+from jaxmarl_pe.train import STOPPED  # noqa: E402  (a trainer stopped by SIGTERM/SIGINT at a checkpoint)
+
+
+class StudyStopped(SystemExit):
+    """A run's trainer was stopped by a signal at a checkpoint (exit status STOPPED): the study ends with that
+    status instead of going on to its next run, and rerunning the same command resumes the run."""
+
+    def __init__(self, message: str):
+        print(message, file=sys.stderr, flush=True)
+        super().__init__(STOPPED)
 
 
 def _alive(pid: int) -> bool:
@@ -43,7 +53,8 @@ def train_and_evaluate(d: pathlib.Path, train_args: list, evals: dict, resume: b
     """Train `python -m jaxmarl_pe.train *train_args run_dir=d` unless `d` is trained, then run the missing evaluations.
 
     A run is trained when `d/provenance.json` exists (written after training, with the commit, whether src/ was
-    dirty, the command and the wall time summed over its attempts). An unfinished run directory is resumed from
+    dirty, the command and the wall time summed over its attempts). A trainer stopped by SIGTERM or SIGINT (exit
+    status STOPPED, at a checkpoint) leaves an attempt marked `stopped` and raises StudyStopped (exit STOPPED). An unfinished run directory is resumed from
     its last checkpoint with `resume=d` when `resume` (the run must save its replay buffer, so that the resume is
     exact), else deleted and trained again: the trainer refuses a fresh `run_dir=` that already holds a run, and
     this deletion (of the study's own unfinished run, with no checkpoint and no live lock) is what lets the
@@ -69,9 +80,15 @@ def train_and_evaluate(d: pathlib.Path, train_args: list, evals: dict, resume: b
         dirty = bool(subprocess.run(["git", "status", "--porcelain", "src"], capture_output=True, text=True,
                                     cwd=ROOT).stdout.strip())
         tic = time.time()
-        subprocess.run([sys.executable, "-m", "jaxmarl_pe.train"] + args, check=True, env=env, cwd=ROOT)
+        code = subprocess.run([sys.executable, "-m", "jaxmarl_pe.train"] + args, env=env, cwd=ROOT).returncode
+        if code not in (0, STOPPED):
+            raise subprocess.CalledProcessError(code, ["python", "-m", "jaxmarl_pe.train"] + args)
         with open(attempts, "a") as f:
-            f.write(json.dumps({"commit": commit, "dirty_src": dirty, "args": args, "wall_s": time.time() - tic}) + "\n")
+            f.write(json.dumps({"commit": commit, "dirty_src": dirty, "args": args, "wall_s": time.time() - tic,
+                                **({"stopped": True} if code == STOPPED else {})}) + "\n")
+        if code == STOPPED:
+            (d / ".lock").unlink(missing_ok=True)
+            raise StudyStopped(f"{d} stopped at a checkpoint; the same command resumes it")
         rows = [json.loads(line) for line in attempts.read_text().splitlines()]
         (d / "provenance.json").write_text(json.dumps(
             {"commit": rows[0]["commit"], "dirty_src": any(r["dirty_src"] for r in rows),

@@ -179,3 +179,26 @@ def test_a_runs_training_time_counts_its_interrupted_attempts():
     # provenance holds the final attempt's wall time only; the logged iterations cover every attempt
     assert study.train_s({"logged_train_s": 3600.0, "provenance": {"train_wall_s": 60.0}}) == 3600.0
     assert study.train_s({"logged_train_s": None, "provenance": {"train_wall_s": 60.0}}) == 60.0
+
+
+def test_a_stopped_run_ends_the_pool_and_starts_nothing_more(tmp_path, monkeypatch):
+    """A worker whose trainer was stopped by a signal (exit STOPPED) ends the pool: the runs still waiting are not
+    started, and the stopped run is reported apart from the failed ones."""
+    started = []
+
+    class FakeProc:
+        def __init__(self, cmd, **kwargs):
+            self.name = cmd[cmd.index("--only") + 1]
+            started.append(self.name)
+            self.returncode = None
+
+        def poll(self):
+            self.returncode = study.STOPPED
+            return self.returncode
+
+    monkeypatch.setattr(study.subprocess, "Popen", FakeProc)
+    monkeypatch.setattr(study.time, "sleep", lambda s: None)
+    names = ["t4_n4_maddpg_maddpg", "t4_n4_maddpg_ddpg", "t4_n4_ddpg_maddpg"]  # not finished
+    failed, stopped = study.run_pool(tmp_path, names, workers=1, mem_gib=100.0)
+    assert started == stopped == [study.ordered(names)[0]] and failed == []
+    assert study.STOPPED == 4

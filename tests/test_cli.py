@@ -210,6 +210,43 @@ def test_study_relaunch_of_an_unfinished_run_is_accepted(tmp_path, monkeypatch):
     assert (crashed / "provenance.json").exists() and not (crashed / ".lock").exists()
 
 
+def test_study_stops_with_its_trainer_and_records_the_attempt(tmp_path, monkeypatch):
+    """A trainer stopped by a signal (exit STOPPED, at a checkpoint) ends the study with that status: the
+    attempt is kept (marked stopped, its wall time counted once the run finishes), no provenance is written, the
+    lock is released, and the next call resumes the run."""
+    import subprocess
+
+    monkeypatch.syspath_prepend(str(CONF_DIR.parents[2] / "experiments"))
+    import study_common
+
+    d = tmp_path / "run"
+    codes, launched = [train_mod.STOPPED, 0], []
+
+    def fake_run(cmd, **kwargs):
+        if "jaxmarl_pe.train" in cmd:
+            launched.append(cmd[cmd.index("jaxmarl_pe.train") + 1:])
+            (d / "config.json").write_text(json.dumps(compose(TINY).to_dict()))  # what a stopped trainer
+            (d / "checkpoints" / "1").mkdir(parents=True, exist_ok=True)           # leaves: a config, a checkpoint
+            return subprocess.CompletedProcess(cmd, codes.pop(0), stdout="", stderr="")
+        return subprocess.CompletedProcess(cmd, 0, stdout="", stderr="")
+
+    monkeypatch.setattr(study_common.subprocess, "run", fake_run)
+    with pytest.raises(SystemExit) as stopped:
+        study_common.train_and_evaluate(d, TINY, evals={}, resume=True)
+    assert stopped.value.code == train_mod.STOPPED == 4
+    assert not (d / "provenance.json").exists() and not (d / ".lock").exists()
+    rows = [json.loads(line) for line in (d / "attempts.jsonl").read_text().splitlines()]
+    assert [r.get("stopped") for r in rows] == [True]
+    study_common.train_and_evaluate(d, TINY, evals={}, resume=True)
+    assert launched[1] == [f"resume={d}"]
+    prov = json.loads((d / "provenance.json").read_text())
+    assert prov["attempts"] == 2 and prov["train_wall_s"] >= rows[0]["wall_s"]
+    # any other failure of the trainer still raises
+    codes.append(1)
+    with pytest.raises(subprocess.CalledProcessError):
+        study_common.train_and_evaluate(tmp_path / "other", TINY, evals={}, resume=True)
+
+
 # --- resuming without the replay buffer ------------------------------------------------------------------
 def test_resume_without_buffer_refills_before_updating():
     config = compose(TINY)  # warmup 200, update_every 25, 2 envs: 2 transitions per step

@@ -179,6 +179,44 @@ def test_resume_is_bit_identical(tmp_path, learner, monkeypatch):
     assert [r["episode/reward/agent_0"] for r in rows[1]] == [r["episode/reward/agent_0"] for r in ref[1]]
 
 
+def test_a_signal_stops_at_a_checkpoint_and_the_resume_is_exact(tmp_path, monkeypatch, capsys):
+    """SIGTERM during training: the run ends after the iteration in flight (episode 20 of 80, between the
+    40-episode checkpoints) with a checkpoint there and exit status 4; resume= continues it bit for bit."""
+    import os
+    import signal
+
+    from jaxmarl_pe.logger import RunLogger
+
+    straight, stopped = tmp_path / "straight", tmp_path / "stopped"
+    common = SMALL + ["num_seeds=2", "checkpoint_every=40", "episodes=80"]
+    assert train_mod.main(common + [f"run_dir={straight}"]) == 0
+    real_log, calls = RunLogger.log, []
+
+    def log(self, episode, logs, sps):
+        calls.append(episode)
+        if len(calls) == 1:
+            os.kill(os.getpid(), signal.SIGTERM)  # arrives while the first iteration is being logged
+        return real_log(self, episode, logs, sps)
+
+    monkeypatch.setattr(RunLogger, "log", log)
+    handler = signal.getsignal(signal.SIGTERM)
+    assert train_mod.main(common + [f"run_dir={stopped}"]) == train_mod.STOPPED == 4
+    assert signal.getsignal(signal.SIGTERM) is handler  # put back
+    err = capsys.readouterr().err
+    assert f"stopped by SIGTERM after episode 20 of 80, at a checkpoint; continue with resume={stopped}" in err
+    ckpt = Checkpointer(stopped / "checkpoints")
+    assert calls == [20] and ckpt.latest_step() == 1
+    ckpt.close()
+    assert [r["episode"] for r in read_metrics(stopped)[0]] == [20]
+    assert train_mod.main([f"resume={stopped}"]) == 0
+    step_a, a, _ = _final_learners(straight)
+    step_b, b, meta = _final_learners(stopped)
+    assert step_a == step_b == 4 and meta["episode"] == 80
+    assert _leaves_equal(a, b)
+    assert [r["episode/reward/agent_0"] for r in read_metrics(stopped)[1]] == \
+        [r["episode/reward/agent_0"] for r in read_metrics(straight)[1]]
+
+
 @pytest.mark.slow  # about 20 s with a warm compile cache, 60 s cold; the schedule itself: tests/test_cli.py
 def test_resume_without_buffer_refills_to_the_warmup(tmp_path, capsys):
     """save_buffer=false: the resumed run collects `warmup` transitions into its empty buffer before the next

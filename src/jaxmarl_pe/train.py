@@ -20,7 +20,9 @@ Policy ensembles (`good_ensemble=K`, `adversary_ensemble=K`, Sec. 4.3): at every
 draws each ensemble team's sub-policy (uniform, shared by the team's agents; `RunnerState.policy_index`); the
 transitions carry it and go to each stream they belong to (`replay_streams`: that team's D^(k), and every
 transition for a single-policy team), and the learner samples each sub-policy's minibatches from its own stream.
-The host loop (`main`) runs only between iterations: logging, progress, checkpoints, NaN checks.
+The host loop (`main`) runs only between iterations: logging, progress, checkpoints, NaN checks, and stop
+requests: SIGTERM or SIGINT ends the run after the iteration in flight, at a checkpoint, with exit status 4
+(`jaxmarl_pe.stopping`), so `resume=<dir>` loses nothing.
 
 CLI: `python -m jaxmarl_pe.train scenario=simple_tag num_seeds=3 good=maddpg adversary=ddpg ...`;
 `--help` lists every key with its default and meaning (from the comments of conf/), `--check` validates the
@@ -54,6 +56,7 @@ from jaxmarl_pe.config import TrainConfig, help_text
 from jaxmarl_pe.envs import MAX_STEPS, make
 from jaxmarl_pe.placement import device_count, place
 from jaxmarl_pe.rundir import run_directory, write_json_atomic
+from jaxmarl_pe.stopping import StopRequest, TrainingStopped
 
 
 @struct.dataclass
@@ -306,6 +309,9 @@ def make_train(config: TrainConfig) -> Train:
 # ---------------------------------------------------------------------------------------------------
 # Host side: run directory, logging, checkpoints.
 # ---------------------------------------------------------------------------------------------------
+STOPPED = 4  # the exit status of a run stopped by a signal at a checkpoint (jaxmarl_pe.stopping)
+
+
 class TrainingDiverged(RuntimeError):
     """A loss became NaN or inf; the last good checkpoint is kept."""
 
@@ -397,6 +403,7 @@ def train(config: TrainConfig, run_dir: pathlib.Path | None = None) -> pathlib.P
                     progress=config.progress,
                     resume_from_episode=start * config.iteration_episodes if config.resume else None) if lead else None
     every = max(1, round(config.checkpoint_every / config.iteration_episodes))
+    stop = StopRequest(enabled=jax.process_count() == 1).install()  # SIGTERM/SIGINT: checkpoint, TrainingStopped
     try:
         for it in range(start, config.num_iterations):
             counts = update_schedule(config, it * steps * config.num_envs, steps, warmup)
@@ -411,12 +418,18 @@ def train(config: TrainConfig, run_dir: pathlib.Path | None = None) -> pathlib.P
                 logs = iteration_log(tr, out, before)
                 logs["perf/env_steps_per_s"] = np.full((config.num_seeds,), sps)
                 log.log(episode, logs, sps)
-            if (it + 1) % every == 0 or it + 1 == config.num_iterations:
+            last = it + 1 == config.num_iterations
+            if (it + 1) % every == 0 or last or stop.signal:
                 meta = {"iteration": it + 1, "episode": episode, "config": json.loads(json.dumps(config.to_dict()))}
                 # checkpoint_async: the arrays are copied, then written in the background while training goes
                 # on; otherwise training waits for the write, and no second copy of the state (its replay) is made
-                ckpt.save(it + 1, _checkpoint_state(runner, config), meta, wait=not config.checkpoint_async)
+                ckpt.save(it + 1, _checkpoint_state(runner, config), meta,
+                          wait=not config.checkpoint_async or bool(stop.signal))
+            if stop.signal and not last:
+                raise TrainingStopped(f"stopped by {stop.signal} after episode {episode} of {config.episodes}, at "
+                                      f"a checkpoint; continue with resume={run_dir}")
     finally:
+        stop.restore()
         if log is not None:
             log.close()
         ckpt.close()
@@ -424,7 +437,8 @@ def train(config: TrainConfig, run_dir: pathlib.Path | None = None) -> pathlib.P
 
 
 def main(argv: list[str] | None = None) -> int:
-    """CLI entry point; returns the exit status (0 done, 2 bad config or run directory, 3 diverged).
+    """CLI entry point; returns the exit status (0 done, 2 bad config or run directory, 3 diverged, 4 = STOPPED:
+    SIGTERM or SIGINT ended the run at a checkpoint, after the iteration in flight; `resume=<dir>` continues it).
 
     `--help` prints every key (0); `--check` runs `check` and prints the resolved config and directory (0 or 2).
     """
@@ -453,6 +467,9 @@ def main(argv: list[str] | None = None) -> int:
     except TrainingDiverged as err:
         print("error: " + " ".join(str(err).split()), file=sys.stderr)
         return 3
+    except TrainingStopped as err:
+        print(str(err), file=sys.stderr)
+        return STOPPED
     if jax.process_index() == 0:
         print(f"run directory: {run_dir}")
     return 0

@@ -1,0 +1,53 @@
+"""A clean stop on request: SIGTERM or SIGINT while training ends the run after the iteration in flight, at a
+checkpoint, so that `resume=<dir>` continues it exactly and no episode is trained twice.
+
+A jitted iteration cannot be interrupted, so the signal only sets a flag that the host loop reads between
+iterations (up to one iteration later: `log_every` episodes). A second SIGINT (Ctrl-C twice) stops at once,
+without the checkpoint; SIGTERM is idempotent, so a signal sent to a whole process group and forwarded again
+does not turn into an abrupt stop. Handlers are installed only in the main thread of a single-process run:
+under `jax.distributed` every process must checkpoint at the same iteration, which one process's signal cannot
+promise, so there a signal keeps its default meaning.
+"""
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+
+SIGNALS = (signal.SIGTERM, signal.SIGINT)
+
+
+class TrainingStopped(RuntimeError):
+    """A stop was requested by a signal; the run's checkpoint is at the last finished iteration."""
+
+
+class StopRequest:
+    """Between `install()` and `restore()`, SIGTERM/SIGINT set `signal` (the first one's name) instead of killing.
+
+    `enabled=False` (or outside the main thread) installs nothing, and `signal` stays None.
+    """
+
+    def __init__(self, enabled: bool = True):
+        self.enabled = enabled and threading.current_thread() is threading.main_thread()
+        self.signal: str | None = None
+        self._previous: dict = {}
+
+    def _handle(self, signum, frame):
+        if self.signal is not None and signum == signal.SIGINT:
+            raise KeyboardInterrupt  # Ctrl-C twice: now, without the checkpoint
+        if self.signal is None:
+            self.signal = signal.Signals(signum).name
+            print(f"{self.signal}: stopping after the iteration in flight, at a checkpoint "
+                  "(Ctrl-C again stops now, without one)", file=sys.stderr, flush=True)
+
+    def install(self) -> "StopRequest":
+        """Route SIGTERM and SIGINT to this request (when enabled); returns self."""
+        if self.enabled:
+            self._previous = {s: signal.signal(s, self._handle) for s in SIGNALS}
+        return self
+
+    def restore(self) -> None:
+        """Put back the handlers that `install` replaced."""
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)
+        self._previous = {}
