@@ -39,6 +39,8 @@ reproduce: $(STAMP)
 	$(PY) experiments/appendix_study.py all --preset both --workers 2
 	$(PY) experiments/appendix_study.py all --preset accel5 --workers 2
 	$(PY) experiments/table3_diagnose.py
+	$(PY) experiments/infer_policies.py all
+	$(PY) experiments/ensembles.py all
 
 # Optional: BenchMARL (PyTorch) MADDPG, measured beside ours by `make bench` when present.
 peer-venv:

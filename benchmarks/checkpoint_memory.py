@@ -3,7 +3,8 @@ synchronous saves, and a resume.
 
 Each case is a fresh process that runs `jaxmarl_pe.train.main` on the paper protocol of cooperative navigation with
 3 seeds (buffer 1e6 each) for 2000 episodes, a checkpoint every 1000, and prints its peak resident memory
-(`ru_maxrss`). Then the synchronous run is resumed to 3000 episodes, in a fresh process. The replay is the
+(`ru_maxrss`). Then the synchronous run is resumed to 3000 episodes, in a fresh process, and its last checkpoint
+is loaded as an evaluation loads it (the policies only: the read skips the replay), and with the replay. The replay is the
 largest part of the state, so a background save, which first copies the state, shows about one more replay in
 the peak; a synchronous one does not. A resume reads into an abstract target, so it never holds a fresh state
 beside the restored one; while orbax reads, the replay is briefly in host memory and on the device.
@@ -33,13 +34,22 @@ state = jax.eval_shape(jax.vmap(make_train(config).init), seed_keys(config))
 replay = sum(x.size * x.dtype.itemsize for x in jax.tree.leaves(state.buffer)) / 2 ** 30
 print(json.dumps({"code": code, "peak_rss_gib": peak, "replay_gib": replay}))
 """
+LOAD = """
+import json, resource, sys
+import jax
+from jaxmarl_pe.evaluate import load_run
+_, _, runner, _ = load_run(sys.argv[1], buffer=sys.argv[2] == "buffer")
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2 ** 20
+replay = sum(x.size * x.dtype.itemsize for x in jax.tree.leaves(runner.buffer)) / 2 ** 30
+print(json.dumps({"code": 0, "peak_rss_gib": peak, "replay_gib": replay}))
+"""
 BASE = ["scenario=simple_spread", "num_seeds=3", "devices=1", "log_every=1000", "checkpoint_every=1000",
         "progress=false", "tensorboard=false"]
 
 
-def child(args: list) -> dict:
-    """Run one training process; returns its printed record."""
-    out = subprocess.run([sys.executable, "-c", CHILD, *args], check=True, capture_output=True, text=True,
+def child(args: list, script: str = CHILD) -> dict:
+    """Run one training (or `LOAD`) process; returns its printed record."""
+    out = subprocess.run([sys.executable, "-c", script, *args], check=True, capture_output=True, text=True,
                          cwd=REPO).stdout
     return json.loads(out.strip().splitlines()[-1])
 
@@ -55,6 +65,9 @@ def run(quick: bool = False) -> dict:
         rows["background saves (default)"] = child(base + ["episodes=2000", f"run_dir={tmp / 'async'}"])
         rows["synchronous saves"] = child(base + ["episodes=2000", "checkpoint_async=false", f"run_dir={tmp / 'sync'}"])
         rows["resume of the synchronous run"] = child([f"resume={tmp / 'sync'}", "episodes=3000"])
+        rows["evaluation load (`evaluate.load_run`: the policies, the replay skipped)"] = child(
+            [str(tmp / "sync"), "policies"], LOAD)
+        rows["the same load with the replay (`load_run(buffer=True)`)"] = child([str(tmp / "sync"), "buffer"], LOAD)
     return {"meta": machine_info(), "config": base, "rows": rows}
 
 
@@ -64,7 +77,8 @@ def markdown(result: dict) -> str:
              f"{result['meta']['date']}, jax {result['meta']['jax']} (`python -m benchmarks.checkpoint_memory`). "
              f"`python -m jaxmarl_pe.train {' '.join(result['config'])}`, 2000 episodes (two checkpoints), each case "
              "a fresh process; then the synchronous run resumed to 3000 episodes. The resume's peak is transient: "
-             "orbax reads the replay into host memory before it is placed.", "",
+             "orbax reads the replay into host memory before it is placed. The two loads read the resumed run's last checkpoint, as an "
+             "evaluation or a cross-play does, with and without its replay.", "",
              "| case | peak RSS GiB | replay GiB |", "|---|---:|---:|"]
     lines += [f"| {name} | {r['peak_rss_gib']:.2f} | {r['replay_gib']:.2f} |" for name, r in result["rows"].items()]
     return "\n".join(lines) + "\n"

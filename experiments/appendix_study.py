@@ -52,8 +52,8 @@ EVAL_ACTIONS = ("stochastic", "deterministic")
 # checkpoint_async=false: a checkpoint is written while training waits, with no second copy of the replay beside a
 # neighbour's peak (runs finished before this was set saved in the background; results are the same)
 BASE = ["seed=0", "devices=1", "progress=false", "tensorboard=false", "checkpoint_async=false"]
-# A training process's memory beyond its replay: 0.57 GiB measured for 3 seeds of navigation with synchronous saves
-# (1.98 GiB peak for 1.41 of replay, benchmarks/results/checkpoint_memory.md); 1.5 leaves room for more seeds and agents.
+# A training process's memory beyond its replay: 0.60 GiB measured for 3 seeds of navigation with synchronous saves
+# (2.01 GiB peak for 1.41 of replay, benchmarks/results/checkpoint_memory.md); 1.5 leaves room for more seeds and agents.
 PROCESS_GIB = 1.5
 ALGOS = ("maddpg", "ddpg")
 PRESETS = {"faithful": [], "tuned": ["algo=tuned"]}
@@ -203,8 +203,8 @@ def replay_gib(name: str) -> float:
 
 def memory_gib(name: str) -> float:
     """What the scheduler counts for a run: twice its replay and PROCESS_GIB. Its checkpoints make no copy, but a
-    resume and the final evaluation read the replay into host memory before placing it (a resume peaks at 3.06 GiB
-    for 1.41 GiB of replay, a synchronous save at 1.98: benchmarks/results/checkpoint_memory.md)."""
+    resume reads the replay into host memory before placing it (a resume peaks at 3.13 GiB for 1.41 GiB of replay,
+    a synchronous save at 2.01: benchmarks/results/checkpoint_memory.md); its evaluations skip the replay."""
     return 2 * replay_gib(name) + PROCESS_GIB
 
 

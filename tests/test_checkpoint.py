@@ -82,6 +82,23 @@ def test_round_trip_is_bit_identical(tmp_path, abstract_target):
     assert json.dumps(metadata, sort_keys=True) == json.dumps(METADATA, sort_keys=True)
 
 
+def test_a_partial_restore_skips_whole_fields(tmp_path):
+    """skip= reads every other leaf bit for bit into a target that holds None where the skipped fields were;
+    without skip= that target is refused."""
+    state = _small_state()
+    with Checkpointer(tmp_path / "ckpt") as ckpt:
+        ckpt.save(3, state, METADATA)
+    target = jax.eval_shape(lambda: dict(_small_state(), params=None, host=None))
+    with Checkpointer(tmp_path / "ckpt") as ckpt:
+        restored, metadata = ckpt.restore(target, skip=("params", "host"))
+        with pytest.raises(ValueError, match="in the checkpoint only"):
+            ckpt.restore(target)
+    _assert_identical(restored, dict(state, params=None, host=None))
+    assert metadata == METADATA
+    assert checkpoint._under(".buffer.data['obs'][0]", "buffer") and checkpoint._under("['host']['x']", "host")
+    assert not checkpoint._under(".buffers", "buffer") and not checkpoint._under(".learners[0]", "buffer")
+
+
 def test_restored_keys_are_usable_keys(tmp_path):
     state = {"key": jax.random.key(0), "keys": jax.random.split(jax.random.key(1), 4)}
     with Checkpointer(tmp_path) as ckpt:

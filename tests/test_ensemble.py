@@ -113,7 +113,8 @@ def test_a_short_ensemble_run_routes_each_episode_to_its_replay_and_evaluates(tm
                    "batch_size=32", "buffer_size=2000", "update_every=50", "num_envs=4", "num_seeds=2",
                    "scenario.hidden=[16,16]", "progress=false", "tensorboard=false", f"run_dir={tmp_path / 'run'}"])
     run = train(cfg)
-    config, tr, runner, meta = evaluate.load_run(run)
+    config, tr, runner, meta = evaluate.load_run(run, buffer=True)
+    assert evaluate.load_run(run)[2].buffer is None  # a policy's load skips the replay
     adv_group = next(g for g, grp in enumerate(tr.env.groups) if grp.team == "adversary")
     whole, *subs = runner.buffer
     total = 40 * 25

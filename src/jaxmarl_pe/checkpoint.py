@@ -123,6 +123,12 @@ def _leaf_name(index: int) -> str:
     return f"leaf_{index:05d}"
 
 
+def _under(path: str, field: str) -> bool:
+    """Whether the leaf at `path` (a `jax.tree_util.keystr`) lies in top-level field or dict key `field`."""
+    return any(path == head or path.startswith((head + ".", head + "["))
+               for head in (f".{field}", f"[{field!r}]"))
+
+
 def _is_key(leaf) -> bool:
     return jax.dtypes.issubdtype(leaf.dtype, jax.dtypes.prng_key)
 
@@ -367,8 +373,12 @@ class Checkpointer:
         self._manager.reload()
         return sorted(self._manager.all_steps())
 
-    def restore(self, target, step: int | None = None) -> tuple[object, dict]:
+    def restore(self, target, step: int | None = None, *, skip: tuple[str, ...] = ()) -> tuple[object, dict]:
         """Read step `step` (None: the latest) back as (state, metadata).
+
+        skip: top-level fields or dict keys of the saved state (`"buffer"`, say) not to read: their leaves are neither read
+        nor allocated, and `target` holds none of them (the field set to None). A partial read, so a
+        policy can be loaded without the replay that fills most of a checkpoint.
 
         target: a pytree with the saved structure, global shapes and dtypes (the freshly initialised state
         or its `jax.eval_shape`). Its treedef is used for the result; each jax leaf comes back with the
@@ -393,7 +403,8 @@ class Checkpointer:
         if version != FORMAT_VERSION:
             raise ValueError(f"checkpoint {where} has format version {version!r}; this code reads version "
                              f"{FORMAT_VERSION}")
-        saved = info["leaves"]
+        kept = [i for i, desc in enumerate(info["leaves"]) if not any(_under(desc["path"], f) for f in skip)]
+        saved = [info["leaves"][i] for i in kept]
         target_leaves, treedef = jax.tree.flatten(target)
         _check_target(saved, _describe_target(target), str(where))
 
@@ -409,7 +420,7 @@ class Checkpointer:
             sharding = _target_sharding(leaf, desc, desc["path"]) if desc["container"] == "jax" else None
             plans.append((shape, dtype, sharding))
         item, restore_args = {}, {}
-        for index, (shape, dtype, sharding) in enumerate(plans):
+        for index, (shape, dtype, sharding) in zip(kept, plans):
             if int(np.prod(shape)) == 0:
                 continue
             name = _leaf_name(index)
@@ -419,10 +430,11 @@ class Checkpointer:
         arrays = {}
         if item:
             arrays = self._manager.restore(step, args=ocp.args.Composite(**{
-                _STATE_ITEM: ocp.args.PyTreeRestore(item, restore_args=restore_args)}))[_STATE_ITEM]
+                _STATE_ITEM: ocp.args.PyTreeRestore(item, restore_args=restore_args,
+                                                    partial_restore=len(kept) < len(info["leaves"]))}))[_STATE_ITEM]
 
         restored = []
-        for index, (desc, (shape, dtype, sharding)) in enumerate(zip(saved, plans)):
+        for index, desc, (shape, dtype, sharding) in zip(kept, saved, plans):
             value = arrays.get(_leaf_name(index))
             if value is None:
                 value = _zeros(shape, dtype, sharding)

@@ -274,10 +274,11 @@ def ensure_learning_curve(run_dir, config) -> pathlib.Path | None:
     return plot_metrics(run_dir, [config.seed + k for k in range(config.num_seeds)], path)
 
 
-def load_run(run_dir):
+def load_run(run_dir, buffer: bool = False):
     """(config, Train, runner state with leading [num_seeds] axis, checkpoint meta) of a run's last checkpoint.
 
-    The replay buffer is not restored when the run saved none. ValueError when run_dir is not a run.
+    The replay buffer is read only when `buffer` (and the run saved one); otherwise `runner.buffer` is None and
+    the read skips it, so loading a policy costs no replay memory. ValueError when run_dir is not a run.
     """
     from jaxmarl_pe.checkpoint import Checkpointer
     from jaxmarl_pe.config import from_dict
@@ -293,7 +294,10 @@ def load_run(run_dir):
     try:
         if ckpt.latest_step() is None:
             raise ValueError(f"run={str(run_dir)!r} has no checkpoint")
-        runner, meta = ckpt.restore(_checkpoint_state(jax.eval_shape(jax.vmap(tr.init), seed_keys(config)), config))
+        target = _checkpoint_state(jax.eval_shape(jax.vmap(tr.init), seed_keys(config)), config)
+        if not buffer:
+            target = target.replace(buffer=None)
+        runner, meta = ckpt.restore(target, skip=() if buffer or not config.save_buffer else ("buffer",))
     finally:
         ckpt.close()
     return config, tr, runner, meta
