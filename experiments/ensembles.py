@@ -202,6 +202,30 @@ def claims(setting: str, cells: dict) -> list[dict]:
     return rows
 
 
+def sub_policies(rec: dict) -> list[dict]:
+    """Each ensemble's sub-policies scored apart against a single-policy opponent (the cross-play's episodes split
+    by the sub-policy they drew), beside the single policy in the same role: is any sub-policy stronger than the
+    single policy, though the mixture is not? [] for a record whose cross-play predates the split."""
+    setting = rec["setting"]
+    s = SETTINGS[setting]
+    sign = 1.0 if s["adv_better"] == "higher" else -1.0
+    rows = []
+    for role, ens_cell, single_cell in (("Adv.", ("E", "S"), ("S", "S")), ("AG.", ("S", "E"), ("S", "S"))):
+        team = s["paper_adv"] if role == "Adv." else ("good" if s["paper_adv"] == "adversary" else "adversary")
+        ens = rec["cross_play"]["{}_v_{}".format(*team_runs(setting, *ens_cell))]["per_seed"]
+        single = rec["cross_play"]["{}_v_{}".format(*team_runs(setting, *single_cell))]["per_seed"]
+        seeds = sorted(ens, key=lambda x: int(x.split("/")[0]))
+        if not all(f"by_sub_policy/{team}" in ens[k] for k in seeds):
+            return []
+        role_sign = sign if role == "Adv." else -sign  # > 0: better for the ensemble's role
+        per_seed = [{"sub_policies": [v[s["metric"]] for _, v in sorted(ens[k][f"by_sub_policy/{team}"].items())],
+                     "ensemble": ens[k][s["metric"]], "single": single[k][s["metric"]]} for k in seeds]
+        best_beats = sum(max(role_sign * (x - r["single"]) for x in r["sub_policies"]) > 0 for r in per_seed)
+        rows.append({"role": role, "ensemble_cell": ens_cell, "single_cell": single_cell, "team": team,
+                     "per_seed": per_seed, "seeds_best_sub_policy_beats_single": int(best_beats)})
+    return rows
+
+
 def replay_memory(setting: str) -> dict:
     """Replay bytes per seed of the S run, the E run (capacity ceil(1e6 / K) per sub-policy) and of an E run with
     1e6 per sub-policy: the number of streams (`train.replay_streams`) x `buffer.memory_bytes` of one."""
@@ -273,6 +297,16 @@ def report(command: str) -> int:
         for c in block["claims"]:
             lines.append(f"| {c['role']} | {c['against']} | {c['advantage_mean']:+.3f} | [{c['advantage_ci95'][0]:+.3f}, "
                          f"{c['advantage_ci95'][1]:+.3f}] | {c['paper_advantage']:+.3f} | {c['verdict']} |")
+        block["sub_policies"] = sub_policies(rec)
+        if block["sub_policies"]:
+            lines += ["", "Each sub-policy of the ensemble on its own, against the single-policy opponent (the same "
+                      "episodes, split by the sub-policy drawn), beside the ensemble and the single policy in its role:",
+                      "", "| ensemble as | per seed: sub-policies; ensemble; single | seeds whose best sub-policy beats "
+                      "the single |", "|---|---|---|"]
+            for r in block["sub_policies"]:
+                seeds = "<br>".join(" ".join(f"{x:.3f}" for x in v["sub_policies"])
+                                    + f"; {v['ensemble']:.3f}; {v['single']:.3f}" for v in r["per_seed"])
+                lines.append(f"| {r['role']} | {seeds} | {r['seeds_best_sub_policy_beats_single']} / {len(r['per_seed'])} |")
         lines += ["", f"Training wall time: S {prov['S']['train_wall_s'] / 60:.0f} min, E {prov['E']['train_wall_s'] / 60:.0f} "
                   f"min. Commands: `{prov['S']['command']}`; `{prov['E']['command']}`.", ""]
         if rec.get("reconstructed_from"):

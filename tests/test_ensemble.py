@@ -136,3 +136,8 @@ def test_a_short_ensemble_run_routes_each_episode_to_its_replay_and_evaluates(tm
         export.export(run)
     cross = evaluate.cross_play(run, run, episodes=16)
     assert sorted(cross["per_seed"]) == ["0/0", "1/1"] and np.isfinite(cross["mean"]["adversary_goal_frames"])
+    for seed in cross["per_seed"].values():  # each sub-policy's own score: the episodes that drew it
+        subs = seed["by_sub_policy/adversary"]
+        assert "by_sub_policy/good" not in seed and sum(v["episodes"] for v in subs.values()) == 16
+        weighted = sum(v["adversary_goal_frames"] * v["episodes"] for v in subs.values()) / 16
+        assert weighted == pytest.approx(seed["adversary_goal_frames"], rel=1e-6)

@@ -76,3 +76,28 @@ def test_a_process_that_trained_one_run_leaves_the_cross_play_to_the_other(tmp_p
     study.run_setting(runs, "pp", ("S",))
     assert "cross-play waits for ['pp_E']" in capsys.readouterr().out
     assert study.load_record("pp") is None and not (d / ".lock").exists()
+
+
+def test_sub_policies_are_scored_apart_against_the_single_opponent():
+    """pp2017: the paper's Adv. is MPE's adversary (the prey), fewer caught frames are better for it. A seed
+    whose best prey sub-policy is caught less than the single prey counts, though the mixture is caught more."""
+    metric = "caught_frames_per_episode"
+
+    def seed(value, team=None, subs=()):
+        out = {metric: value}
+        if team:
+            out[f"by_sub_policy/{team}"] = {str(k): {metric: v, "episodes": 500} for k, v in enumerate(subs)}
+        return out
+
+    rec = {"setting": "pp2017", "cross_play": {
+        "S_v_S": {"per_seed": {"0/0": seed(5.0), "1/1": seed(5.0)}},
+        "S_v_E": {"per_seed": {"0/0": seed(5.5, "adversary", (4.0, 7.0)), "1/1": seed(6.0, "adversary", (6.0, 6.0))}},
+        "E_v_S": {"per_seed": {"0/0": seed(4.0, "good", (3.0, 5.0)), "1/1": seed(4.5, "good", (4.0, 5.0))}},
+        "E_v_E": {"per_seed": {"0/0": seed(1.0), "1/1": seed(1.0)}}}}
+    adv, ag = study.sub_policies(rec)
+    assert (adv["role"], adv["team"], ag["role"], ag["team"]) == ("Adv.", "adversary", "AG.", "good")
+    assert adv["per_seed"][0] == {"sub_policies": [4.0, 7.0], "ensemble": 5.5, "single": 5.0}
+    assert adv["seeds_best_sub_policy_beats_single"] == 1  # seed 0's sub-policy 0: 4.0 < 5.0
+    assert ag["seeds_best_sub_policy_beats_single"] == 0  # the predators want more catches: 5.0 is not > 5.0
+    del rec["cross_play"]["S_v_E"]["per_seed"]["1/1"]["by_sub_policy/adversary"]
+    assert study.sub_policies(rec) == []  # a cross-play without the split (the pilot's records)

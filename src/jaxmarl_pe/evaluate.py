@@ -181,9 +181,10 @@ def make_rollout(tr, episodes: int, deterministic):
 def make_cross_rollout(tr_good, tr_adv, episodes: int, deterministic):
     """Cross-play: the good team of one run against the adversaries of another, on the same scenario.
 
-    Returns (learners_good, learners_adv, key) -> ({metric: [25, episodes, ...]}, rewards [25, episodes, A]) for
-    one pair of seeds. Each run acts for every group and only its team's actions are executed; each run's
-    ensemble draws its own sub-policy per episode.
+    Returns (learners_good, learners_adv, key) -> ({metric: [25, episodes, ...]}, rewards [25, episodes, A],
+    (good run's draws, adversary run's draws)) for one pair of seeds; draws: per group [episodes] int32
+    sub-policy indices, or None for a run without ensembles. Each run acts for every group and only its team's
+    actions are executed; each run's ensemble draws its own sub-policy per episode.
     """
     teams = [g.team for g in tr_good.env.groups]
     pol_g, pol_a = ensemble_policy(tr_good, deterministic), ensemble_policy(tr_adv, deterministic)
@@ -199,9 +200,23 @@ def make_cross_rollout(tr_good, tr_adv, episodes: int, deterministic):
         params = ((learners_good, draw_index(tr_good, jax.random.fold_in(key, 1), episodes)),
                   (learners_adv, draw_index(tr_adv, jax.random.fold_in(key, 2), episodes)))
         _, metrics, rewards = play(params, key)
-        return metrics, rewards
+        return metrics, rewards, (params[0][1], params[1][1])
 
     return rollout
+
+
+def by_sub_policy(scenario: str, metrics: dict, draws, groups, team: str, k: int) -> dict:
+    """One seed's summary per sub-policy of `team`'s ensemble: {"0": {metric: float, "episodes": n}, ...} over
+    the episodes that drew each of its `k` sub-policies (the team's agents share the draw). metrics: {name:
+    [25, episodes, ...]}; draws: per group [episodes] indices; groups: the env's groups (their `.team`)."""
+    index = np.asarray(draws[next(g for g, grp in enumerate(groups) if grp.team == team)])
+    out = {}
+    for sub in range(k):
+        mask = index == sub
+        if mask.any():
+            summary = summarize(scenario, {name: v[:, mask] for name, v in metrics.items()})
+            out[str(sub)] = {m: v for m, v in summary.items() if not m.startswith("raw/")} | {"episodes": int(mask.sum())}
+    return out
 
 
 def eval_keys(seed: int, num_seeds: int):
@@ -356,7 +371,9 @@ def cross_play(good_run, adversary_run, episodes: int = 1000, actions: str = "st
     """The good team of `good_run` against the adversary team of `adversary_run` (Table 6: single against
     ensemble policies). Seed k of one is paired with seed k of the other, over min(num_seeds) pairs.
 
-    Returns {"per_seed": {"<good seed>/<adversary seed>": summary}, "mean": {...}, ...}; writes nothing.
+    Returns {"per_seed": {"<good seed>/<adversary seed>": summary}, "mean": {...}, ...}; writes nothing. A team
+    that holds an ensemble also gets its sub-policies' own scores in each seed's summary:
+    `by_sub_policy/<team>` = {"<k>": {metric: float, "episodes": n}} over the episodes that drew sub-policy k.
     ValueError when the runs differ in scenario, variant or env arguments.
     """
     if actions not in ACTIONS:
@@ -370,14 +387,21 @@ def cross_play(good_run, adversary_run, episodes: int = 1000, actions: str = "st
     n = min(cfg_g.num_seeds, cfg_a.num_seeds)
     first = lambda tree: jax.tree.map(lambda x: x[:n], tree)  # noqa: E731
     rollout = jax.jit(jax.vmap(make_cross_rollout(tr_g, tr_a, episodes, ACTIONS[actions])))
-    metrics, rewards = jax.device_get(rollout(first(run_g.learners), first(run_a.learners), eval_keys(seed, n)))
+    metrics, rewards, (draws_g, draws_a) = jax.device_get(
+        rollout(first(run_g.learners), first(run_a.learners), eval_keys(seed, n)))
     per_seed = {}
     for k in range(n):
-        out = summarize(cfg_g.scenario, {name: np.asarray(v[k]) for name, v in metrics.items()})
+        m = {name: np.asarray(v[k]) for name, v in metrics.items()}
+        out = summarize(cfg_g.scenario, m)
         ret = np.asarray(rewards[k]).sum(0).mean(0)
         out.update({f"reward/{a}": float(ret[i]) for i, a in enumerate(tr_g.env.agents)})
+        for team, draws, size in (("good", draws_g, cfg_g.good_ensemble), ("adversary", draws_a, cfg_a.adversary_ensemble)):
+            if draws is not None and size > 1:  # each sub-policy's own score, from the same episodes
+                out[f"by_sub_policy/{team}"] = by_sub_policy(cfg_g.scenario, m, [d[k] for d in draws],
+                                                             tr_g.env.groups, team, size)
         per_seed[f"{cfg_g.seed + k}/{cfg_a.seed + k}"] = out
-    mean = {name: float(np.mean([s[name] for s in per_seed.values()])) for name in next(iter(per_seed.values()))}
+    mean = {name: float(np.mean([s[name] for s in per_seed.values()])) for name in next(iter(per_seed.values()))
+            if not name.startswith("by_sub_policy/")}
     return {"scenario": cfg_g.scenario, "good_run": str(good_run), "adversary_run": str(adversary_run),
             "good": cfg_g.good, "adversary": cfg_a.adversary, "good_ensemble": cfg_g.good_ensemble,
             "adversary_ensemble": cfg_a.adversary_ensemble, "episodes": episodes, "actions": actions,
