@@ -43,7 +43,7 @@ import time
 
 import numpy as np
 
-from study_common import STOPPED, bootstrap_ci, locked_by_other, train_and_evaluate
+from study_common import STOPPED, bootstrap_ci, locked_by_other, logged_train_s, train_and_evaluate
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "experiments" / "results"
@@ -381,24 +381,6 @@ def verdict(test, cells):
 
 
 CLAIMS = _claims()
-
-
-def logged_train_s(d: pathlib.Path) -> float | None:
-    """Seconds of training the run logged: the sum over its iterations of env steps (all seeds) / the logged rate.
-
-    It counts every iteration once, also those of attempts that were interrupted and resumed (whose wall time
-    provenance.json does not hold), and leaves out compiles and checkpoint writes."""
-    path = d / "metrics" / "seed_0.jsonl"
-    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()] if path.exists() else []
-    if not rows or any("sps" not in r for r in rows):
-        return None  # no logged rates: the report falls back to provenance's wall time
-    seeds = len(list((d / "metrics").glob("seed_*.jsonl")))  # the seeds' log files: one per vmapped seed
-    total, last = 0.0, 0
-    for row in sorted(rows, key=lambda r: r["episode"]):
-        if row["episode"] > last:
-            total += (row["episode"] - last) * 25 * seeds / row["sps"]
-            last = row["episode"]
-    return total
 
 
 def run_summary(runs, name) -> dict:

@@ -50,7 +50,7 @@ import sys
 
 import numpy as np
 
-from study_common import ROOT, bootstrap_ci, locked_by_other, train_and_evaluate
+from study_common import ROOT, bootstrap_ci, locked_by_other, logged_train_s, team_curves, train_and_evaluate
 
 RESULTS = ROOT / "experiments" / "results"
 SEEDS, EPISODES, EVAL_EPISODES, EVAL_SEED, BUFFER = 3, 60000, 1000, 12345, 1_000_000
@@ -108,8 +108,9 @@ def record_path(setting: str) -> pathlib.Path:
 
 
 def write_record(runs: pathlib.Path, setting: str) -> dict:
-    """Gather a finished setting's four cross-play results and both runs' configs and provenance into its record
-    (committed, a few kB), so the report needs no run directory: runs/ holds gigabytes and does not outlive the
+    """Gather a finished setting's four cross-play results, both runs' configs, provenance, logged training time and
+    team-return curves into its record (committed, some tens of kB), so the report needs no run directory: runs/
+    holds gigabytes and does not outlive the
     machine. Written atomically; returns it. ValueError when a run directory was trained at another budget."""
     from jaxmarl_pe.rundir import write_json_atomic
 
@@ -122,7 +123,10 @@ def write_record(runs: pathlib.Path, setting: str) -> dict:
            "cross_play": {f"{g}_v_{a}": json.loads(cell_file(runs, setting, g, a).read_text())
                           for g in ("S", "E") for a in ("S", "E")},
            "configs": configs,
-           "provenance": {k: json.loads((runs / f"{setting}_{k}" / "provenance.json").read_text()) for k in ("S", "E")}}
+           "provenance": {k: json.loads((runs / f"{setting}_{k}" / "provenance.json").read_text()) for k in ("S", "E")},
+           # every logged iteration once (provenance's wall time holds only the attempts that were not killed)
+           "logged_train_s": {k: logged_train_s(runs / f"{setting}_{k}") for k in ("S", "E")},
+           "curves": {k: team_curves(runs / f"{setting}_{k}") for k in ("S", "E")}}
     record_path(setting).parent.mkdir(parents=True, exist_ok=True)
     write_json_atomic(record_path(setting), rec)
     return rec
@@ -277,10 +281,13 @@ def report(command: str) -> int:
             lines += [f"## {s['label']}", "", "not finished yet", ""]
             continue
         prov = rec["provenance"]
+        minutes = {k: (rec.get("logged_train_s") or {}).get(k) or prov[k]["train_wall_s"] for k in ("S", "E")}
+        minutes = {k: v / 60 for k, v in minutes.items()}
         block = {"cells": {f"{a}.Adv v {g}.AG": {"per_seed": v, "mean": float(np.mean(v)), "ci95": bootstrap_ci(v),
                                                  "paper": s["paper"][(a, g)]} for (a, g), v in cells.items()},
                  "claims": claims(setting, cells), "K": s["K"], "metric": s["metric"],
                  "train_wall_s": {k: p["train_wall_s"] for k, p in prov.items()},
+                 "logged_train_s": rec.get("logged_train_s"),
                  "commands": {k: p["command"] for k, p in prov.items()}}
         out["settings"][setting] = block
         lines += [f"## {s['label']} (K = {s['K']}, `{s['metric']}`)", "",
@@ -307,8 +314,12 @@ def report(command: str) -> int:
                 seeds = "<br>".join(" ".join(f"{x:.3f}" for x in v["sub_policies"])
                                     + f"; {v['ensemble']:.3f}; {v['single']:.3f}" for v in r["per_seed"])
                 lines.append(f"| {r['role']} | {seeds} | {r['seeds_best_sub_policy_beats_single']} / {len(r['per_seed'])} |")
-        lines += ["", f"Training wall time: S {prov['S']['train_wall_s'] / 60:.0f} min, E {prov['E']['train_wall_s'] / 60:.0f} "
+        timing = "logged training time" if rec.get("logged_train_s") else "training wall time"
+        lines += ["", f"{timing.capitalize()}: S {minutes['S']:.0f} min, E {minutes['E']:.0f} "
                   f"min. Commands: `{prov['S']['command']}`; `{prov['E']['command']}`.", ""]
+        if rec.get("curves"):
+            lines += [f"Training curves (each team's return, S solid, E dashed, min-max over seeds shaded): "
+                      f"[{report_stem()}_curves.png]({report_stem()}_curves.png).", ""]
         if rec.get("reconstructed_from"):
             lines += [f"Record reconstructed from {rec['reconstructed_from']}.", ""]
     lines += ["## Replay memory per seed", "",
@@ -346,7 +357,23 @@ def report(command: str) -> int:
         ax.set_title(f"ensemble (E) v single (S), {EPISODES:,} episodes, {SEEDS} seeds")
         fig.tight_layout(), fig.savefig(RESULTS / f"{stem}.png", dpi=120)
         plt.close(fig)
-    print(f"wrote {RESULTS}/{stem}.{{json,md}}" + (f" and {stem}.png" if done else ""))
+    with_curves = [k for k in done if load_record(k).get("curves")]
+    if with_curves:  # the training curves that say whether the budget converged: S solid, E dashed
+        fig, axes = plt.subplots(len(with_curves), 2, figsize=(9, 2.8 * len(with_curves)), squeeze=False)
+        for row, setting in zip(axes, with_curves):
+            rec = load_record(setting)
+            for ax, team in zip(row, ("good", "adversary")):
+                for kind, ls in (("S", "-"), ("E", "--")):
+                    c = rec["curves"][kind]
+                    y = np.asarray(c[team], float)
+                    ax.plot(c["episodes"], y.mean(0), ls=ls, label=f"{kind} (mean of {len(c['seeds'])} seeds)")
+                    ax.fill_between(c["episodes"], y.min(0), y.max(0), alpha=0.15)
+                ax.set_title(f"{setting}: MPE's {team} team", fontsize=9), ax.set_xlabel("episode", fontsize=8)
+                ax.set_ylabel("episode return (team mean)", fontsize=8), ax.legend(fontsize=7)
+        fig.tight_layout(), fig.savefig(RESULTS / f"{stem}_curves.png", dpi=110)
+        plt.close(fig)
+    print(f"wrote {RESULTS}/{stem}.{{json,md}}" + (f" and {stem}.png" if done else "")
+          + (f" and {stem}_curves.png" if with_curves else ""))
     return 0
 
 

@@ -100,3 +100,32 @@ def train_and_evaluate(d: pathlib.Path, train_args: list, evals: dict, resume: b
             subprocess.run([sys.executable, "-m", "jaxmarl_pe.evaluate", f"run={d}"] + args + [f"out={out}"],
                            check=True, env=env, cwd=ROOT, stdout=subprocess.DEVNULL)
     (d / ".lock").unlink(missing_ok=True)
+
+
+def logged_train_s(d: pathlib.Path) -> float | None:
+    """Seconds of training the run logged: the sum over its iterations of env steps (all seeds) / the logged rate.
+
+    It counts every iteration once, also those of attempts that were interrupted and resumed (whose wall time
+    provenance.json does not hold), and leaves out compiles and checkpoint writes."""
+    path = d / "metrics" / "seed_0.jsonl"
+    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()] if path.exists() else []
+    if not rows or any("sps" not in r for r in rows):
+        return None  # no logged rates: a report falls back to provenance's wall time
+    seeds = len(list((d / "metrics").glob("seed_*.jsonl")))  # the seeds' log files: one per vmapped seed
+    total, last = 0.0, 0
+    for row in sorted(rows, key=lambda r: r["episode"]):
+        if row["episode"] > last:
+            total += (row["episode"] - last) * 25 * seeds / row["sps"]
+            last = row["episode"]
+    return total
+
+
+def team_curves(d: pathlib.Path) -> dict:
+    """A run's logged team returns per seed, for a durable record: {"episodes": [...], "seeds": [...],
+    "good": [[per row] per seed], "adversary": [...]} (`episode/reward/<team>`: the mean over the team's agents)."""
+    from jaxmarl_pe.logger import read_metrics
+
+    rows = read_metrics(d)
+    seeds = sorted(rows)
+    return {"episodes": [x["episode"] for x in rows[seeds[0]]], "seeds": seeds,
+            **{team: [[x.get(f"episode/reward/{team}") for x in rows[s]] for s in seeds] for team in ("good", "adversary")}}

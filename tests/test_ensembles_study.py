@@ -42,6 +42,11 @@ def test_a_finished_setting_is_recorded_and_reported_without_its_run_directories
         d.mkdir(parents=True)
         (d / "config.json").write_text(json.dumps({"episodes": study.EPISODES, "num_seeds": study.SEEDS}))
         (d / "provenance.json").write_text(json.dumps({"train_wall_s": 60.0, "command": f"train {kind}"}))
+        (d / "metrics").mkdir()
+        for i in range(study.SEEDS):  # two logged iterations of 1000 episodes at 25 * 3 / 0.5 s per episode
+            (d / "metrics" / f"seed_{i}.jsonl").write_text("".join(json.dumps(
+                {"episode": e, "sps": 150.0, "episode/reward/good": -e / 1000, "episode/reward/adversary": e / 1000})
+                + "\n" for e in (1000, 2000)))
         for adv in ("S", "E"):  # pp: the run named first supplies the prey (the paper's Adv.)
             value = {"SS": 1.0, "SE": 2.0, "ES": 3.0, "EE": 4.0}[kind + adv]
             per_seed = {str(i): {metric: value + i / 10} for i in range(study.SEEDS)}
@@ -51,6 +56,9 @@ def test_a_finished_setting_is_recorded_and_reported_without_its_run_directories
         study.write_record(runs, "pp")  # a pilot's report cannot take the full budget's runs for its own
     monkeypatch.setattr(study, "EPISODES", 60000)
     rec = study.write_record(runs, "pp")
+    assert rec["logged_train_s"] == {"S": 1000.0, "E": 1000.0}  # 2000 episodes x 25 steps x 3 seeds / 150 per s
+    assert rec["curves"]["E"] == {"episodes": [1000, 2000], "seeds": [0, 1, 2], "good": [[-1.0, -2.0]] * 3,
+                                  "adversary": [[1.0, 2.0]] * 3}
     assert study.record_path("pp") == results / "ensembles_runs" / f"pp_{study.EPISODES}x{study.SEEDS}.json"
     shutil.rmtree(runs)  # the report and a rerun need only the record
     study.run_setting(runs, "pp")  # skipped: recorded
@@ -62,7 +70,9 @@ def test_a_finished_setting_is_recorded_and_reported_without_its_run_directories
     assert study.report("cmd") == 0
     out = json.loads((results / "ensembles.json").read_text())
     assert list(out["settings"]) == ["pp"] and out["settings"]["pp"]["cells"]["E.Adv v S.AG"]["per_seed"] == [3.0, 3.1, 3.2]
-    assert "not finished yet" in (results / "ensembles.md").read_text()  # the other settings
+    md = (results / "ensembles.md").read_text()
+    assert "not finished yet" in md and "Logged training time: S 17 min, E 17 min" in md  # the logged time, not 1 min
+    assert (results / "ensembles_curves.png").exists()
     monkeypatch.setattr(study, "EPISODES", 15000)
     assert study.report_stem() == "ensembles_15000x3" and study.load_record("pp") is None
 
