@@ -201,6 +201,18 @@ def replay_gib(name: str) -> float:
     return r.seeds * 1e6 * (per_agent + 1) / 2 ** 30
 
 
+def update_gflop(name: str) -> float:
+    """XLA's FLOP count of one update round of a run, one seed (what dominates its training time, as
+    benchmarks/results/train.md measures): a compile, no training."""
+    sys.path.insert(0, str(ROOT))
+    from benchmarks.train_throughput import update_flops
+    from jaxmarl_pe.config import compose
+    from jaxmarl_pe.train import make_train
+
+    args = RUNS[name].command()[3:]
+    return update_flops(make_train(compose([a for a in args if not a.startswith("run_dir=")]))) / 1e9
+
+
 def memory_gib(name: str) -> float:
     """What the scheduler counts for a run: twice its replay and PROCESS_GIB. Its checkpoints make no copy, but a
     resume reads the replay into host memory before placing it (a resume peaks at 3.13 GiB for 1.41 GiB of replay,
@@ -631,6 +643,8 @@ def main(argv=None) -> int:
     parser.add_argument("--workers", type=int, default=2, help="runs side by side (one per core)")
     parser.add_argument("--mem-gib", type=float, default=20.0,
                         help="memory the side-by-side runs may hold (each twice its replay and PROCESS_GIB)")
+    parser.add_argument("--flops", action="store_true",
+                        help="list: also each run's compiled update round's FLOPs (XLA's count; compiles each run)")
     parser.add_argument("--runs", default=str(ROOT / "runs" / "appendix_study"))
     parser.add_argument("--episodes", type=int, default=EPISODES, help="training episodes per run (a smoke test: fewer)")
     parser.add_argument("--eval-episodes", type=int, default=EVAL_EPISODES)
@@ -661,7 +675,8 @@ def main(argv=None) -> int:
     command = "python experiments/appendix_study.py " + " ".join(argv if argv is not None else sys.argv[1:])
     if args.action == "list":
         for n in ordered(names):
-            print(f"{n}: {' '.join(RUNS[n].command())}  [{replay_gib(n):.1f} GiB replay]")
+            cost = f", {update_gflop(n):.3f} GFLOP per update round and seed" if args.flops else ""
+            print(f"{n}: {' '.join(RUNS[n].command())}  [{replay_gib(n):.1f} GiB replay{cost}]", flush=True)
     elif args.action == "run" and len(names) == 1:
         run_one(runs, names[0])
     elif args.action in ("run", "all"):
