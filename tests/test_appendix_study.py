@@ -202,3 +202,12 @@ def test_a_stopped_run_ends_the_pool_and_starts_nothing_more(tmp_path, monkeypat
     failed, stopped = study.run_pool(tmp_path, names, workers=1, mem_gib=100.0)
     assert started == stopped == [study.ordered(names)[0]] and failed == []
     assert study.STOPPED == 4
+
+
+def test_list_gives_each_runs_replay_and_on_request_its_update_cost(monkeypatch, capsys):
+    monkeypatch.setattr(study, "update_gflop", lambda name: {"t4_n4_maddpg_maddpg": 1.099}[name])
+    assert study.main(["list", "--only", "t4_n4_maddpg_maddpg", "--flops"]) == 0
+    out = capsys.readouterr().out
+    assert "num_seeds=10" in out and "[7.7 GiB replay, 1.099 GFLOP per update round and seed]" in out
+    assert study.main(["list", "--only", "t4_n4_maddpg_maddpg"]) == 0
+    assert capsys.readouterr().out.rstrip().endswith("[7.7 GiB replay]")
