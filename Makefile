@@ -31,8 +31,9 @@ bench: $(STAMP)
 	$(PY) -m benchmarks.run
 
 # The paper's tables: Table 1's four rows, then Tables 2-5 and Fig. 3 (left) with the faithful and the preset
-# rows and the accel5 lever's, then Table 3's diagnosis (what the trained predator-prey teams do). Hours on
-# 2 cores (the README gives the measured total); the studies resume where they stopped.
+# rows and the accel5 lever's, then Table 3's diagnosis (what the trained predator-prey teams do), then the two
+# extensions (inferred policies; ensembles, Table 6 and Fig. 3 right). Days on 2 cores (the README gives the
+# logged times); the studies skip what is finished, and the appendix and ensembles studies resume a stopped run.
 reproduce: $(STAMP)
 	bash experiments/table1_speaker_listener.sh
 	$(PY) experiments/table1_baselines.py all

@@ -15,8 +15,9 @@ these 2 cores two in-process devices make a sweep only 1.2-1.4x faster, while tw
 A run whose two evaluations exist is skipped, so the study resumes where it stopped: an unfinished run
 resumes exactly from its last checkpoint (every 10,000 episodes, with the replay buffer), and a run
 directory whose `.lock` names a live process is left to it. To stop a study without losing the episodes since
-the last checkpoint, send SIGTERM to its trainers (`pkill -TERM -f "m jaxmarl_pe.train"`): each ends after
-the iteration in flight, at a checkpoint, and the study then starts nothing more and exits with status 4.
+the last checkpoint, press Ctrl-C once or send SIGTERM to its trainers (`pkill -TERM -f
+"jaxmarl_pe.train.*appendix_study"`): each ends after the iteration in flight, at a checkpoint, and the study
+then starts nothing more and exits with status 4.
 
 Pairings are written paper-first: "MADDPG vs DDPG" is the paper's agent column MADDPG, adversary column
 DDPG. For predator-prey the paper's "agents" are the predators, MPE's adversary team, and its

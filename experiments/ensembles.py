@@ -36,8 +36,8 @@ mean over seeds of the paired per-seed difference, with a 95% bootstrap interval
 the interval excludes 0 on the paper's side, "same sign" when only the mean agrees.
 Output: experiments/results/ensembles.{json,md,png} at the default budget (60,000 episodes, 3 seeds), else
 ensembles_<episodes>x<seeds>.{json,md,png}, built from each finished setting's durable record
-(experiments/results/ensembles_runs/<setting>_<episodes>x<seeds>.json: the four cross-play results, both runs'
-configs and provenance). A setting with a record is not run again; the run directories are needed only until then.
+(experiments/results/ensembles_runs/<setting>_<episodes>x<seeds>.json: the four cross-play results, each with its
+ensembles' sub-policies scored apart, both runs' configs, provenance, logged training time and team-return curves). A setting with a record is not run again; the run directories are needed only until then.
 """
 from __future__ import annotations
 
@@ -281,8 +281,8 @@ def report(command: str) -> int:
             lines += [f"## {s['label']}", "", "not finished yet", ""]
             continue
         prov = rec["provenance"]
-        minutes = {k: (rec.get("logged_train_s") or {}).get(k) or prov[k]["train_wall_s"] for k in ("S", "E")}
-        minutes = {k: v / 60 for k, v in minutes.items()}
+        logged = rec.get("logged_train_s") or {}
+        minutes = {k: (logged.get(k) or prov[k]["train_wall_s"]) / 60 for k in ("S", "E")}
         block = {"cells": {f"{a}.Adv v {g}.AG": {"per_seed": v, "mean": float(np.mean(v)), "ci95": bootstrap_ci(v),
                                                  "paper": s["paper"][(a, g)]} for (a, g), v in cells.items()},
                  "claims": claims(setting, cells), "K": s["K"], "metric": s["metric"],
@@ -314,7 +314,7 @@ def report(command: str) -> int:
                 seeds = "<br>".join(" ".join(f"{x:.3f}" for x in v["sub_policies"])
                                     + f"; {v['ensemble']:.3f}; {v['single']:.3f}" for v in r["per_seed"])
                 lines.append(f"| {r['role']} | {seeds} | {r['seeds_best_sub_policy_beats_single']} / {len(r['per_seed'])} |")
-        timing = "logged training time" if rec.get("logged_train_s") else "training wall time"
+        timing = "logged training time" if all(logged.get(k) for k in ("S", "E")) else "training wall time"
         lines += ["", f"{timing.capitalize()}: S {minutes['S']:.0f} min, E {minutes['E']:.0f} "
                   f"min. Commands: `{prov['S']['command']}`; `{prov['E']['command']}`.", ""]
         if rec.get("curves"):

@@ -25,6 +25,19 @@ class StudyStopped(SystemExit):
         super().__init__(STOPPED)
 
 
+def run_trainer(args: list, env: dict) -> int:
+    """`python -m jaxmarl_pe.train *args` in ROOT; returns its exit status. A Ctrl-C here reaches the trainer too
+    (one process group), which then stops at its next iteration boundary with a checkpoint: so this keeps waiting
+    for it instead of killing it, as `subprocess.run` would."""
+    proc = subprocess.Popen([sys.executable, "-m", "jaxmarl_pe.train"] + args, env=env, cwd=ROOT)
+    while True:
+        try:
+            return proc.wait()
+        except KeyboardInterrupt:
+            print("waiting for the trainer to stop at a checkpoint (Ctrl-C again stops it at once)", file=sys.stderr,
+                  flush=True)
+
+
 def _alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -54,7 +67,8 @@ def train_and_evaluate(d: pathlib.Path, train_args: list, evals: dict, resume: b
 
     A run is trained when `d/provenance.json` exists (written after training, with the commit, whether src/ was
     dirty, the command and the wall time summed over its attempts). A trainer stopped by SIGTERM or SIGINT (exit
-    status STOPPED, at a checkpoint) leaves an attempt marked `stopped` and raises StudyStopped (exit STOPPED). An unfinished run directory is resumed from
+    status STOPPED, at a checkpoint) leaves an attempt marked `stopped` and raises StudyStopped (exit STOPPED); the
+    next call resumes it when `resume`, else trains it again. An unfinished run directory is resumed from
     its last checkpoint with `resume=d` when `resume` (the run must save its replay buffer, so that the resume is
     exact), else deleted and trained again: the trainer refuses a fresh `run_dir=` that already holds a run, and
     this deletion (of the study's own unfinished run, with no checkpoint and no live lock) is what lets the
@@ -80,7 +94,7 @@ def train_and_evaluate(d: pathlib.Path, train_args: list, evals: dict, resume: b
         dirty = bool(subprocess.run(["git", "status", "--porcelain", "src"], capture_output=True, text=True,
                                     cwd=ROOT).stdout.strip())
         tic = time.time()
-        code = subprocess.run([sys.executable, "-m", "jaxmarl_pe.train"] + args, env=env, cwd=ROOT).returncode
+        code = run_trainer(args, env)
         if code not in (0, STOPPED):
             raise subprocess.CalledProcessError(code, ["python", "-m", "jaxmarl_pe.train"] + args)
         with open(attempts, "a") as f:
@@ -88,7 +102,8 @@ def train_and_evaluate(d: pathlib.Path, train_args: list, evals: dict, resume: b
                                 **({"stopped": True} if code == STOPPED else {})}) + "\n")
         if code == STOPPED:
             (d / ".lock").unlink(missing_ok=True)
-            raise StudyStopped(f"{d} stopped at a checkpoint; the same command resumes it")
+            raise StudyStopped(f"{d} stopped at a checkpoint; the same command " + (
+                "resumes it" if resume else "trains it again from episode 0 (this study does not resume runs)"))
         rows = [json.loads(line) for line in attempts.read_text().splitlines()]
         (d / "provenance.json").write_text(json.dumps(
             {"commit": rows[0]["commit"], "dirty_src": any(r["dirty_src"] for r in rows),

@@ -188,8 +188,6 @@ def test_default_names_take_a_suffix_when_taken(tmp_path, monkeypatch):
 def test_study_relaunch_of_an_unfinished_run_is_accepted(tmp_path, monkeypatch):
     """study_common.train_and_evaluate clears its own run directory when it has no checkpoint, so the
     relaunched `run_dir=` passes the fresh-run rule."""
-    import subprocess
-
     monkeypatch.syspath_prepend(str(CONF_DIR.parents[2] / "experiments"))
     import study_common
 
@@ -197,20 +195,18 @@ def test_study_relaunch_of_an_unfinished_run_is_accepted(tmp_path, monkeypatch):
     (crashed / "metrics").mkdir()
     launched = []
 
-    def fake_run(cmd, **kwargs):
-        if "jaxmarl_pe.train" in cmd:
-            args = cmd[cmd.index("jaxmarl_pe.train") + 1:]
-            rundir_mod.run_directory(cli_mod.check(args))  # raises if the directory still held a run
-            launched.append(args)
-        return subprocess.CompletedProcess(cmd, 0, stdout="", stderr="")
+    def fake_trainer(args, env):
+        rundir_mod.run_directory(cli_mod.check(args))  # raises if the directory still held a run
+        launched.append(args)
+        return 0
 
-    monkeypatch.setattr(study_common.subprocess, "run", fake_run)
+    monkeypatch.setattr(study_common, "run_trainer", fake_trainer)
     study_common.train_and_evaluate(crashed, TINY, evals={}, resume=True)
     assert launched == [TINY + [f"run_dir={crashed}"]]
     assert (crashed / "provenance.json").exists() and not (crashed / ".lock").exists()
 
 
-def test_study_stops_with_its_trainer_and_records_the_attempt(tmp_path, monkeypatch):
+def test_study_stops_with_its_trainer_and_records_the_attempt(tmp_path, monkeypatch, capsys):
     """A trainer stopped by a signal (exit STOPPED, at a checkpoint) ends the study with that status: the
     attempt is kept (marked stopped, its wall time counted once the run finishes), no provenance is written, the
     lock is released, and the next call resumes the run."""
@@ -222,18 +218,17 @@ def test_study_stops_with_its_trainer_and_records_the_attempt(tmp_path, monkeypa
     d = tmp_path / "run"
     codes, launched = [train_mod.STOPPED, 0], []
 
-    def fake_run(cmd, **kwargs):
-        if "jaxmarl_pe.train" in cmd:
-            launched.append(cmd[cmd.index("jaxmarl_pe.train") + 1:])
-            (d / "config.json").write_text(json.dumps(compose(TINY).to_dict()))  # what a stopped trainer
-            (d / "checkpoints" / "1").mkdir(parents=True, exist_ok=True)           # leaves: a config, a checkpoint
-            return subprocess.CompletedProcess(cmd, codes.pop(0), stdout="", stderr="")
-        return subprocess.CompletedProcess(cmd, 0, stdout="", stderr="")
+    def fake_trainer(args, env):
+        launched.append(args)
+        (d / "config.json").write_text(json.dumps(compose(TINY).to_dict()))  # what a stopped trainer leaves:
+        (d / "checkpoints" / "1").mkdir(parents=True, exist_ok=True)           # a config and a checkpoint
+        return codes.pop(0)
 
-    monkeypatch.setattr(study_common.subprocess, "run", fake_run)
+    monkeypatch.setattr(study_common, "run_trainer", fake_trainer)
     with pytest.raises(SystemExit) as stopped:
         study_common.train_and_evaluate(d, TINY, evals={}, resume=True)
     assert stopped.value.code == train_mod.STOPPED == 4
+    assert f"{d} stopped at a checkpoint; the same command resumes it" in capsys.readouterr().err
     assert not (d / "provenance.json").exists() and not (d / ".lock").exists()
     rows = [json.loads(line) for line in (d / "attempts.jsonl").read_text().splitlines()]
     assert [r.get("stopped") for r in rows] == [True]
@@ -245,6 +240,32 @@ def test_study_stops_with_its_trainer_and_records_the_attempt(tmp_path, monkeypa
     codes.append(1)
     with pytest.raises(subprocess.CalledProcessError):
         study_common.train_and_evaluate(tmp_path / "other", TINY, evals={}, resume=True)
+
+
+def test_a_ctrl_c_in_a_study_waits_for_its_trainer_to_checkpoint(monkeypatch, capsys):
+    """The Ctrl-C reaches the trainer too, which stops at its next iteration boundary: the study waits for it
+    (subprocess.run would kill it, losing the checkpoint) and returns its status."""
+    monkeypatch.syspath_prepend(str(CONF_DIR.parents[2] / "experiments"))
+    import study_common
+
+    class Trainer:
+        def __init__(self, cmd, **kwargs):
+            self.cmd, self.waits, self.killed = cmd, 0, False
+
+        def wait(self):
+            self.waits += 1
+            if self.waits == 1:
+                raise KeyboardInterrupt
+            return train_mod.STOPPED
+
+        def kill(self):
+            self.killed = True
+
+    made = []
+    monkeypatch.setattr(study_common.subprocess, "Popen", lambda cmd, **kw: made.append(Trainer(cmd, **kw)) or made[-1])
+    assert study_common.run_trainer(["episodes=40"], {}) == train_mod.STOPPED
+    assert made[0].cmd[1:] == ["-m", "jaxmarl_pe.train", "episodes=40"] and made[0].waits == 2 and not made[0].killed
+    assert "waiting for the trainer to stop at a checkpoint" in capsys.readouterr().err
 
 
 # --- resuming without the replay buffer ------------------------------------------------------------------

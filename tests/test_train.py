@@ -217,6 +217,44 @@ def test_a_signal_stops_at_a_checkpoint_and_the_resume_is_exact(tmp_path, monkey
         [r["episode/reward/agent_0"] for r in read_metrics(straight)[1]]
 
 
+def test_a_signal_in_the_last_iteration_or_the_set_up_still_stops(tmp_path, monkeypatch, capsys):
+    """A stop requested during the last iteration still exits 4 (the caller asked to stop; the run is complete
+    and its resume trains nothing); one during the set-up stops before the first iteration, with nothing saved."""
+    import os
+    import signal
+
+    from jaxmarl_pe.logger import RunLogger
+
+    common = SMALL + ["num_seeds=2", "checkpoint_every=40", "episodes=80"]
+    real_log = RunLogger.log
+
+    def log(self, episode, logs, sps):
+        if episode == 80:
+            os.kill(os.getpid(), signal.SIGTERM)
+        return real_log(self, episode, logs, sps)
+
+    monkeypatch.setattr(RunLogger, "log", log)
+    done = tmp_path / "done"
+    assert train_mod.main(common + [f"run_dir={done}"]) == train_mod.STOPPED
+    assert "stopped by SIGTERM after episode 80 of 80" in capsys.readouterr().err
+    monkeypatch.setattr(RunLogger, "log", real_log)
+    assert train_mod.main([f"resume={done}"]) == 0
+    assert [r["episode"] for r in read_metrics(done)[0]] == [20, 40, 60, 80]
+    real_place = train_mod.place
+
+    def place(tr, count):
+        os.kill(os.getpid(), signal.SIGTERM)  # while the run is being set up
+        return real_place(tr, count)
+
+    monkeypatch.setattr(train_mod, "place", place)
+    early = tmp_path / "early"
+    assert train_mod.main(common + [f"run_dir={early}"]) == train_mod.STOPPED
+    assert "stopped by SIGTERM before the first iteration: nothing was trained" in capsys.readouterr().err
+    ckpt = Checkpointer(early / "checkpoints")
+    assert ckpt.latest_step() is None
+    ckpt.close()
+
+
 @pytest.mark.slow  # about 20 s with a warm compile cache, 60 s cold; the schedule itself: tests/test_cli.py
 def test_resume_without_buffer_refills_to_the_warmup(tmp_path, capsys):
     """save_buffer=false: the resumed run collects `warmup` transitions into its empty buffer before the next

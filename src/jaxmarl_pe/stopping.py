@@ -1,12 +1,15 @@
-"""A clean stop on request: SIGTERM or SIGINT while training ends the run after the iteration in flight, at a
-checkpoint, so that `resume=<dir>` continues it exactly and no episode is trained twice.
+"""A clean stop on request: SIGTERM or SIGINT while training ends the run at the next iteration boundary, at a
+checkpoint, so that `resume=<dir>` continues it with no episode trained twice (exactly, as every resume, when the
+run saves its replay: `save_buffer=true`, the default).
 
 A jitted iteration cannot be interrupted, so the signal only sets a flag that the host loop reads between
-iterations (up to one iteration later: `log_every` episodes). A second SIGINT (Ctrl-C twice) stops at once,
-without the checkpoint; SIGTERM is idempotent, so a signal sent to a whole process group and forwarded again
-does not turn into an abrupt stop. Handlers are installed only in the main thread of a single-process run:
-under `jax.distributed` every process must checkpoint at the same iteration, which one process's signal cannot
-promise, so there a signal keeps its default meaning.
+iterations (up to one iteration later: about `log_every` episodes, rounded to whole iterations). A second SIGINT
+(Ctrl-C twice) stops at once, without the checkpoint; SIGTERM is idempotent, so a signal sent to a whole process
+group and forwarded again does not turn into an abrupt stop. A signal whose handler was inherited as ignored
+(SIGINT of a job started in the background by a shell) stays ignored, and one with a handler installed outside
+Python is left alone. Handlers are installed only in the main thread of a single-process run: under
+`jax.distributed` every process must checkpoint at the same iteration, which one process's signal cannot promise,
+so there a signal keeps its default meaning.
 """
 from __future__ import annotations
 
@@ -43,7 +46,10 @@ class StopRequest:
     def install(self) -> "StopRequest":
         """Route SIGTERM and SIGINT to this request (when enabled); returns self."""
         if self.enabled:
-            self._previous = {s: signal.signal(s, self._handle) for s in SIGNALS}
+            for s in SIGNALS:
+                previous = signal.getsignal(s)
+                if previous is not signal.SIG_IGN and previous is not None:  # ignored, or set outside Python
+                    self._previous[s] = signal.signal(s, self._handle)
         return self
 
     def restore(self) -> None:

@@ -373,39 +373,61 @@ def train(config: TrainConfig, run_dir: pathlib.Path | None = None) -> pathlib.P
     count = device_count(config)  # bad device counts stop here, before anything is written or compiled
     lead = jax.process_index() == 0
     run_dir = run_directory(config) if run_dir is None else pathlib.Path(run_dir)
-    if lead:
-        run_dir.mkdir(parents=True, exist_ok=True)
-        write_json_atomic(run_dir / "config.json", config.to_dict())
-    tr = make_train(config)
-    placed = place(tr, count)
-    runner = placed.init(placed.seeds)
-    ckpt = Checkpointer(run_dir / "checkpoints", max_to_keep=2)
-    start, warmup = 0, config.warmup
-    steps = config.iteration_steps
-    if config.resume and ckpt.latest_step() is not None:
-        # An abstract target (shapes, dtypes, shardings) and the fresh state dropped before the read, so the
-        # restore holds one replay buffer, not the fresh one beside the restored one for the rest of the run.
-        target = jax.tree.map(_abstract, _checkpoint_state(runner, config))
-        kept = None if config.save_buffer else runner.buffer
-        del runner
-        restored, meta = ckpt.restore(target)
-        runner = restored if config.save_buffer else restored.replace(buffer=kept)
-        start = int(meta["iteration"])
-        if not config.save_buffer and not config.batch_episodes:  # on-policy learners keep no replay
-            warmup = start * steps * config.num_envs + config.warmup  # refill the empty buffer first
-            if lead:
-                print(f"note: {run_dir} was saved without its replay buffer (save_buffer=false): updates pause "
-                      f"until the buffer holds warmup={config.warmup} new transitions again (not an exact resume)",
-                      file=sys.stderr)
-    seeds = list(range(config.seed, config.seed + config.num_seeds))
-    # resume= of a run with no checkpoint yet starts it again in place (episode 0: earlier rows are dropped)
-    log = RunLogger(run_dir, config.num_seeds, seeds, config.episodes, tensorboard=config.tensorboard,
-                    progress=config.progress,
-                    resume_from_episode=start * config.iteration_episodes if config.resume else None) if lead else None
-    every = max(1, round(config.checkpoint_every / config.iteration_episodes))
-    stop = StopRequest(enabled=jax.process_count() == 1).install()  # SIGTERM/SIGINT: checkpoint, TrainingStopped
+    # SIGTERM/SIGINT from here on: a checkpoint at the next iteration boundary, then TrainingStopped
+    stop = StopRequest(enabled=jax.process_count() == 1).install()
+    ckpt = log = None
     try:
+        if lead:
+            run_dir.mkdir(parents=True, exist_ok=True)
+            write_json_atomic(run_dir / "config.json", config.to_dict())
+        tr = make_train(config)
+        placed = place(tr, count)
+        runner = placed.init(placed.seeds)
+        ckpt = Checkpointer(run_dir / "checkpoints", max_to_keep=2)
+        start, warmup, saved = 0, config.warmup, None  # saved: the iteration of the newest checkpoint
+        steps = config.iteration_steps
+        if config.resume and ckpt.latest_step() is not None:
+            # An abstract target (shapes, dtypes, shardings) and the fresh state dropped before the read, so the
+            # restore holds one replay buffer, not the fresh one beside the restored one for the rest of the run.
+            target = jax.tree.map(_abstract, _checkpoint_state(runner, config))
+            kept = None if config.save_buffer else runner.buffer
+            del runner
+            restored, meta = ckpt.restore(target)
+            runner = restored if config.save_buffer else restored.replace(buffer=kept)
+            start = saved = int(meta["iteration"])
+            if not config.save_buffer and not config.batch_episodes:  # on-policy learners keep no replay
+                warmup = start * steps * config.num_envs + config.warmup  # refill the empty buffer first
+                if lead:
+                    print(f"note: {run_dir} was saved without its replay buffer (save_buffer=false): updates pause "
+                          f"until the buffer holds warmup={config.warmup} new transitions again (not an exact resume)",
+                          file=sys.stderr)
+        seeds = list(range(config.seed, config.seed + config.num_seeds))
+        # resume= of a run with no checkpoint yet starts it again in place (episode 0: earlier rows are dropped)
+        log = RunLogger(run_dir, config.num_seeds, seeds, config.episodes, tensorboard=config.tensorboard,
+                        progress=config.progress,
+                        resume_from_episode=start * config.iteration_episodes if config.resume else None) if lead else None
+        every = max(1, round(config.checkpoint_every / config.iteration_episodes))
+
+        def save(it: int, wait: bool) -> None:
+            meta = {"iteration": it, "episode": it * config.iteration_episodes,
+                    "config": json.loads(json.dumps(config.to_dict()))}
+            # checkpoint_async: the arrays are copied, then written in the background while training goes on;
+            # otherwise training waits for the write, and no second copy of the state (its replay) is made
+            ckpt.save(it, _checkpoint_state(runner, config), meta, wait=wait)
+
+        def stopped(it: int) -> TrainingStopped:
+            """The stop at iteration boundary `it`, after a checkpoint there (none when nothing was trained)."""
+            if it == 0:
+                return TrainingStopped(f"stopped by {stop.signal} before the first iteration: nothing was trained "
+                                       f"or saved in {run_dir}")
+            if saved != it:
+                save(it, wait=True)
+            return TrainingStopped(f"stopped by {stop.signal} after episode {it * config.iteration_episodes} of "
+                                   f"{config.episodes}, at a checkpoint; continue with resume={run_dir}")
+
         for it in range(start, config.num_iterations):
+            if stop.signal:  # requested before this iteration began (during the set-up or a save)
+                raise stopped(it)
             counts = update_schedule(config, it * steps * config.num_envs, steps, warmup)
             before = placed.gather(runner.updates)
             tic = time.perf_counter()
@@ -418,21 +440,20 @@ def train(config: TrainConfig, run_dir: pathlib.Path | None = None) -> pathlib.P
                 logs = iteration_log(tr, out, before)
                 logs["perf/env_steps_per_s"] = np.full((config.num_seeds,), sps)
                 log.log(episode, logs, sps)
-            last = it + 1 == config.num_iterations
-            if (it + 1) % every == 0 or last or stop.signal:
-                meta = {"iteration": it + 1, "episode": episode, "config": json.loads(json.dumps(config.to_dict()))}
-                # checkpoint_async: the arrays are copied, then written in the background while training goes
-                # on; otherwise training waits for the write, and no second copy of the state (its replay) is made
-                ckpt.save(it + 1, _checkpoint_state(runner, config), meta,
-                          wait=not config.checkpoint_async or bool(stop.signal))
-            if stop.signal and not last:
-                raise TrainingStopped(f"stopped by {stop.signal} after episode {episode} of {config.episodes}, at "
-                                      f"a checkpoint; continue with resume={run_dir}")
+            requested = stop.signal  # read once: the save below and the stop agree
+            if (it + 1) % every == 0 or it + 1 == config.num_iterations or requested:
+                save(it + 1, wait=not config.checkpoint_async or bool(requested))
+                saved = it + 1
+            if requested:
+                raise stopped(it + 1)
+        if stop.signal:  # during the last iteration: the run is complete, but its caller asked to stop
+            raise stopped(config.num_iterations)
     finally:
-        stop.restore()
         if log is not None:
             log.close()
-        ckpt.close()
+        if ckpt is not None:
+            ckpt.close()  # waits for a background save: the handlers stay until it is written
+        stop.restore()
     return run_dir
 
 
