@@ -7,7 +7,8 @@ Each case is a fresh process that runs `jaxmarl_pe.train.main` on the paper prot
 is loaded as an evaluation loads it (the policies only: the read skips the replay), and with the replay. The replay is the
 largest part of the state, so a background save, which first copies the state, shows about one more replay in
 the peak; a synchronous one does not. A resume reads into an abstract target, so it never holds a fresh state
-beside the restored one; while orbax reads, the replay is briefly in host memory and on the device.
+beside the restored one, and it reads a batch of leaves at a time (`checkpoint.RESTORE_BATCH_BYTES`): while orbax
+reads a leaf, that leaf is briefly in host memory too, so the resume peaks at the state plus its largest leaf.
 A section of `make bench` (`python -m benchmarks.run --only checkpoint_memory`). Results: benchmarks/results/checkpoint_memory.{json,md}.
 
     python -m benchmarks.checkpoint_memory [--out DIR]
@@ -76,8 +77,9 @@ def markdown(result: dict) -> str:
     lines = ["## Peak memory around checkpoints", "",
              f"{result['meta']['date']}, jax {result['meta']['jax']} (`python -m benchmarks.checkpoint_memory`). "
              f"`python -m jaxmarl_pe.train {' '.join(result['config'])}`, 2000 episodes (two checkpoints), each case "
-             "a fresh process; then the synchronous run resumed to 3000 episodes. The resume's peak is transient: "
-             "orbax reads the replay into host memory before it is placed. The two loads read the resumed run's last checkpoint, as an "
+             "a fresh process; then the synchronous run resumed to 3000 episodes. The resume's extra is transient: "
+             "orbax reads each leaf into host memory before it is placed, a batch at a time (the largest replay leaf "
+             "here, obs or next_obs, is 0.60 GiB). The two loads read the resumed run's last checkpoint, as an "
              "evaluation or a cross-play does, with and without its replay.", "",
              "| case | peak RSS GiB | replay GiB |", "|---|---:|---:|"]
     lines += [f"| {name} | {r['peak_rss_gib']:.2f} | {r['replay_gib']:.2f} |" for name, r in result["rows"].items()]

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import pathlib
 import subprocess
@@ -214,11 +215,25 @@ def update_gflop(name: str) -> float:
     return update_flops(make_train(compose([a for a in args if not a.startswith("run_dir=")]))) / 1e9
 
 
+@functools.lru_cache(maxsize=None)
+def largest_leaf_gib(name: str) -> float:
+    """The largest replay leaf of a run's seeds in GiB (from the state's shapes: nothing is allocated)."""
+    import jax
+
+    from jaxmarl_pe.config import compose
+    from jaxmarl_pe.train import make_train, seed_keys
+
+    cfg = compose(RUNS[name].command()[3:])
+    state = jax.eval_shape(jax.vmap(make_train(cfg).init), seed_keys(cfg))
+    return max(x.size * x.dtype.itemsize for x in jax.tree.leaves(state.buffer)) / 2 ** 30
+
+
 def memory_gib(name: str) -> float:
-    """What the scheduler counts for a run: twice its replay and PROCESS_GIB. Its checkpoints make no copy, but a
-    resume reads the replay into host memory before placing it (a resume peaks at 3.13 GiB for 1.41 GiB of replay,
-    a synchronous save at 2.01: benchmarks/results/checkpoint_memory.md); its evaluations skip the replay."""
-    return 2 * replay_gib(name) + PROCESS_GIB
+    """What the scheduler counts for a run: its replay, its largest replay leaf and PROCESS_GIB. Its checkpoints
+    make no copy, and a resume, its peak, reads the state a batch at a time, each leaf through a transient host
+    copy (3 seeds of navigation, 1.41 GiB of replay whose largest leaf is 0.60: 2.64 GiB at the resume, 1.99 in
+    training; benchmarks/results/checkpoint_memory.md); its evaluations skip the replay."""
+    return replay_gib(name) + largest_leaf_gib(name) + PROCESS_GIB
 
 
 def evaluations() -> dict:

@@ -82,6 +82,22 @@ def test_round_trip_is_bit_identical(tmp_path, abstract_target):
     assert json.dumps(metadata, sort_keys=True) == json.dumps(METADATA, sort_keys=True)
 
 
+def test_a_restore_in_many_batches_is_bit_identical(tmp_path, monkeypatch):
+    """RESTORE_BATCH_BYTES bounds what one orbax call reads; at 1 byte every leaf is read alone."""
+    state = _small_state()
+    with Checkpointer(tmp_path / "ckpt") as ckpt:
+        ckpt.save(1, state, METADATA)
+    calls = []
+    monkeypatch.setattr(checkpoint, "RESTORE_BATCH_BYTES", 1)
+    with Checkpointer(tmp_path / "ckpt") as ckpt:
+        real = ckpt._manager.restore
+        monkeypatch.setattr(ckpt._manager, "restore", lambda *a, **k: calls.append(1) or real(*a, **k))
+        restored, _ = ckpt.restore(jax.eval_shape(lambda: _small_state()))
+    _assert_identical(restored, state)
+    stored = len(checkpoint._describe_state(state)[1])
+    assert len(calls) == 1 + stored  # the info item, then one call per stored leaf
+
+
 def test_a_partial_restore_skips_whole_fields(tmp_path):
     """skip= reads every other leaf bit for bit into a target that holds None where the skipped fields were;
     without skip= that target is refused."""

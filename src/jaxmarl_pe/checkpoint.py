@@ -123,6 +123,9 @@ def _leaf_name(index: int) -> str:
     return f"leaf_{index:05d}"
 
 
+RESTORE_BATCH_BYTES = 256 * 2**20  # restore reads at most this much per orbax call (a larger leaf alone)
+
+
 def _under(path: str, field: str) -> bool:
     """Whether the leaf at `path` (a `jax.tree_util.keystr`) lies in top-level field or dict key `field`."""
     return any(path == head or path.startswith((head + ".", head + "["))
@@ -376,6 +379,8 @@ class Checkpointer:
     def restore(self, target, step: int | None = None, *, skip: tuple[str, ...] = ()) -> tuple[object, dict]:
         """Read step `step` (None: the latest) back as (state, metadata).
 
+        The arrays are read a batch at a time (at most RESTORE_BATCH_BYTES per orbax call, a larger leaf alone):
+        orbax holds a transient host copy of what it reads, so the peak is the state plus its largest batch.
         skip: top-level fields or dict keys of the saved state (`"buffer"`, say) not to read: their leaves are neither read
         nor allocated, and `target` holds none of them (the field set to None). A partial read, so a
         policy can be loaded without the replay that fills most of a checkpoint.
@@ -427,11 +432,23 @@ class Checkpointer:
             item[name] = jax.ShapeDtypeStruct(shape, dtype, sharding=sharding)
             restore_args[name] = (ocp.RestoreArgs(restore_type=np.ndarray) if sharding is None else
                                   ocp.ArrayRestoreArgs(sharding=sharding, global_shape=shape, dtype=dtype))
+        # Read in batches of at most RESTORE_BATCH_BYTES (a larger leaf alone): orbax holds a transient host copy
+        # of what one call reads, so the peak is the state plus one batch, not twice the state.
+        batches, size = [[]], 0
+        for name, struct in item.items():
+            nbytes = int(np.prod(struct.shape)) * np.dtype(struct.dtype).itemsize
+            if batches[-1] and size + nbytes > RESTORE_BATCH_BYTES:
+                batches.append([])
+                size = 0
+            batches[-1].append(name)
+            size += nbytes
         arrays = {}
-        if item:
-            arrays = self._manager.restore(step, args=ocp.args.Composite(**{
-                _STATE_ITEM: ocp.args.PyTreeRestore(item, restore_args=restore_args,
-                                                    partial_restore=len(kept) < len(info["leaves"]))}))[_STATE_ITEM]
+        partial = len(batches) > 1 or len(kept) < len(info["leaves"])
+        for names in batches if item else []:
+            arrays.update(self._manager.restore(step, args=ocp.args.Composite(**{
+                _STATE_ITEM: ocp.args.PyTreeRestore({n: item[n] for n in names},
+                                                    restore_args={n: restore_args[n] for n in names},
+                                                    partial_restore=partial)}))[_STATE_ITEM])
 
         restored = []
         for index, desc, (shape, dtype, sharding) in zip(kept, saved, plans):
