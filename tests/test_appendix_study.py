@@ -211,3 +211,13 @@ def test_list_gives_each_runs_replay_and_on_request_its_update_cost(monkeypatch,
     assert "num_seeds=10" in out and "[7.7 GiB replay, 1.099 GFLOP per update round and seed]" in out
     assert study.main(["list", "--only", "t4_n4_maddpg_maddpg"]) == 0
     assert capsys.readouterr().out.rstrip().endswith("[7.7 GiB replay]")
+
+
+def test_the_scheduler_counts_a_run_at_its_resume_peak():
+    """A resume reads a leaf at a time: a run is counted as its replay, its largest replay leaf and PROCESS_GIB.
+    Deception N = 4 (7.7 GiB of replay, obs and next_obs of the good agents 2.7 GiB each) then fits beside an
+    N = 2 run within the default 20 GiB, though not beside another N = 4 run."""
+    n4, n2 = "t4_n4_maddpg_maddpg", "t4_n2_maddpg_maddpg+tuned"
+    assert study.largest_leaf_gib(n4) == pytest.approx(2.68, abs=0.01)
+    assert study.memory_gib(n4) == pytest.approx(study.replay_gib(n4) + 2.68 + study.PROCESS_GIB, abs=0.01)
+    assert study.memory_gib(n4) + study.memory_gib(n2) < 20.0 < 2 * study.memory_gib(n4)
