@@ -32,8 +32,8 @@ code = main(sys.argv[1:])
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2 ** 20  # KiB -> GiB
 config = config_from_argv(sys.argv[1:])
 state = jax.eval_shape(jax.vmap(make_train(config).init), seed_keys(config))
-replay = sum(x.size * x.dtype.itemsize for x in jax.tree.leaves(state.buffer)) / 2 ** 30
-print(json.dumps({"code": code, "peak_rss_gib": peak, "replay_gib": replay}))
+leaves = [x.size * x.dtype.itemsize / 2 ** 30 for x in jax.tree.leaves(state.buffer)]
+print(json.dumps({"code": code, "peak_rss_gib": peak, "replay_gib": sum(leaves), "largest_leaf_gib": max(leaves)}))
 """
 LOAD = """
 import json, resource, sys
@@ -74,12 +74,13 @@ def run(quick: bool = False) -> dict:
 
 def markdown(result: dict) -> str:
     """The report of `run`'s result."""
+    leaf = max(r.get("largest_leaf_gib", 0.0) for r in result["rows"].values())
     lines = ["## Peak memory around checkpoints", "",
              f"{result['meta']['date']}, jax {result['meta']['jax']} (`python -m benchmarks.checkpoint_memory`). "
              f"`python -m jaxmarl_pe.train {' '.join(result['config'])}`, 2000 episodes (two checkpoints), each case "
              "a fresh process; then the synchronous run resumed to 3000 episodes. The resume's extra is transient: "
              "orbax reads each leaf into host memory before it is placed, a batch at a time (the largest replay leaf "
-             "here, obs or next_obs, is 0.60 GiB). The two loads read the resumed run's last checkpoint, as an "
+             f"here is {leaf:.2f} GiB). The two loads read the resumed run's last checkpoint, as an "
              "evaluation or a cross-play does, with and without its replay.", "",
              "| case | peak RSS GiB | replay GiB |", "|---|---:|---:|"]
     lines += [f"| {name} | {r['peak_rss_gib']:.2f} | {r['replay_gib']:.2f} |" for name, r in result["rows"].items()]

@@ -186,38 +186,9 @@ def record(runs, name) -> dict:
     return rec
 
 
-def replay_gib(name: str) -> float:
-    """Replay memory of a run's seeds in GiB (buffer 1e6 per seed)."""
-    from jaxmarl_pe.envs.registry import make
-
-    r = RUNS[name]
-    sizes = {o.split("=", 1)[0].removeprefix("scenario.env."): float(o.split("=", 1)[1])
-             for o in r.overrides if o.startswith("scenario.env.")}
-    sizes = {k: int(v) if v.is_integer() and k != "good_max_speed" else v for k, v in sizes.items()}
-    env = make(r.scenario, **sizes)
-    per_agent = 0
-    for a in env.agents:
-        space = env.action_space(a)
-        act = int(getattr(space, "n", 0) or np.prod(getattr(space, "shape", (1,))))
-        per_agent += 4 * (2 * int(np.prod(env.observation_space(a).shape)) + act + 1)
-    return r.seeds * 1e6 * (per_agent + 1) / 2 ** 30
-
-
-def update_gflop(name: str) -> float:
-    """XLA's FLOP count of one update round of a run, one seed (what dominates its training time, as
-    benchmarks/results/train.md measures): a compile, no training."""
-    sys.path.insert(0, str(ROOT))
-    from benchmarks.train_throughput import update_flops
-    from jaxmarl_pe.config import compose
-    from jaxmarl_pe.train import make_train
-
-    args = RUNS[name].command()[3:]
-    return update_flops(make_train(compose([a for a in args if not a.startswith("run_dir=")]))) / 1e9
-
-
 @functools.lru_cache(maxsize=None)
-def largest_leaf_gib(name: str) -> float:
-    """The largest replay leaf of a run's seeds in GiB (from the state's shapes: nothing is allocated)."""
+def replay_leaves_gib(name: str) -> tuple[float, ...]:
+    """The replay buffer's leaves of a run's seeds in GiB, from the state's shapes (nothing is allocated)."""
     import jax
 
     from jaxmarl_pe.config import compose
@@ -225,7 +196,29 @@ def largest_leaf_gib(name: str) -> float:
 
     cfg = compose(RUNS[name].command()[3:])
     state = jax.eval_shape(jax.vmap(make_train(cfg).init), seed_keys(cfg))
-    return max(x.size * x.dtype.itemsize for x in jax.tree.leaves(state.buffer)) / 2 ** 30
+    return tuple(x.size * x.dtype.itemsize / 2 ** 30 for x in jax.tree.leaves(state.buffer))
+
+
+def replay_gib(name: str) -> float:
+    """Replay memory of a run's seeds in GiB (buffer 1e6 per seed)."""
+    return sum(replay_leaves_gib(name))
+
+
+def largest_leaf_gib(name: str) -> float:
+    """The largest replay leaf of a run's seeds in GiB: what a resume holds twice while it reads it."""
+    return max(replay_leaves_gib(name))
+
+
+def update_gflop(name: str) -> float:
+    """XLA's FLOP count of one update round of a run, one seed (what dominates its training time, as
+    benchmarks/results/train.md measures): a compile, no training."""
+    if str(ROOT) not in sys.path:
+        sys.path.insert(0, str(ROOT))  # the benchmarks package
+    from benchmarks.train_throughput import update_flops
+    from jaxmarl_pe.config import compose
+    from jaxmarl_pe.train import make_train
+
+    return update_flops(make_train(compose(RUNS[name].command()[3:]))) / 1e9
 
 
 def memory_gib(name: str) -> float:

@@ -37,7 +37,8 @@ the interval excludes 0 on the paper's side, "same sign" when only the mean agre
 Output: experiments/results/ensembles.{json,md,png} at the default budget (60,000 episodes, 3 seeds), else
 ensembles_<episodes>x<seeds>.{json,md,png}, built from each finished setting's durable record
 (experiments/results/ensembles_runs/<setting>_<episodes>x<seeds>.json: the four cross-play results, each with its
-ensembles' sub-policies scored apart, both runs' configs, provenance, logged training time and team-return curves). A setting with a record is not run again; the run directories are needed only until then.
+ensembles' sub-policies scored apart, both runs' configs, provenance, logged training time and team-return
+curves). A setting with a record is not run again; the run directories are needed only until then.
 """
 from __future__ import annotations
 
@@ -110,8 +111,8 @@ def record_path(setting: str) -> pathlib.Path:
 def write_record(runs: pathlib.Path, setting: str) -> dict:
     """Gather a finished setting's four cross-play results, both runs' configs, provenance, logged training time and
     team-return curves into its record (committed, some tens of kB), so the report needs no run directory: runs/
-    holds gigabytes and does not outlive the
-    machine. Written atomically; returns it. ValueError when a run directory was trained at another budget."""
+    holds gigabytes and does not outlive the machine. Written atomically; returns it. ValueError when a run
+    directory was trained at another budget."""
     from jaxmarl_pe.rundir import write_json_atomic
 
     configs = {k: json.loads((runs / f"{setting}_{k}" / "config.json").read_text()) for k in ("S", "E")}
@@ -274,8 +275,9 @@ def report(command: str) -> int:
              "S = single policy, E = ensemble (K sub-policies, one drawn per episode and shared by the team). Cells: "
              "mean [95% bootstrap interval] over seeds, every seed after it, the paper beside. See "
              "experiments/ensembles.py for the settings, metrics and naming.", ""]
+    recs = {setting: load_record(setting) for setting in SETTINGS}
     for setting, s in SETTINGS.items():
-        rec = load_record(setting)
+        rec = recs[setting]
         cells = _cells(rec)
         if cells is None:
             lines += [f"## {s['label']}", "", "not finished yet", ""]
@@ -357,11 +359,11 @@ def report(command: str) -> int:
         ax.set_title(f"ensemble (E) v single (S), {EPISODES:,} episodes, {SEEDS} seeds")
         fig.tight_layout(), fig.savefig(RESULTS / f"{stem}.png", dpi=120)
         plt.close(fig)
-    with_curves = [k for k in done if load_record(k).get("curves")]
+    with_curves = [k for k in done if recs[k].get("curves")]
     if with_curves:  # the training curves that say whether the budget converged: S solid, E dashed
         fig, axes = plt.subplots(len(with_curves), 2, figsize=(9, 2.8 * len(with_curves)), squeeze=False)
         for row, setting in zip(axes, with_curves):
-            rec = load_record(setting)
+            rec = recs[setting]
             for ax, team in zip(row, ("good", "adversary")):
                 for kind, ls in (("S", "-"), ("E", "--")):
                     c = rec["curves"][kind]

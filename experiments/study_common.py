@@ -13,16 +13,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))  # this checkout's jaxmarl_pe, as the runs' PYTHONPATH=src
 
 from jaxmarl_pe.evaluate import bootstrap_ci  # noqa: E402,F401  (the studies' 95% interval over seeds: one definition)
+from jaxmarl_pe.envs import MAX_STEPS  # noqa: E402
 from jaxmarl_pe.train import STOPPED  # noqa: E402  (a trainer stopped by SIGTERM/SIGINT at a checkpoint)
-
-
-class StudyStopped(SystemExit):
-    """A run's trainer was stopped by a signal at a checkpoint (exit status STOPPED): the study ends with that
-    status instead of going on to its next run, and rerunning the same command resumes the run."""
-
-    def __init__(self, message: str):
-        print(message, file=sys.stderr, flush=True)
-        super().__init__(STOPPED)
 
 
 def run_trainer(args: list, env: dict) -> int:
@@ -67,8 +59,8 @@ def train_and_evaluate(d: pathlib.Path, train_args: list, evals: dict, resume: b
 
     A run is trained when `d/provenance.json` exists (written after training, with the commit, whether src/ was
     dirty, the command and the wall time summed over its attempts). A trainer stopped by SIGTERM or SIGINT (exit
-    status STOPPED, at a checkpoint) leaves an attempt marked `stopped` and raises StudyStopped (exit STOPPED); the
-    next call resumes it when `resume`, else trains it again. An unfinished run directory is resumed from
+    status STOPPED, at a checkpoint) leaves an attempt marked `stopped` and raises SystemExit(STOPPED); the next
+    call resumes it when `resume`, else trains it again. An unfinished run directory is resumed from
     its last checkpoint with `resume=d` when `resume` (the run must save its replay buffer, so that the resume is
     exact), else deleted and trained again: the trainer refuses a fresh `run_dir=` that already holds a run, and
     this deletion (of the study's own unfinished run, with no checkpoint and no live lock) is what lets the
@@ -102,8 +94,10 @@ def train_and_evaluate(d: pathlib.Path, train_args: list, evals: dict, resume: b
                                 **({"stopped": True} if code == STOPPED else {})}) + "\n")
         if code == STOPPED:
             (d / ".lock").unlink(missing_ok=True)
-            raise StudyStopped(f"{d} stopped at a checkpoint; the same command " + (
-                "resumes it" if resume else "trains it again from episode 0 (this study does not resume runs)"))
+            print(f"{d} stopped at a checkpoint; the same command " + (
+                "resumes it" if resume else "trains it again from episode 0 (this study does not resume runs)"),
+                file=sys.stderr, flush=True)
+            raise SystemExit(STOPPED)  # the study ends too, starting nothing more
         rows = [json.loads(line) for line in attempts.read_text().splitlines()]
         (d / "provenance.json").write_text(json.dumps(
             {"commit": rows[0]["commit"], "dirty_src": any(r["dirty_src"] for r in rows),
@@ -130,7 +124,7 @@ def logged_train_s(d: pathlib.Path) -> float | None:
     total, last = 0.0, 0
     for row in sorted(rows, key=lambda r: r["episode"]):
         if row["episode"] > last:
-            total += (row["episode"] - last) * 25 * seeds / row["sps"]
+            total += (row["episode"] - last) * MAX_STEPS * seeds / row["sps"]
             last = row["episode"]
     return total
 

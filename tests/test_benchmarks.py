@@ -258,6 +258,8 @@ def test_checkpoint_memory_report():
     from benchmarks.run import SECTIONS
 
     fake = {"meta": {"date": "d", "jax": "j"}, "config": ["scenario=simple_spread"],
-            "rows": {"synchronous saves": {"code": 0, "peak_rss_gib": 2.163, "replay_gib": 1.52}}}
+            "rows": {"synchronous saves": {"code": 0, "peak_rss_gib": 2.163, "replay_gib": 1.52,
+                                           "largest_leaf_gib": 0.6}}}
     assert "| synchronous saves | 2.16 | 1.52 |" in checkpoint_memory.markdown(fake)
+    assert "the largest replay leaf here is 0.60 GiB" in checkpoint_memory.markdown(fake)
     assert SECTIONS["checkpoint_memory"] == "checkpoint_memory"

@@ -381,8 +381,8 @@ class Checkpointer:
 
         The arrays are read a batch at a time (at most RESTORE_BATCH_BYTES per orbax call, a larger leaf alone):
         orbax holds a transient host copy of what it reads, so the peak is the state plus its largest batch.
-        skip: top-level fields or dict keys of the saved state (`"buffer"`, say) not to read: their leaves are neither read
-        nor allocated, and `target` holds none of them (the field set to None). A partial read, so a
+        skip: top-level fields or dict keys of the saved state (`"buffer"`, say) not to read: their leaves are
+        neither read nor allocated, and `target` holds none of them (the field set to None). A partial read, so a
         policy can be loaded without the replay that fills most of a checkpoint.
 
         target: a pytree with the saved structure, global shapes and dtypes (the freshly initialised state

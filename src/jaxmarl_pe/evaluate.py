@@ -312,7 +312,7 @@ def load_run(run_dir, buffer: bool = False):
         target = _checkpoint_state(jax.eval_shape(jax.vmap(tr.init), seed_keys(config)), config)
         if not buffer:
             target = target.replace(buffer=None)
-        runner, meta = ckpt.restore(target, skip=() if buffer or not config.save_buffer else ("buffer",))
+        runner, meta = ckpt.restore(target, skip=() if buffer else ("buffer",))  # none saved: nothing to skip
     finally:
         ckpt.close()
     return config, tr, runner, meta
