@@ -54,8 +54,8 @@ EVAL_ACTIONS = ("stochastic", "deterministic")
 # checkpoint_async=false: a checkpoint is written while training waits, with no second copy of the replay beside a
 # neighbour's peak (runs finished before this was set saved in the background; results are the same)
 BASE = ["seed=0", "devices=1", "progress=false", "tensorboard=false", "checkpoint_async=false"]
-# A training process's memory beyond its replay: 0.62 GiB measured for 3 seeds of navigation with synchronous saves
-# (2.03 GiB peak for 1.41 of replay, benchmarks/results/checkpoint_memory.md); 1.5 leaves room for more seeds and agents.
+# A training process's memory beyond its replay: 0.56 GiB measured for 3 seeds of navigation with synchronous saves
+# (1.97 GiB peak for 1.41 of replay, benchmarks/results/checkpoint_memory.md); 1.5 leaves room for more seeds and agents.
 PROCESS_GIB = 1.5
 ALGOS = ("maddpg", "ddpg")
 PRESETS = {"faithful": [], "tuned": ["algo=tuned"]}
@@ -224,7 +224,7 @@ def update_gflop(name: str) -> float:
 def memory_gib(name: str) -> float:
     """What the scheduler counts for a run: its replay, its largest replay leaf and PROCESS_GIB. Its checkpoints
     make no copy, and a resume, its peak, reads the state a batch at a time, each leaf through a transient host
-    copy (3 seeds of navigation, 1.41 GiB of replay whose largest leaf is 0.60: 2.57 GiB at the resume, 2.03 in
+    copy (3 seeds of navigation, 1.41 GiB of replay whose largest leaf is 0.60: 2.43 GiB at the resume, 1.97 in
     training; benchmarks/results/checkpoint_memory.md); its evaluations skip the replay."""
     return replay_gib(name) + largest_leaf_gib(name) + PROCESS_GIB
 
