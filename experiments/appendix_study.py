@@ -535,7 +535,7 @@ def report(runs: pathlib.Path, command: str, tables=("2", "3", "4", "5")) -> dic
                    "runs": summaries, "claims": verdicts}
         (RESULTS / f"appendix_table{t}.json").write_text(json.dumps(payload, indent=2))
         all_cells[t] = (cells, summaries)
-    fig3(all_cells, plt)
+    fig3(runs, plt)
     curves(runs, tables, plt)
     status(runs, command)
     print(f"wrote {RESULTS}/appendix_table{{{','.join(tables)}}}.{{json,md}}, appendix_study.md and figures")
@@ -591,25 +591,68 @@ FIG3 = (("3", "pp1", "touches_per_episode", "predator-prey pp1 (touches)"),
         ("5", "crypto", "delta_pct", "covert communication (Δ)"))
 
 
-def fig3(all_cells, plt) -> None:
-    """The 0-1 normalised agent-vs-adversary score bars: (score - min) / (max - min) over the four pairings of
-    each environment, higher better for the paper's agent. The paper does not define its normalisation."""
+def fig3_scores(faithful: dict) -> list:
+    """Fig. 3 (left)'s numbers. faithful: {table: {(setting, agent, adversary): stochastic summary}}. Returns one
+    entry per environment of FIG3 whose four pairings have all finished, in FIG3's order:
+    {"table", "setting", "metric", "label", "pairs": [[agent, adversary], ...] (ALGOS x ALGOS),
+    "ours": [4 means], "paper": [4 values], "ours_norm": [4], "paper_norm": [4], "maddpg_beats_ddpg": bool}.
+    maddpg_beats_ddpg is the caption's claim for that environment: MADDPG agents against DDPG adversaries score
+    higher than DDPG agents against MADDPG adversaries (ours; the paper's own values satisfy it). Each `_norm` is min-max over
+    the four pairings of that environment, (v - min) / (max - min), higher better for the paper's agent, ours
+    and the paper's apart; the paper does not define its normalisation."""
     pairs = [(a, b) for a in ALGOS for b in ALGOS]
-    envs = [(t, s, m, label) for t, s, m, label in FIG3
-            if t in all_cells and all((s, a, b) in all_cells[t][0] for a, b in pairs)]
+
+    def norm(v):
+        v = np.asarray(v, dtype=float)
+        return ((v - v.min()) / max(v.max() - v.min(), 1e-9)).tolist()
+
+    out = []
+    for t, s, m, label in FIG3:
+        cells = faithful.get(t, {})
+        if not all((s, a, b) in cells for a, b in pairs):
+            continue
+        ours = [float(cells[(s, a, b)][m]["mean"]) for a, b in pairs]
+        paper = [float(PAPER[t][(s, a, b)][m]) for a, b in pairs]
+        out.append({"table": t, "setting": s, "metric": m, "label": label, "pairs": [list(p) for p in pairs],
+                    "ours": ours, "paper": paper, "ours_norm": norm(ours), "paper_norm": norm(paper),
+                    "maddpg_beats_ddpg": ours[1] > ours[2]})  # MADDPG v DDPG above DDPG v MADDPG
+    return out
+
+
+def fig3(runs: pathlib.Path, plt) -> None:
+    """appendix_fig3_left.{png,json}: the 0-1 normalised agent-vs-adversary score bars of every finished
+    environment (`fig3_scores`, read from the finished faithful runs of every table, whatever the report's
+    tables), with the paper's normalised value as a black mark on each bar."""
+    envs = fig3_scores({t: faithful_cells(runs, t) for t in sorted({e[0] for e in FIG3})})
     if not envs:
         return
     fig, ax = plt.subplots(figsize=(8, 4))
     width = 0.8 / len(envs)
-    for i, (t, s, m, label) in enumerate(envs):
-        cells = all_cells[t][0]
-        vals = np.asarray([cells[(s, a, b)][m]["mean"] for a, b in pairs])
-        norm = (vals - vals.min()) / max(vals.max() - vals.min(), 1e-9)
-        ax.bar(np.arange(4) + (i - (len(envs) - 1) / 2) * width, norm, width, label=label)
-    ax.set_xticks(range(4), [f"{algo_name(a)} vs {algo_name(b)}" for a, b in pairs])
+    for i, e in enumerate(envs):
+        x = np.arange(4) + (i - (len(envs) - 1) / 2) * width
+        ax.bar(x, e["ours_norm"], width, label=e["label"])
+        ax.scatter(x, e["paper_norm"], marker="_", s=160, color="black", zorder=3,
+                   label="paper (same normalisation)" if i == 0 else None)
+    ax.set_xticks(range(4), [f"{algo_name(a)} vs {algo_name(b)}" for a, b in envs[0]["pairs"]])
     ax.set_ylabel("0-1 normalised score (agent v adversary)"), ax.legend(fontsize=7)
     fig.tight_layout(), fig.savefig(RESULTS / "appendix_fig3_left.png", dpi=120)
     plt.close(fig)
+    note = ("min-max over the four pairings of each environment, higher better for the paper's agent; ours from "
+            "the faithful runs' stochastic evaluation means, the paper's from its tables")
+    claim = "MADDPG outperforms DDPG when directly pitted against it (MADDPG v DDPG above DDPG v MADDPG)"
+    (RESULTS / "appendix_fig3_left.json").write_text(json.dumps({"normalisation": note, "claim": claim,
+                                                                 "environments": envs}, indent=2))
+    lines = ["# Fig. 3 (left): MADDPG against DDPG, 0-1 normalised scores", "",
+             f"Normalisation: {note}. The caption's claim, per environment: {claim}.", "",
+             "| environment | metric | ours: M v M / M v D / D v M / D v D | paper | normalised, ours | normalised, "
+             "paper | claim reproduced |", "|---|---|---|---|---|---|---|"]
+    for e in envs:
+        lines.append(f"| {e['label']} | `{e['metric']}` | " + " / ".join(f"{v:.3g}" for v in e["ours"]) + " | "
+                     + " / ".join(f"{v:g}" for v in e["paper"]) + " | "
+                     + " / ".join(f"{v:.2f}" for v in e["ours_norm"]) + " | "
+                     + " / ".join(f"{v:.2f}" for v in e["paper_norm"]) + " | "
+                     + ("yes" if e["maddpg_beats_ddpg"] else "no") + " |")
+    (RESULTS / "appendix_fig3_left.md").write_text("\n".join(lines) + "\n")
 
 
 def curves(runs, tables, plt) -> None:
@@ -651,7 +694,7 @@ def main(argv=None) -> int:
                         help="both = faithful and tuned; a lever's name runs its few cells")
     parser.add_argument("--workers", type=int, default=2, help="runs side by side (one per core)")
     parser.add_argument("--mem-gib", type=float, default=20.0,
-                        help="memory the side-by-side runs may hold (each twice its replay and PROCESS_GIB)")
+                        help="memory the side-by-side runs may hold (each counted as its replay, its largest replay leaf and PROCESS_GIB)")
     parser.add_argument("--flops", action="store_true",
                         help="list: also each run's compiled update round's FLOPs (XLA's count; compiles each run)")
     parser.add_argument("--runs", default=str(ROOT / "runs" / "appendix_study"))

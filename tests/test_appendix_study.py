@@ -166,6 +166,29 @@ def test_a_report_of_one_table_keeps_the_other_tables_verdicts(tmp_path, monkeyp
     study.report(runs, "cmd", tables=("3",))
     status = (results / "appendix_study.md").read_text()
     assert "| 5 | faithful | 4 / 4 | 4 | 3 / 3 / 3 |" in status and "| 3 | faithful | 1 / 8 | 1 | 0 / 0 / 3 |" in status
+    # Fig. 3 (left) is drawn from every table's finished runs, not only the reported one's
+    fig = json.loads((results / "appendix_fig3_left.json").read_text())
+    assert [e["setting"] for e in fig["environments"]] == ["crypto"]
+    assert (results / "appendix_fig3_left.png").exists()
+    assert "| covert communication (Δ) | `delta_pct` | 44.4 / 52.4 / 1 / 25.1 |" in (results / "appendix_fig3_left.md").read_text()
+
+
+def test_fig3_normalises_ours_and_the_papers_apart_over_the_four_pairings():
+    M, D = "maddpg", "ddpg"
+    deltas = {(M, M): 50.0, (M, D): 30.0, (D, M): 10.0, (D, D): 20.0}
+    cells = {("crypto", a, b): _cell(delta_pct=v) for (a, b), v in deltas.items()}
+    partial = {("N=2", M, M): _cell(delta_pct=1.0)}  # deception N=2 has one pairing: no bars
+    [env] = study.fig3_scores({"5": cells, "4": partial})
+    assert env["pairs"] == [[M, M], [M, D], [D, M], [D, D]] and env["ours"] == [50.0, 30.0, 10.0, 20.0]
+    assert np.allclose(env["ours_norm"], [1.0, 0.5, 0.0, 0.25])
+    # the paper's crypto deltas 44.4, 52.4, 1.0, 25.1: min 1.0, range 51.4
+    assert np.allclose(env["paper_norm"], [43.4 / 51.4, 1.0, 0.0, 24.1 / 51.4])
+    assert env["maddpg_beats_ddpg"] and study.fig3_scores({}) == []
+    cells[("crypto", D, M)] = _cell(delta_pct=35.0)  # DDPG agents now beat the MADDPG adversary by more
+    assert not study.fig3_scores({"5": cells})[0]["maddpg_beats_ddpg"]
+    # the paper's own values satisfy the caption's claim in every environment of the figure
+    paper = {t: {k: _cell(**v) for k, v in study.PAPER[t].items()} for t in ("3", "4", "5")}
+    assert all(e["maddpg_beats_ddpg"] for e in study.fig3_scores(paper)) and len(study.fig3_scores(paper)) == 5
 
 
 def test_a_preset_that_has_no_runs_in_the_tables_is_one_line(tmp_path, capsys):
