@@ -255,6 +255,30 @@ def replay_memory(setting: str) -> dict:
     return out
 
 
+FIG3_ORDER = (("S", "S"), ("E", "S"), ("S", "E"), ("E", "E"))  # (Adv., AG.) kinds, Fig. 3 (right)'s bar order
+
+
+def fig3_scores(settings: dict) -> dict:
+    """Fig. 3 (right)'s numbers. settings: {setting: report block with "cells" {"<Adv>.Adv v <AG>.AG": {"mean"}}}.
+    Returns {setting: {"order": [[adv, ag] kinds], "ours": [4], "paper": [4], "ours_norm": [4], "paper_norm": [4]}}
+    in FIG3_ORDER. The score is the paper's agent's: the metric, negated where the adversary wants it higher; each
+    `_norm` is min-max over the four pairings, ours and the paper's apart (the paper does not define its own)."""
+    out = {}
+    for setting, block in settings.items():
+        s = SETTINGS[setting]
+        sign = -1.0 if s["adv_better"] == "higher" else 1.0
+        ours = [float(block["cells"][f"{a}.Adv v {g}.AG"]["mean"]) for a, g in FIG3_ORDER]
+        paper = [float(s["paper"][(a, g)]) for a, g in FIG3_ORDER]
+
+        def norm(v):
+            v = sign * np.asarray(v)
+            return ((v - v.min()) / max(v.max() - v.min(), 1e-9)).tolist()
+
+        out[setting] = {"order": [list(k) for k in FIG3_ORDER], "ours": ours, "paper": paper,
+                        "ours_norm": norm(ours), "paper_norm": norm(paper)}
+    return out
+
+
 def report_stem() -> str:
     """The report's file stem: `ensembles` at the default budget, `ensembles_<episodes>x<seeds>` otherwise (a pilot)."""
     return "ensembles" if (EPISODES, SEEDS) == DEFAULTS else f"ensembles_{EPISODES}x{SEEDS}"
@@ -341,24 +365,25 @@ def report(command: str) -> int:
                      f"{cell(mem['E, 1e6 per sub-policy'])} |")
     lines.append("")
     stem = report_stem()
-    (RESULTS / f"{stem}.json").write_text(json.dumps(out, indent=2))
     (RESULTS / f"{stem}.md").write_text("\n".join(lines) + "\n")
     done = [k for k in SETTINGS if k in out["settings"]]
     if done:  # Fig. 3 (right): 0-1 normalised score of the paper's agent, over the four pairings of each setting
-        order = [("S", "S"), ("E", "S"), ("S", "E"), ("E", "E")]  # (Adv., AG.)
-        fig, ax = plt.subplots(figsize=(8, 4))
+        bars = fig3_scores({k: out["settings"][k] for k in done})
+        fig, ax = plt.subplots(figsize=(9.5, 4))
         width = 0.8 / len(done)
         for i, setting in enumerate(done):
-            s, block = SETTINGS[setting], out["settings"][setting]
-            vals = np.asarray([block["cells"][f"{a}.Adv v {g}.AG"]["mean"] for a, g in order])
-            score = -vals if s["adv_better"] == "higher" else vals  # higher = better for the paper's agent
-            norm = (score - score.min()) / max(score.max() - score.min(), 1e-9)
-            ax.bar(np.arange(4) + (i - (len(done) - 1) / 2) * width, norm, width, label=setting)
-        ax.set_xticks(range(4), [f"{g}. AG v {a}. Adv" for a, g in order])
-        ax.set_ylabel("0-1 normalised score (agent v adversary)"), ax.legend(fontsize=8)
+            x = np.arange(4) + (i - (len(done) - 1) / 2) * width
+            ax.bar(x, bars[setting]["ours_norm"], width, label=setting)
+            ax.scatter(x, bars[setting]["paper_norm"], marker="_", s=160, color="black", zorder=3,
+                       label="paper (same normalisation)" if i == 0 else None)
+        ax.set_xticks(range(4), [f"{g}. AG v {a}. Adv" for a, g in FIG3_ORDER])
+        ax.set_ylabel("0-1 normalised score (agent v adversary)")
+        ax.legend(fontsize=8, bbox_to_anchor=(1.01, 1.0), loc="upper left")
         ax.set_title(f"ensemble (E) v single (S), {EPISODES:,} episodes, {SEEDS} seeds")
         fig.tight_layout(), fig.savefig(RESULTS / f"{stem}.png", dpi=120)
         plt.close(fig)
+        out["fig3_right"] = bars
+    (RESULTS / f"{stem}.json").write_text(json.dumps(out, indent=2))
     with_curves = [k for k in done if recs[k].get("curves")]
     if with_curves:  # the training curves that say whether the budget converged: S solid, E dashed
         fig, axes = plt.subplots(len(with_curves), 2, figsize=(9, 2.8 * len(with_curves)), squeeze=False)

@@ -6,6 +6,7 @@ import json
 import pathlib
 import sys
 
+import numpy as np
 import pytest
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "experiments"))
@@ -70,6 +71,13 @@ def test_a_finished_setting_is_recorded_and_reported_without_its_run_directories
     assert study.report("cmd") == 0
     out = json.loads((results / "ensembles.json").read_text())
     assert list(out["settings"]) == ["pp"] and out["settings"]["pp"]["cells"]["E.Adv v S.AG"]["per_seed"] == [3.0, 3.1, 3.2]
+    bars = out["fig3_right"]["pp"]  # Fig. 3 (right): touches are the predators' score (the paper's AG.)
+    cells_mean = {k: v["mean"] for k, v in out["settings"]["pp"]["cells"].items()}
+    assert bars["ours"] == [cells_mean[f"{a}.Adv v {g}.AG"] for a, g in study.FIG3_ORDER]
+    lo, hi = min(bars["ours"]), max(bars["ours"])
+    assert np.allclose(bars["ours_norm"], [(v - lo) / (hi - lo) for v in bars["ours"]])
+    assert np.allclose(bars["paper_norm"], [0.076 / 0.086, 0.0, 1.0, 0.045 / 0.086])  # 0.201, 0.125, 0.211, 0.17
+    assert (results / "ensembles.png").exists()
     md = (results / "ensembles.md").read_text()
     assert "not finished yet" in md and "Logged training time: S 17 min, E 17 min" in md  # the logged time, not 1 min
     assert (results / "ensembles_curves.png").exists()
@@ -111,3 +119,14 @@ def test_sub_policies_are_scored_apart_against_the_single_opponent():
     assert ag["seeds_best_sub_policy_beats_single"] == 0  # the predators want more catches: 5.0 is not > 5.0
     del rec["cross_play"]["S_v_E"]["per_seed"]["1/1"]["by_sub_policy/adversary"]
     assert study.sub_policies(rec) == []  # a cross-play without the split (the pilot's records)
+
+
+def test_fig3_right_scores_the_papers_agent_and_normalises_ours_and_the_papers_apart():
+    # keep-away: the adversary wants frames at the goal higher, so the agent's score is their negation
+    cells = {f"{a}.Adv v {g}.AG": {"mean": v} for (a, g), v in
+             ((("S", "S"), 10.0), (("E", "S"), 6.0), (("S", "E"), 12.0), (("E", "E"), 8.0))}
+    bars = study.fig3_scores({"ka": {"cells": cells}})["ka"]
+    assert bars["order"] == [["S", "S"], ["E", "S"], ["S", "E"], ["E", "E"]]
+    assert bars["ours"] == [10.0, 6.0, 12.0, 8.0] and np.allclose(bars["ours_norm"], [1 / 3, 1.0, 0.0, 2 / 3])
+    # the paper's 7.94, 8.35, 7.74, 8.11 (S.Adv v S.AG, E v S, S v E, E v E): max 8.35 scores 0, min 7.74 scores 1
+    assert np.allclose(bars["paper_norm"], [0.41 / 0.61, 0.0, 1.0, 0.24 / 0.61])
