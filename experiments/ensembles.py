@@ -43,8 +43,10 @@ curves). A setting with a record is not run again; the run directories are neede
 from __future__ import annotations
 
 import argparse
+import fcntl
 import json
 import math
+import os
 import pathlib
 import subprocess
 import sys
@@ -141,7 +143,8 @@ def load_record(setting: str) -> dict | None:
 def run_setting(runs: pathlib.Path, setting: str, kinds=("S", "E")) -> None:
     """Train the runs `kinds` of `setting` (resuming unfinished ones); once both S and E are trained and no other
     live process holds either, cross-play every missing pairing and write the setting's record. A setting whose
-    record exists is skipped. Two processes may split a setting's training: `--kinds S` and `--kinds E`."""
+    record exists is skipped. Two processes may split a setting's training: `--kinds S` and `--kinds E`; should
+    both finish at once, an exclusive lock (runs/<setting>.crossplay.lock) lets one play the cross-play."""
     if load_record(setting) is not None:
         print(f"[{setting}] recorded in {record_path(setting)}", flush=True)
         return
@@ -153,16 +156,25 @@ def run_setting(runs: pathlib.Path, setting: str, kinds=("S", "E")) -> None:
     if pending:
         print(f"[{setting}] cross-play waits for {[f'{setting}_{k}' for k in pending]}", flush=True)
         return
-    env = dict(__import__("os").environ, PYTHONPATH=str(ROOT / "src"))
-    for good in ("S", "E"):
-        for adv in ("S", "E"):
-            out = cell_file(runs, setting, good, adv)
-            if not out.exists():
-                subprocess.run([sys.executable, "-m", "jaxmarl_pe.evaluate", f"run={runs / f'{setting}_{good}'}",
-                                f"adversary_run={runs / f'{setting}_{adv}'}", f"episodes={EVAL_EPISODES}",
-                                f"seed={EVAL_SEED}", f"out={out.name}"], check=True, env=env, cwd=ROOT,
-                               stdout=subprocess.DEVNULL)
-    write_record(runs, setting)
+    with open(runs / f"{setting}.crossplay.lock", "w") as lock:
+        try:  # S and E finishing at once in two processes: one plays the cross-play, the other leaves it
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            print(f"[{setting}] cross-play is being played by another process", flush=True)
+            return
+        if load_record(setting) is not None:  # the other process finished it while this one trained
+            print(f"[{setting}] recorded in {record_path(setting)}", flush=True)
+            return
+        env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
+        for good in ("S", "E"):
+            for adv in ("S", "E"):
+                out = cell_file(runs, setting, good, adv)
+                if not out.exists():
+                    subprocess.run([sys.executable, "-m", "jaxmarl_pe.evaluate", f"run={runs / f'{setting}_{good}'}",
+                                    f"adversary_run={runs / f'{setting}_{adv}'}", f"episodes={EVAL_EPISODES}",
+                                    f"seed={EVAL_SEED}", f"out={out.name}"], check=True, env=env, cwd=ROOT,
+                                   stdout=subprocess.DEVNULL)
+        write_record(runs, setting)
     print(f"[{setting}] evaluated and recorded in {record_path(setting)}", flush=True)
 
 

@@ -96,6 +96,25 @@ def test_a_process_that_trained_one_run_leaves_the_cross_play_to_the_other(tmp_p
     assert study.load_record("pp") is None and not (d / ".lock").exists()
 
 
+def test_when_both_runs_finish_at_once_one_process_plays_the_cross_play(tmp_path, monkeypatch, capsys):
+    import fcntl
+
+    runs = tmp_path / "runs"
+    monkeypatch.setattr(study, "RESULTS", tmp_path / "results")
+    for kind in ("S", "E"):
+        (runs / f"pp_{kind}").mkdir(parents=True)
+        (runs / f"pp_{kind}" / "provenance.json").write_text("{}")  # both trained
+    played = []
+    monkeypatch.setattr(study.subprocess, "run", lambda *a, **k: played.append(a))
+    monkeypatch.setattr(study, "write_record", lambda runs, setting: played.append("record"))
+    with open(runs / "pp.crossplay.lock", "w") as other:  # the other process holds the cross-play
+        fcntl.flock(other, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        study.run_setting(runs, "pp", ("E",))
+    assert "cross-play is being played by another process" in capsys.readouterr().out and played == []
+    study.run_setting(runs, "pp", ("E",))  # the lock is free: this process plays all four pairings
+    assert len(played) == 5 and played[-1] == "record"
+
+
 def test_sub_policies_are_scored_apart_against_the_single_opponent():
     """pp2017: the paper's Adv. is MPE's adversary (the prey), fewer caught frames are better for it. A seed
     whose best prey sub-policy is caught less than the single prey counts, though the mixture is caught more."""
