@@ -45,7 +45,7 @@ import time
 
 import numpy as np
 
-from study_common import STOPPED, bootstrap_ci, locked_by_other, logged_train_s, train_and_evaluate
+from study_common import STOPPED, bootstrap_ci, drop_replay, locked_by_other, logged_train_s, train_and_evaluate
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "experiments" / "results"
@@ -238,6 +238,7 @@ def run_one(runs: pathlib.Path, name: str) -> None:
     missing) one run in fresh processes, with this checkout's code."""
     train_and_evaluate(run_dir(runs, name), RUNS[name].command()[3:], evaluations(), resume=True)
     record(runs, name)  # the durable record under experiments/results/appendix_runs/
+    drop_replay(run_dir(runs, name))  # the policies stay for later evaluations
     print(f"[{name}] finished", flush=True)
 
 

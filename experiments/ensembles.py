@@ -53,7 +53,8 @@ import sys
 
 import numpy as np
 
-from study_common import ROOT, bootstrap_ci, locked_by_other, logged_train_s, team_curves, train_and_evaluate
+from study_common import (ROOT, bootstrap_ci, drop_replay, locked_by_other, logged_train_s, team_curves,
+                          train_and_evaluate)
 
 RESULTS = ROOT / "experiments" / "results"
 SEEDS, EPISODES, EVAL_EPISODES, EVAL_SEED, BUFFER = 3, 60000, 1000, 12345, 1_000_000
@@ -175,6 +176,8 @@ def run_setting(runs: pathlib.Path, setting: str, kinds=("S", "E")) -> None:
                                     f"seed={EVAL_SEED}", f"out={out.name}"], check=True, env=env, cwd=ROOT,
                                    stdout=subprocess.DEVNULL)
         write_record(runs, setting)
+        for kind in ("S", "E"):
+            drop_replay(runs / f"{setting}_{kind}")  # the policies stay for later cross-play
     print(f"[{setting}] evaluated and recorded in {record_path(setting)}", flush=True)
 
 

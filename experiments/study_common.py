@@ -111,6 +111,17 @@ def train_and_evaluate(d: pathlib.Path, train_args: list, evals: dict, resume: b
     (d / ".lock").unlink(missing_ok=True)
 
 
+def drop_replay(d: pathlib.Path) -> None:
+    """Once a finished run is recorded, its checkpoints keep the policies only (`jaxmarl_pe.prune`): nothing reads
+    a finished run's replay, and ten seeds of deception N = 4 keep 7.7 GiB of it in each of two checkpoints. Called
+    after the record, so the record keeps the config the run trained with (save_buffer=true)."""
+    from jaxmarl_pe.prune import drop_replay as drop
+
+    freed = drop(d)
+    if freed:
+        print(f"{d}: replay dropped from its checkpoints ({freed / 2**30:.2f} GiB freed)", flush=True)
+
+
 def logged_train_s(d: pathlib.Path) -> float | None:
     """Seconds of training the run logged: the sum over its iterations of env steps (all seeds) / the logged rate.
 

@@ -244,3 +244,12 @@ def test_the_scheduler_counts_a_run_at_its_resume_peak():
     assert study.largest_leaf_gib(n4) == pytest.approx(2.68, abs=0.01)
     assert study.memory_gib(n4) == pytest.approx(study.replay_gib(n4) + 2.68 + study.PROCESS_GIB, abs=0.01)
     assert study.memory_gib(n4) + study.memory_gib(n2) < 20.0 < 2 * study.memory_gib(n4)
+
+
+def test_a_finished_run_is_recorded_before_its_replay_is_dropped(tmp_path, monkeypatch):
+    done = []
+    monkeypatch.setattr(study, "train_and_evaluate", lambda d, args, evals, resume: done.append(("train", resume)))
+    monkeypatch.setattr(study, "record", lambda runs, name: done.append(("record", name)))
+    monkeypatch.setattr(study, "drop_replay", lambda d: done.append(("drop", d)))
+    study.run_one(tmp_path, "t5_maddpg_ddpg")
+    assert done == [("train", True), ("record", "t5_maddpg_ddpg"), ("drop", tmp_path / "t5_maddpg_ddpg")]

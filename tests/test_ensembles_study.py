@@ -107,12 +107,14 @@ def test_when_both_runs_finish_at_once_one_process_plays_the_cross_play(tmp_path
     played = []
     monkeypatch.setattr(study.subprocess, "run", lambda *a, **k: played.append(a))
     monkeypatch.setattr(study, "write_record", lambda runs, setting: played.append("record"))
+    monkeypatch.setattr(study, "drop_replay", lambda d: played.append(f"drop {d.name}"))
     with open(runs / "pp.crossplay.lock", "w") as other:  # the other process holds the cross-play
         fcntl.flock(other, fcntl.LOCK_EX | fcntl.LOCK_NB)
         study.run_setting(runs, "pp", ("E",))
     assert "cross-play is being played by another process" in capsys.readouterr().out and played == []
     study.run_setting(runs, "pp", ("E",))  # the lock is free: this process plays all four pairings
-    assert len(played) == 5 and played[-1] == "record"
+    # four pairings, then the record, then (the record keeping the configs as trained) both replays are dropped
+    assert len(played) == 7 and played[4:] == ["record", "drop pp_S", "drop pp_E"]
 
 
 def test_sub_policies_are_scored_apart_against_the_single_opponent():

@@ -137,7 +137,7 @@ def test_algorithms_know_no_env_buffer_or_driver():
 
 
 @pytest.mark.parametrize("target,importers", [
-    ("jaxmarl_pe.checkpoint", ("jaxmarl_pe.train", "jaxmarl_pe.evaluate")),
+    ("jaxmarl_pe.checkpoint", ("jaxmarl_pe.train", "jaxmarl_pe.evaluate", "jaxmarl_pe.prune")),
     ("jaxmarl_pe.logger", ("jaxmarl_pe.train", "jaxmarl_pe.evaluate")),
     ("jaxmarl_pe.train", ("jaxmarl_pe.evaluate",)),
 ])

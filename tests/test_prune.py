@@ -1,0 +1,86 @@
+"""`python -m jaxmarl_pe.prune`: a finished run drops its replay and keeps its policies bit for bit."""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+
+import pytest
+
+from jaxmarl_pe import evaluate, prune
+from jaxmarl_pe.train import main as train_main
+
+TINY = ["scenario=simple_speaker_listener", "episodes=40", "log_every=20", "checkpoint_every=20", "warmup=200",
+        "batch_size=32", "buffer_size=2000", "num_envs=2", "num_seeds=2", "seed=3", "devices=1", "progress=false",
+        "tensorboard=false"]
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    path = tmp_path_factory.mktemp("prune") / "run"
+    assert train_main(TINY + [f"run_dir={path}"]) == 0
+    return path
+
+
+def _copy(src, dst):
+    shutil.copytree(src, dst)
+    return dst
+
+
+def test_a_finished_run_drops_its_replay_and_keeps_its_policies(trained, tmp_path, capsys):
+    run = _copy(trained, tmp_path / "run")
+    before = evaluate.evaluate(run, episodes=16, out="before.json")
+    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == ["1", "2"]
+    assert prune.main([f"run={run}"]) == 0
+    assert "dropped its replay" in capsys.readouterr().out
+    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == ["2"] and not (run / prune.OLD).exists()
+    assert json.loads((run / "config.json").read_text())["save_buffer"] is False
+    assert evaluate.evaluate(run, episodes=16, out="after.json")["per_seed"] == before["per_seed"]
+    _, _, runner, meta = evaluate.load_run(trained)  # the untouched copy: the same policies, bit for bit
+    assert prune._same(evaluate.load_run(run)[2], runner) and meta["config"]["save_buffer"] is True
+    assert evaluate.load_run(run)[3]["config"]["save_buffer"] is False
+    assert prune.drop_replay(run) == 0  # nothing left to drop
+    assert train_main([f"resume={run}"]) == 0  # a resume of the finished run agrees with its checkpoint
+
+
+def test_an_unfinished_run_keeps_its_replay(trained, tmp_path, capsys):
+    run = _copy(trained, tmp_path / "run")
+    shutil.rmtree(run / "checkpoints" / "2")  # its newest checkpoint is now episode 20 of 40
+    assert prune.main([f"run={run}"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "is unfinished (its newest checkpoint is at episode 20 of 40)" in err
+    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == ["1"]
+    assert json.loads((run / "config.json").read_text())["save_buffer"] is True
+
+
+@pytest.mark.parametrize("argv, needle", [([], "no run given"), (["run="], "bad argument 'run='"),
+                                          (["episodes=3"], "bad argument 'episodes=3'"),
+                                          (["run=/nonexistent"], "has no config.json")])
+def test_bad_arguments_are_one_line_and_exit_2(argv, needle, capsys):
+    assert prune.main(argv) == 2
+    err = capsys.readouterr().err
+    assert needle in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("crash_at", [1, 2])
+def test_a_swap_interrupted_by_a_crash_is_finished_by_the_next_call(trained, tmp_path, monkeypatch, crash_at):
+    """crash_at 1: after the first rename (checkpoints -> old); 2: after both, before the config and deletion."""
+    run = _copy(trained, tmp_path / "run")
+    _, _, runner, _ = evaluate.load_run(trained)
+    real, calls = os.rename, []
+
+    def rename(a, b):
+        real(a, b)
+        calls.append(b)
+        if len(calls) == crash_at:
+            raise KeyboardInterrupt  # the process dies here
+
+    monkeypatch.setattr(prune.os, "rename", rename)
+    with pytest.raises(KeyboardInterrupt):
+        prune.drop_replay(run)
+    monkeypatch.setattr(prune.os, "rename", real)
+    assert prune.drop_replay(run) > 0
+    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == ["2"]
+    assert not (run / prune.OLD).exists() and not (run / prune.NEW).exists()
+    assert json.loads((run / "config.json").read_text())["save_buffer"] is False
+    assert prune._same(evaluate.load_run(run)[2], runner)
