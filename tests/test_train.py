@@ -293,6 +293,30 @@ def test_nan_loss_stops_and_keeps_last_good_checkpoint(tmp_path, monkeypatch, ca
     assert json.loads((run_dir / "config.json").read_text())["episodes"] == 100
 
 
+def test_a_checkpoint_that_cannot_be_written_is_one_line_and_the_run_resumes(tmp_path, monkeypatch, capsys):
+    """A full disk (orbax's ValueError RESOURCE_EXHAUSTED) at the second checkpoint: exit status 5, one error line
+    naming the episode and the resume; the first checkpoint is kept and resume= finishes the run."""
+    real, calls = Checkpointer.save, []
+
+    def save(self, step, state, metadata, **kwargs):
+        calls.append(step)
+        if len(calls) == 2:
+            raise ValueError('RESOURCE_EXHAUSTED: Error writing "leaf_00007/0.0.0.0" in OCDBT database\nmore')
+        return real(self, step, state, metadata, **kwargs)
+
+    monkeypatch.setattr(Checkpointer, "save", save)
+    run_dir = tmp_path / "full"
+    common = SMALL + ["episodes=80", "checkpoint_every=20", "checkpoint_async=false"]
+    assert train_mod.main(common + [f"run_dir={run_dir}"]) == train_mod.WRITE_FAILED == 5
+    err = capsys.readouterr().err
+    assert err.count("error:") == 1 and "the checkpoint at episode 40 could not be written" in err
+    assert "(ValueError: RESOURCE_EXHAUSTED: Error writing" in err and "more" not in err
+    assert f"the newest complete checkpoint is episode 20: free space (a full disk, say), then resume={run_dir}" in err
+    monkeypatch.setattr(Checkpointer, "save", real)
+    assert train_mod.main([f"resume={run_dir}"]) == 0
+    assert [r["episode"] for r in read_metrics(run_dir)[0]] == [20, 40, 60, 80]
+
+
 @pytest.mark.parametrize("scenario,overrides,random_return,threshold", [
     # random soft-action return per agent: simple about -35; speaker_listener (paper: -2 d^2 summed) about -67
     ("simple", ["episodes=1000", "warmup=2500", "batch_size=256", "num_envs=4", "buffer_size=100000",

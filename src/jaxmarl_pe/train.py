@@ -316,6 +316,13 @@ class TrainingDiverged(RuntimeError):
     """A loss became NaN or inf; the last good checkpoint is kept."""
 
 
+WRITE_FAILED = 5  # the exit status of a run whose checkpoint could not be written (a full disk, say)
+
+
+class CheckpointWriteFailed(RuntimeError):
+    """A checkpoint could not be written; the newest complete one is kept, and `resume=` continues from it."""
+
+
 def seed_keys(config: TrainConfig):
     """[num_seeds] PRNG keys: run k uses seed + k, so a seed's run is the same alone or in a sweep."""
     return jax.vmap(jax.random.key)(jnp.arange(config.seed, config.seed + config.num_seeds))
@@ -413,7 +420,17 @@ def train(config: TrainConfig, run_dir: pathlib.Path | None = None) -> pathlib.P
                     "config": json.loads(json.dumps(config.to_dict()))}
             # checkpoint_async: the arrays are copied, then written in the background while training goes on;
             # otherwise training waits for the write, and no second copy of the state (its replay) is made
-            ckpt.save(it, _checkpoint_state(runner, config), meta, wait=wait)
+            try:
+                ckpt.save(it, _checkpoint_state(runner, config), meta, wait=wait)
+            except Exception as err:  # noqa: BLE001  (orbax reports a full disk as ValueError RESOURCE_EXHAUSTED)
+                newest = ckpt.latest_step()
+                reason = (str(err).strip().splitlines() or [type(err).__name__])[0][:240]
+                raise CheckpointWriteFailed(
+                    f"the checkpoint at episode {it * config.iteration_episodes} could not be written in "
+                    f"{run_dir / 'checkpoints'} ({type(err).__name__}: {reason}); " + (
+                        f"the newest complete checkpoint is episode {newest * config.iteration_episodes}: free "
+                        f"space (a full disk, say), then resume={run_dir}" if newest is not None else
+                        "no checkpoint of this run is complete")) from err
 
         def stopped(it: int) -> TrainingStopped:
             """The stop at iteration boundary `it`, after a checkpoint there (none when nothing was trained)."""
@@ -459,7 +476,8 @@ def train(config: TrainConfig, run_dir: pathlib.Path | None = None) -> pathlib.P
 
 def main(argv: list[str] | None = None) -> int:
     """CLI entry point; returns the exit status (0 done, 2 bad config or run directory, 3 diverged, 4 = STOPPED:
-    SIGTERM or SIGINT ended the run at a checkpoint, after the iteration in flight; `resume=<dir>` continues it).
+    SIGTERM or SIGINT ended the run at a checkpoint, after the iteration in flight; `resume=<dir>` continues it;
+    5 = WRITE_FAILED: a checkpoint could not be written, and `resume=<dir>` continues from the newest complete one).
 
     `--help` prints every key (0); `--check` runs `check` and prints the resolved config and directory (0 or 2).
     """
@@ -491,6 +509,9 @@ def main(argv: list[str] | None = None) -> int:
     except TrainingStopped as err:
         print(str(err), file=sys.stderr)
         return STOPPED
+    except CheckpointWriteFailed as err:
+        print("error: " + " ".join(str(err).split()), file=sys.stderr)
+        return WRITE_FAILED
     if jax.process_index() == 0:
         print(f"run directory: {run_dir}")
     return 0
