@@ -39,6 +39,7 @@ import dataclasses
 import functools
 import json
 import pathlib
+import shutil
 import subprocess
 import sys
 import time
@@ -229,6 +230,19 @@ def memory_gib(name: str) -> float:
     return replay_gib(name) + largest_leaf_gib(name) + PROCESS_GIB
 
 
+DISK_MARGIN_GIB = 2.0  # room left on the disk beside a run's checkpoints
+
+
+def disk_gib(name: str) -> float:
+    """The disk a run may need for its checkpoints: two kept, each at most its replay (the rest is small; on disk
+    a replay that is not yet full compresses), plus DISK_MARGIN_GIB. A finished run is pruned to its policies."""
+    return 2 * replay_gib(name) + DISK_MARGIN_GIB
+
+
+def _dir_gib(d: pathlib.Path) -> float:
+    return sum(f.stat().st_size for f in d.rglob("*") if f.is_file()) / 2**30 if d.exists() else 0.0
+
+
 def evaluations() -> dict:
     return {f"eval_{a}.json": [f"episodes={EVAL_EPISODES}", f"actions={a}", f"seed={EVAL_SEED}"] for a in EVAL_ACTIONS}
 
@@ -243,8 +257,9 @@ def run_one(runs: pathlib.Path, name: str) -> None:
 
 
 def run_pool(runs: pathlib.Path, names: list, workers: int, mem_gib: float) -> tuple[list, list]:
-    """Run `names` in order, up to `workers` at a time within `mem_gib` (`memory_gib` each); returns (the failed,
-    the stopped).
+    """Run `names` in order, up to `workers` at a time within `mem_gib` (`memory_gib` each) and the free disk
+    (`disk_gib` each, less what a resumed run holds already); returns (the failed, the stopped). A run that does
+    not fit the disk waits for the active runs; with none active it is not started, and counts as failed.
 
     Runs that another live process holds (their `.lock`; an earlier pool's workers, say) count against the
     workers and the memory until they end, and are then picked up here when unfinished. A run whose trainer was
@@ -269,12 +284,24 @@ def run_pool(runs: pathlib.Path, names: list, workers: int, mem_gib: float) -> t
         todo = [n for n in todo if n in others or not is_done(runs, n)]
         used = sum(g for _, g in active.values()) + sum(memory_gib(n) for n in others)
         busy = len(active) + len(others)
+        promised = 0.0  # disk of the runs started in this pass, not yet written
         for n in [n for n in todo if n not in others]:
             if busy >= workers:
                 break
             need = memory_gib(n)
             if busy and used + need > mem_gib:
                 continue  # a smaller run may fit beside the active ones
+            free = shutil.disk_usage(runs).free / 2**30 - promised
+            disk = max(disk_gib(n) - _dir_gib(run_dir(runs, n)), DISK_MARGIN_GIB)  # a resume has some already
+            if free < disk:
+                if busy:
+                    continue  # the active runs end, and are pruned, first
+                todo.remove(n)
+                print(f"[{n}] not started: its checkpoints may need {disk:.1f} GiB of disk and {free:.1f} GiB are "
+                      f"free under {runs}", flush=True)
+                failed.append(n)
+                continue
+            promised += disk
             todo.remove(n)
             log = open(log_dir / f"{n}.log", "a")
             proc = subprocess.Popen([sys.executable, __file__, "run", "--only", n, "--runs", str(runs),

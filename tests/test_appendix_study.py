@@ -221,10 +221,52 @@ def test_a_stopped_run_ends_the_pool_and_starts_nothing_more(tmp_path, monkeypat
 
     monkeypatch.setattr(study.subprocess, "Popen", FakeProc)
     monkeypatch.setattr(study.time, "sleep", lambda s: None)
+    _free_disk(monkeypatch, 1000.0)
     names = ["t4_n4_maddpg_maddpg", "t4_n4_maddpg_ddpg", "t4_n4_ddpg_maddpg"]  # not finished
     failed, stopped = study.run_pool(tmp_path, names, workers=1, mem_gib=100.0)
     assert started == stopped == [study.ordered(names)[0]] and failed == []
     assert study.STOPPED == 4
+
+
+def _free_disk(monkeypatch, gib):
+    import collections
+
+    usage = collections.namedtuple("usage", "total used free")
+    monkeypatch.setattr(study.shutil, "disk_usage", lambda path: usage(0, 0, int(gib * 2**30)))
+
+
+def test_a_run_that_may_not_fit_the_disk_waits_or_is_not_started(tmp_path, monkeypatch, capsys):
+    """Deception N = 4 may need 2 x 7.7 GiB + the margin for its two checkpoints: with 20 GiB free the second run
+    waits for the first, with 40 both go side by side, and with 10 and nothing active neither starts."""
+    started, alive, peaks = [], [], []
+
+    class FakeProc:
+        def __init__(self, cmd, **kwargs):
+            started.append(cmd[cmd.index("--only") + 1])
+            alive.append(self)
+            peaks.append(len(alive))  # how many run at once when this one starts
+            self.returncode = None
+
+        def poll(self):
+            if self.returncode is None:
+                self.returncode = 0
+                alive.remove(self)
+            return 0
+
+    monkeypatch.setattr(study.subprocess, "Popen", FakeProc)
+    monkeypatch.setattr(study.time, "sleep", lambda s: None)
+    names = ["t4_n4_maddpg_maddpg", "t4_n4_maddpg_ddpg"]
+    assert 17 < study.disk_gib(names[0]) < 18
+    for free, expected in ((20.0, [1, 1]), (40.0, [1, 2])):
+        started.clear(), peaks.clear()
+        _free_disk(monkeypatch, free)
+        assert study.run_pool(tmp_path, names, workers=2, mem_gib=100.0) == ([], [])
+        assert started == study.ordered(names) and peaks == expected, free
+    started.clear()
+    _free_disk(monkeypatch, 10.0)
+    failed, stopped = study.run_pool(tmp_path, names, workers=2, mem_gib=100.0)
+    assert started == [] and failed == study.ordered(names) and stopped == []
+    assert "not started: its checkpoints may need 17.4 GiB of disk and 10.0 GiB are free" in capsys.readouterr().out
 
 
 def test_list_gives_each_runs_replay_and_on_request_its_update_cost(monkeypatch, capsys):
