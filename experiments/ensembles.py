@@ -198,7 +198,9 @@ def _cells(rec: dict | None) -> dict | None:
         for ag_kind in ("S", "E"):
             good, adv = team_runs(rec["setting"], adv_kind, ag_kind)
             per_seed = rec["cross_play"][f"{good}_v_{adv}"]["per_seed"]
-            cells[(adv_kind, ag_kind)] = [v[s["metric"]] for _, v in sorted(per_seed.items(), key=lambda x: int(x[0]))]
+            # cross-play keys are "<good seed>/<adversary seed>" (seed k v seed k); the pilot's rebuilt records "<k>"
+            cells[(adv_kind, ag_kind)] = [v[s["metric"]] for _, v in sorted(per_seed.items(),
+                                                                           key=lambda x: int(x[0].split("/")[0]))]
     return cells
 
 

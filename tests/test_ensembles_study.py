@@ -50,7 +50,7 @@ def test_a_finished_setting_is_recorded_and_reported_without_its_run_directories
                 + "\n" for e in (1000, 2000)))
         for adv in ("S", "E"):  # pp: the run named first supplies the prey (the paper's Adv.)
             value = {"SS": 1.0, "SE": 2.0, "ES": 3.0, "EE": 4.0}[kind + adv]
-            per_seed = {str(i): {metric: value + i / 10} for i in range(study.SEEDS)}
+            per_seed = {f"{i}/{i}": {metric: value + i / 10} for i in range(study.SEEDS)}  # the evaluator's keys
             (d / f"cross_vs_pp_{adv}.json").write_text(json.dumps({"per_seed": per_seed}))
     monkeypatch.setattr(study, "EPISODES", 15000)
     with pytest.raises(ValueError, match="was trained for 60000 episodes x 3 seeds, not --episodes 15000"):
