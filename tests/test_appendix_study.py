@@ -221,6 +221,7 @@ def test_a_stopped_run_ends_the_pool_and_starts_nothing_more(tmp_path, monkeypat
 
     monkeypatch.setattr(study.subprocess, "Popen", FakeProc)
     monkeypatch.setattr(study.time, "sleep", lambda s: None)
+    monkeypatch.setattr(study, "archive_path", lambda name: tmp_path / "none" / f"{name}.json")  # none recorded
     _free_disk(monkeypatch, 1000.0)
     names = ["t4_n4_maddpg_maddpg", "t4_n4_maddpg_ddpg", "t4_n4_ddpg_maddpg"]  # not finished
     failed, stopped = study.run_pool(tmp_path, names, workers=1, mem_gib=100.0)
@@ -255,6 +256,7 @@ def test_a_run_that_may_not_fit_the_disk_waits_or_is_not_started(tmp_path, monke
 
     monkeypatch.setattr(study.subprocess, "Popen", FakeProc)
     monkeypatch.setattr(study.time, "sleep", lambda s: None)
+    monkeypatch.setattr(study, "archive_path", lambda name: tmp_path / "none" / f"{name}.json")  # none recorded
     names = ["t4_n4_maddpg_maddpg", "t4_n4_maddpg_ddpg"]
     assert 17 < study.disk_gib(names[0]) < 18
     for free, expected in ((20.0, [1, 1]), (40.0, [1, 2])):
