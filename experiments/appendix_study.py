@@ -46,7 +46,10 @@ import time
 
 import numpy as np
 
-from study_common import STOPPED, bootstrap_ci, drop_replay, locked_by_other, logged_train_s, train_and_evaluate
+from study_common import (STOPPED, bootstrap_ci, drop_replay, locked_by_other, logged_train_s, minmax,
+                          normalised_bars, train_and_evaluate)
+
+from jaxmarl_pe.rundir import folder_bytes  # noqa: E402  (study_common put this checkout's src/ on the path)
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "experiments" / "results"
@@ -239,10 +242,6 @@ def disk_gib(name: str) -> float:
     return 2 * replay_gib(name) + DISK_MARGIN_GIB
 
 
-def _dir_gib(d: pathlib.Path) -> float:
-    return sum(f.stat().st_size for f in d.rglob("*") if f.is_file()) / 2**30 if d.exists() else 0.0
-
-
 def evaluations() -> dict:
     return {f"eval_{a}.json": [f"episodes={EVAL_EPISODES}", f"actions={a}", f"seed={EVAL_SEED}"] for a in EVAL_ACTIONS}
 
@@ -292,7 +291,7 @@ def run_pool(runs: pathlib.Path, names: list, workers: int, mem_gib: float) -> t
             if busy and used + need > mem_gib:
                 continue  # a smaller run may fit beside the active ones
             free = shutil.disk_usage(runs).free / 2**30 - promised
-            disk = max(disk_gib(n) - _dir_gib(run_dir(runs, n)), DISK_MARGIN_GIB)  # a resume has some already
+            disk = max(disk_gib(n) - folder_bytes(run_dir(runs, n)) / 2**30, DISK_MARGIN_GIB)  # a resume has some already
             if free < disk:
                 if busy:
                     continue  # the active runs end, and are pruned, first
@@ -629,11 +628,6 @@ def fig3_scores(faithful: dict) -> list:
     the four pairings of that environment, (v - min) / (max - min), higher better for the paper's agent, ours
     and the paper's apart; the paper does not define its normalisation."""
     pairs = [(a, b) for a in ALGOS for b in ALGOS]
-
-    def norm(v):
-        v = np.asarray(v, dtype=float)
-        return ((v - v.min()) / max(v.max() - v.min(), 1e-9)).tolist()
-
     out = []
     for t, s, m, label in FIG3:
         cells = faithful.get(t, {})
@@ -642,7 +636,7 @@ def fig3_scores(faithful: dict) -> list:
         ours = [float(cells[(s, a, b)][m]["mean"]) for a, b in pairs]
         paper = [float(PAPER[t][(s, a, b)][m]) for a, b in pairs]
         out.append({"table": t, "setting": s, "metric": m, "label": label, "pairs": [list(p) for p in pairs],
-                    "ours": ours, "paper": paper, "ours_norm": norm(ours), "paper_norm": norm(paper),
+                    "ours": ours, "paper": paper, "ours_norm": minmax(ours), "paper_norm": minmax(paper),
                     "maddpg_beats_ddpg": ours[1] > ours[2]})  # MADDPG v DDPG above DDPG v MADDPG
     return out
 
@@ -655,14 +649,9 @@ def fig3(runs: pathlib.Path, plt) -> None:
     if not envs:
         return
     fig, ax = plt.subplots(figsize=(8, 4))
-    width = 0.8 / len(envs)
-    for i, e in enumerate(envs):
-        x = np.arange(4) + (i - (len(envs) - 1) / 2) * width
-        ax.bar(x, e["ours_norm"], width, label=e["label"])
-        ax.scatter(x, e["paper_norm"], marker="_", s=160, color="black", zorder=3,
-                   label="paper (same normalisation)" if i == 0 else None)
-    ax.set_xticks(range(4), [f"{algo_name(a)} vs {algo_name(b)}" for a, b in envs[0]["pairs"]])
-    ax.set_ylabel("0-1 normalised score (agent v adversary)"), ax.legend(fontsize=7)
+    normalised_bars(ax, [(e["label"], e["ours_norm"], e["paper_norm"]) for e in envs],
+                    [f"{algo_name(a)} vs {algo_name(b)}" for a, b in envs[0]["pairs"]])
+    ax.legend(fontsize=7)
     fig.tight_layout(), fig.savefig(RESULTS / "appendix_fig3_left.png", dpi=120)
     plt.close(fig)
     note = ("min-max over the four pairings of each environment, higher better for the paper's agent; ours from "

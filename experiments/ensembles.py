@@ -53,8 +53,8 @@ import sys
 
 import numpy as np
 
-from study_common import (ROOT, bootstrap_ci, drop_replay, locked_by_other, logged_train_s, team_curves,
-                          train_and_evaluate)
+from study_common import (ROOT, bootstrap_ci, drop_replay, locked_by_other, logged_train_s, minmax,
+                          normalised_bars, team_curves, train_and_evaluate)
 
 RESULTS = ROOT / "experiments" / "results"
 SEEDS, EPISODES, EVAL_EPISODES, EVAL_SEED, BUFFER = 3, 60000, 1000, 12345, 1_000_000
@@ -286,13 +286,8 @@ def fig3_scores(settings: dict) -> dict:
         sign = -1.0 if s["adv_better"] == "higher" else 1.0
         ours = [float(block["cells"][f"{a}.Adv v {g}.AG"]["mean"]) for a, g in FIG3_ORDER]
         paper = [float(s["paper"][(a, g)]) for a, g in FIG3_ORDER]
-
-        def norm(v):
-            v = sign * np.asarray(v)
-            return ((v - v.min()) / max(v.max() - v.min(), 1e-9)).tolist()
-
         out[setting] = {"order": [list(k) for k in FIG3_ORDER], "ours": ours, "paper": paper,
-                        "ours_norm": norm(ours), "paper_norm": norm(paper)}
+                        "ours_norm": minmax([sign * v for v in ours]), "paper_norm": minmax([sign * v for v in paper])}
     return out
 
 
@@ -387,14 +382,8 @@ def report(command: str) -> int:
     if done:  # Fig. 3 (right): 0-1 normalised score of the paper's agent, over the four pairings of each setting
         bars = fig3_scores({k: out["settings"][k] for k in done})
         fig, ax = plt.subplots(figsize=(9.5, 4))
-        width = 0.8 / len(done)
-        for i, setting in enumerate(done):
-            x = np.arange(4) + (i - (len(done) - 1) / 2) * width
-            ax.bar(x, bars[setting]["ours_norm"], width, label=setting)
-            ax.scatter(x, bars[setting]["paper_norm"], marker="_", s=160, color="black", zorder=3,
-                       label="paper (same normalisation)" if i == 0 else None)
-        ax.set_xticks(range(4), [f"{g}. AG v {a}. Adv" for a, g in FIG3_ORDER])
-        ax.set_ylabel("0-1 normalised score (agent v adversary)")
+        normalised_bars(ax, [(k, bars[k]["ours_norm"], bars[k]["paper_norm"]) for k in done],
+                        [f"{g}. AG v {a}. Adv" for a, g in FIG3_ORDER])
         ax.legend(fontsize=8, bbox_to_anchor=(1.01, 1.0), loc="upper left")
         ax.set_title(f"ensemble (E) v single (S), {EPISODES:,} episodes, {SEEDS} seeds")
         fig.tight_layout(), fig.savefig(RESULTS / f"{stem}.png", dpi=120)

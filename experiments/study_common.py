@@ -122,6 +122,30 @@ def drop_replay(d: pathlib.Path) -> None:
         print(f"{d}: replay dropped from its checkpoints ({freed / 2**30:.2f} GiB freed)", flush=True)
 
 
+def minmax(values) -> list:
+    """Fig. 3's 0-1 normalisation of one environment's four pairing scores: (v - min) / (max - min), all 0 when
+    they are equal."""
+    import numpy as np
+
+    v = np.asarray(values, dtype=float)
+    return ((v - v.min()) / max(v.max() - v.min(), 1e-9)).tolist()
+
+
+def normalised_bars(ax, groups: list, xticks: list) -> None:
+    """Fig. 3's bars on `ax`: groups [(label, ours_norm [4], paper_norm [4])], one bar per pairing and group
+    side by side, and a black mark at the paper's normalised value on each."""
+    import numpy as np
+
+    width = 0.8 / len(groups)
+    for i, (label, ours, paper) in enumerate(groups):
+        x = np.arange(len(xticks)) + (i - (len(groups) - 1) / 2) * width
+        ax.bar(x, ours, width, label=label)
+        ax.scatter(x, paper, marker="_", s=160, color="black", zorder=3,
+                   label="paper (same normalisation)" if i == 0 else None)
+    ax.set_xticks(range(len(xticks)), xticks)
+    ax.set_ylabel("0-1 normalised score (agent v adversary)")
+
+
 def logged_train_s(d: pathlib.Path) -> float | None:
     """Seconds of training the run logged: the sum over its iterations of env steps (all seeds) / the logged rate.
 

@@ -22,19 +22,15 @@ import sys
 import jax
 import numpy as np
 
+from jaxmarl_pe.rundir import folder_bytes, write_json_atomic
+
 NEW, OLD = "checkpoints.prune-new", "checkpoints.prune-old"
 
 
-def _bytes(path: pathlib.Path) -> int:
-    return sum(f.stat().st_size for f in path.rglob("*") if f.is_file()) if path.exists() else 0
-
-
-def _set_save_buffer_false(run_dir: pathlib.Path) -> None:
-    from jaxmarl_pe.rundir import write_json_atomic
-
+def _set_save_buffer(run_dir: pathlib.Path, value: bool) -> None:
     raw = json.loads((run_dir / "config.json").read_text())
-    if raw.get("save_buffer", True):
-        write_json_atomic(run_dir / "config.json", dict(raw, save_buffer=False))
+    if raw.get("save_buffer") != value:
+        write_json_atomic(run_dir / "config.json", dict(raw, save_buffer=value))
 
 
 def _same(a, b) -> bool:
@@ -50,15 +46,13 @@ def _finish(run_dir: pathlib.Path, expected) -> None:
     checked, a swap found done by a later call), then the old checkpoints go."""
     from jaxmarl_pe.evaluate import load_run
 
-    _set_save_buffer_false(run_dir)
+    _set_save_buffer(run_dir, False)
     if expected is not None:
         _, _, runner, _ = load_run(run_dir)
         if not _same(runner, expected):  # undo: the old checkpoints and the old config come back
             shutil.rmtree(run_dir / "checkpoints")
             os.rename(run_dir / OLD, run_dir / "checkpoints")
-            raw = json.loads((run_dir / "config.json").read_text())
-            from jaxmarl_pe.rundir import write_json_atomic
-            write_json_atomic(run_dir / "config.json", dict(raw, save_buffer=True))
+            _set_save_buffer(run_dir, True)
             raise RuntimeError(f"{run_dir}: the rewritten checkpoint did not read back bit for bit; left unchanged")
     shutil.rmtree(run_dir / OLD, ignore_errors=True)
 
@@ -78,7 +72,7 @@ def drop_replay(run_dir) -> int:
         if not ckpt_dir.exists():
             os.rename(old, ckpt_dir)  # between the two renames: the old checkpoints come back, and it starts again
         else:
-            freed = _bytes(old) - _bytes(ckpt_dir)
+            freed = folder_bytes(old) - folder_bytes(ckpt_dir)
             _finish(run_dir, None)  # both renames done: what was left is the config and the deletion
             return freed
     shutil.rmtree(new, ignore_errors=True)
@@ -91,14 +85,14 @@ def drop_replay(run_dir) -> int:
     ckpt.close()
     if not config.save_buffer and len(steps) == 1:
         return 0
-    before = _bytes(ckpt_dir)
+    before = folder_bytes(ckpt_dir)
     meta = dict(meta, config=dict(meta["config"], save_buffer=False)) if "config" in meta else meta
     with Checkpointer(new, max_to_keep=1) as fresh:
         fresh.save(steps[-1], runner, meta)
     os.rename(ckpt_dir, old)
     os.rename(new, ckpt_dir)
     _finish(run_dir, runner)
-    return before - _bytes(ckpt_dir)
+    return before - folder_bytes(ckpt_dir)
 
 
 def main(argv=None) -> int:

@@ -54,6 +54,12 @@ def run_directory(config: TrainConfig) -> pathlib.Path:
     return path
 
 
+def folder_bytes(path: pathlib.Path) -> int:
+    """Total size of the files under `path` (0 when it does not exist)."""
+    path = pathlib.Path(path)
+    return sum(f.stat().st_size for f in path.rglob("*") if f.is_file()) if path.exists() else 0
+
+
 def write_json_atomic(path: pathlib.Path, obj) -> None:
     """Write JSON through a temporary file and an atomic rename."""
     tmp = path.with_suffix(path.suffix + ".tmp")
