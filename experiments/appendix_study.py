@@ -46,10 +46,8 @@ import time
 
 import numpy as np
 
-from study_common import (STOPPED, bootstrap_ci, drop_replay, locked_by_other, logged_train_s, minmax,
+from study_common import (STOPPED, bootstrap_ci, disk_need_gib, drop_replay, locked_by_other, logged_train_s, minmax,
                           normalised_bars, train_and_evaluate)
-
-from jaxmarl_pe.rundir import folder_bytes  # noqa: E402  (study_common put this checkout's src/ on the path)
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "experiments" / "results"
@@ -233,15 +231,6 @@ def memory_gib(name: str) -> float:
     return replay_gib(name) + largest_leaf_gib(name) + PROCESS_GIB
 
 
-DISK_MARGIN_GIB = 2.0  # room left on the disk beside a run's checkpoints
-
-
-def disk_gib(name: str) -> float:
-    """The disk a run may need for its checkpoints: two kept, each at most its replay (the rest is small; on disk
-    a replay that is not yet full compresses), plus DISK_MARGIN_GIB. A finished run is pruned to its policies."""
-    return 2 * replay_gib(name) + DISK_MARGIN_GIB
-
-
 def evaluations() -> dict:
     return {f"eval_{a}.json": [f"episodes={EVAL_EPISODES}", f"actions={a}", f"seed={EVAL_SEED}"] for a in EVAL_ACTIONS}
 
@@ -257,7 +246,7 @@ def run_one(runs: pathlib.Path, name: str) -> None:
 
 def run_pool(runs: pathlib.Path, names: list, workers: int, mem_gib: float) -> tuple[list, list]:
     """Run `names` in order, up to `workers` at a time within `mem_gib` (`memory_gib` each) and the free disk
-    (`disk_gib` each, less what a resumed run holds already); returns (the failed, the stopped). A run that does
+    (`study_common.disk_need_gib` each: a resumed run holds some already); returns (the failed, the stopped). A run that does
     not fit the disk waits for the active runs; with none active it is not started, and counts as failed.
 
     Runs that another live process holds (their `.lock`; an earlier pool's workers, say) count against the
@@ -291,7 +280,7 @@ def run_pool(runs: pathlib.Path, names: list, workers: int, mem_gib: float) -> t
             if busy and used + need > mem_gib:
                 continue  # a smaller run may fit beside the active ones
             free = shutil.disk_usage(runs).free / 2**30 - promised
-            disk = max(disk_gib(n) - folder_bytes(run_dir(runs, n)) / 2**30, DISK_MARGIN_GIB)  # a resume has some already
+            disk = disk_need_gib(replay_gib(n), run_dir(runs, n))  # a resume has some already
             if free < disk:
                 if busy:
                     continue  # the active runs end, and are pruned, first

@@ -48,12 +48,13 @@ import json
 import math
 import os
 import pathlib
+import shutil
 import subprocess
 import sys
 
 import numpy as np
 
-from study_common import (ROOT, bootstrap_ci, drop_replay, locked_by_other, logged_train_s, minmax,
+from study_common import (ROOT, bootstrap_ci, disk_need_gib, drop_replay, locked_by_other, logged_train_s, minmax,
                           normalised_bars, team_curves, train_and_evaluate)
 
 RESULTS = ROOT / "experiments" / "results"
@@ -141,31 +142,74 @@ def load_record(setting: str) -> dict | None:
     return json.loads(path.read_text()) if path.exists() else None
 
 
-def run_setting(runs: pathlib.Path, setting: str, kinds=("S", "E")) -> None:
+def _replay(args: list) -> dict:
+    """The replay of the training command `args`: {"streams", "capacity", "bytes_per_seed", "seeds"}, where
+    bytes_per_seed is the number of streams (`train.replay_streams`) x `buffer.memory_bytes` of one."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxmarl_pe import buffer
+    from jaxmarl_pe.config import compose
+    from jaxmarl_pe.train import make_train, replay_streams
+
+    cfg = compose(args)
+    tr = make_train(cfg)
+    item = tr.learner.item_spec(jax.dtypes.canonicalize_dtype(jnp.float64))
+    streams = max(1, len(replay_streams(tr.env, cfg)))
+    return {"streams": streams, "capacity": cfg.buffer_size,
+            "bytes_per_seed": streams * buffer.memory_bytes(item, cfg.buffer_size), "seeds": cfg.num_seeds}
+
+
+def replay_gib(setting: str, kind: str) -> float:
+    """GiB of replay of run `kind` of `setting`, all its seeds."""
+    r = _replay(run_args(setting, kind))
+    return r["seeds"] * r["bytes_per_seed"] / 2**30
+
+
+def fits_disk(runs: pathlib.Path, setting: str, kind: str) -> bool:
+    """Whether the free disk under `runs` holds what run `kind` may still need (`study_common.disk_need_gib`); if
+    not, says so in one line. A trained run needs nothing more."""
+    d = runs / f"{setting}_{kind}"
+    if (d / "provenance.json").exists():
+        return True
+    runs.mkdir(parents=True, exist_ok=True)
+    need, free = disk_need_gib(replay_gib(setting, kind), d), shutil.disk_usage(runs).free / 2**30
+    if free >= need:
+        return True
+    print(f"[{setting}_{kind}] not started: its checkpoints may need {need:.1f} GiB of disk and {free:.1f} GiB are "
+          f"free under {runs}", flush=True)
+    return False
+
+
+def run_setting(runs: pathlib.Path, setting: str, kinds=("S", "E")) -> bool:
     """Train the runs `kinds` of `setting` (resuming unfinished ones); once both S and E are trained and no other
     live process holds either, cross-play every missing pairing and write the setting's record. A setting whose
     record exists is skipped. Two processes may split a setting's training: `--kinds S` and `--kinds E`; should
-    both finish at once, an exclusive lock (runs/<setting>.crossplay.lock) lets one play the cross-play."""
+    both finish at once, an exclusive lock (runs/<setting>.crossplay.lock) lets one play the cross-play. A run
+    the free disk may not hold (`fits_disk`) is not started, nor are the setting's runs after it: returns False
+    then, else True."""
     if load_record(setting) is not None:
         print(f"[{setting}] recorded in {record_path(setting)}", flush=True)
-        return
+        return True
     for kind in kinds:
+        if not fits_disk(runs, setting, kind):
+            return False
         train_and_evaluate(runs / f"{setting}_{kind}", run_args(setting, kind), {}, resume=True)
         print(f"[{setting}_{kind}] trained", flush=True)
     pending = [k for k in ("S", "E") if not (runs / f"{setting}_{k}" / "provenance.json").exists()
                or locked_by_other(runs / f"{setting}_{k}")]
     if pending:
         print(f"[{setting}] cross-play waits for {[f'{setting}_{k}' for k in pending]}", flush=True)
-        return
+        return True
     with open(runs / f"{setting}.crossplay.lock", "w") as lock:
         try:  # S and E finishing at once in two processes: one plays the cross-play, the other leaves it
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             print(f"[{setting}] cross-play is being played by another process", flush=True)
-            return
+            return True
         if load_record(setting) is not None:  # the other process finished it while this one trained
             print(f"[{setting}] recorded in {record_path(setting)}", flush=True)
-            return
+            return True
         env = dict(os.environ, PYTHONPATH=str(ROOT / "src"))
         for good in ("S", "E"):
             for adv in ("S", "E"):
@@ -250,25 +294,13 @@ def sub_policies(rec: dict) -> list[dict]:
 
 def replay_memory(setting: str) -> dict:
     """Replay bytes per seed of the S run, the E run (capacity ceil(1e6 / K) per sub-policy) and of an E run with
-    1e6 per sub-policy: the number of streams (`train.replay_streams`) x `buffer.memory_bytes` of one."""
-    import jax
-    import jax.numpy as jnp
-
-    from jaxmarl_pe import buffer
-    from jaxmarl_pe.config import compose
-    from jaxmarl_pe.train import make_train, replay_streams
-
+    1e6 per sub-policy (`_replay` of each, without its seed count), and K."""
     out = {}
-    k = SETTINGS[setting]["K"]
     for name, args in (("S", run_args(setting, "S")), ("E", run_args(setting, "E")),
                        ("E, 1e6 per sub-policy", run_args(setting, "E")[:-1] + [f"buffer_size={BUFFER}"])):
-        cfg = compose(args)
-        tr = make_train(cfg)
-        item = tr.learner.item_spec(jax.dtypes.canonicalize_dtype(jnp.float64))
-        streams = max(1, len(replay_streams(tr.env, cfg)))
-        out[name] = {"streams": streams, "capacity": cfg.buffer_size,
-                     "bytes_per_seed": streams * buffer.memory_bytes(item, cfg.buffer_size)}
-    out["K"] = k
+        r = _replay(args)
+        out[name] = {k: r[k] for k in ("streams", "capacity", "bytes_per_seed")}
+    out["K"] = SETTINGS[setting]["K"]
     return out
 
 
@@ -424,11 +456,17 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     RESULTS, SEEDS, EPISODES = pathlib.Path(args.results), args.seeds, args.episodes
     runs = pathlib.Path(args.runs)
+    not_started = []
     if args.command == "all":
         for setting in args.only:
-            run_setting(runs, setting, args.kinds)
+            if not run_setting(runs, setting, args.kinds):
+                not_started.append(setting)  # the next settings may be smaller
     command = "python experiments/ensembles.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    return report(command)
+    code = report(command)
+    if not_started:
+        print(f"not started for lack of disk: {not_started}", file=sys.stderr)
+        return 1
+    return code
 
 
 if __name__ == "__main__":

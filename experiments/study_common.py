@@ -111,6 +111,18 @@ def train_and_evaluate(d: pathlib.Path, train_args: list, evals: dict, resume: b
     (d / ".lock").unlink(missing_ok=True)
 
 
+DISK_MARGIN_GIB = 2.0  # room left on the disk beside a run's checkpoints
+
+
+def disk_need_gib(replay_gib: float, d: pathlib.Path) -> float:
+    """The disk a run in `d` may still need: two kept checkpoints of at most its replay each (the rest is small;
+    on disk a replay that is not yet full compresses), plus DISK_MARGIN_GIB, less what `d` holds already (a resume
+    has some), and never below the margin. A finished run is pruned to its policies (`drop_replay`)."""
+    from jaxmarl_pe.rundir import folder_bytes
+
+    return max(2 * replay_gib + DISK_MARGIN_GIB - folder_bytes(d) / 2**30, DISK_MARGIN_GIB)
+
+
 def drop_replay(d: pathlib.Path) -> None:
     """Once a finished run is recorded, its checkpoints keep the policies only (`jaxmarl_pe.prune`): nothing reads
     a finished run's replay, and ten seeds of deception N = 4 keep 7.7 GiB of it in each of two checkpoints. Called

@@ -258,7 +258,7 @@ def test_a_run_that_may_not_fit_the_disk_waits_or_is_not_started(tmp_path, monke
     monkeypatch.setattr(study.time, "sleep", lambda s: None)
     monkeypatch.setattr(study, "archive_path", lambda name: tmp_path / "none" / f"{name}.json")  # none recorded
     names = ["t4_n4_maddpg_maddpg", "t4_n4_maddpg_ddpg"]
-    assert 17 < study.disk_gib(names[0]) < 18
+    assert 17 < study.disk_need_gib(study.replay_gib(names[0]), tmp_path / "absent") < 18
     for free, expected in ((20.0, [1, 1]), (40.0, [1, 2])):
         started.clear(), peaks.clear()
         _free_disk(monkeypatch, free)
