@@ -317,6 +317,33 @@ def test_a_checkpoint_that_cannot_be_written_is_one_line_and_the_run_resumes(tmp
     assert [r["episode"] for r in read_metrics(run_dir)[0]] == [20, 40, 60, 80]
 
 
+@pytest.mark.parametrize("fail_at", [2, 4])
+def test_a_background_checkpoint_that_cannot_be_written_is_one_line_naming_it(tmp_path, monkeypatch, capsys, fail_at):
+    """checkpoint_async=true: the write of checkpoint `fail_at` (of 4) fails in the background. Its error surfaces
+    at the next save (fail_at 2) or when the run closes (4, the last): one line naming that checkpoint's episode,
+    exit status 5, and resume= finishes the run."""
+    import shutil
+
+    real = Checkpointer._commit
+
+    def commit(self, step, barrier_name):
+        real(self, step, barrier_name)
+        if step == fail_at:  # as a write that failed: no complete step is left
+            shutil.rmtree(self.directory / str(step))
+            raise ValueError("RESOURCE_EXHAUSTED: Error writing leaf_00003\nmore")
+
+    monkeypatch.setattr(Checkpointer, "_commit", commit)
+    run_dir = tmp_path / "full"
+    common = SMALL + ["episodes=80", "checkpoint_every=20", "checkpoint_async=true"]
+    assert train_mod.main(common + [f"run_dir={run_dir}"]) == train_mod.WRITE_FAILED
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"the checkpoint at episode {20 * fail_at} could not be written" in err, err
+    assert f"the newest complete checkpoint is episode {20 * fail_at - 20}" in err and "more" not in err
+    monkeypatch.setattr(Checkpointer, "_commit", real)
+    assert train_mod.main([f"resume={run_dir}"]) == 0
+    assert [r["episode"] for r in read_metrics(run_dir)[0]] == [20, 40, 60, 80]
+
+
 @pytest.mark.parametrize("scenario,overrides,random_return,threshold", [
     # random soft-action return per agent: simple about -35; speaker_listener (paper: -2 d^2 summed) about -67
     ("simple", ["episodes=1000", "warmup=2500", "batch_size=256", "num_envs=4", "buffer_size=100000",

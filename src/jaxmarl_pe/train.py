@@ -382,6 +382,29 @@ def train(config: TrainConfig, run_dir: pathlib.Path | None = None) -> pathlib.P
     run_dir = run_directory(config) if run_dir is None else pathlib.Path(run_dir)
     # SIGTERM/SIGINT from here on: a checkpoint at the next iteration boundary, then TrainingStopped
     stop = StopRequest(enabled=jax.process_count() == 1).install()
+    pending = None  # the iteration of an asynchronous save not yet known to be written
+
+    def write_failed(it: int, err: Exception) -> CheckpointWriteFailed:
+        """The one-line error of checkpoint `it`, whose write raised `err`."""
+        newest = ckpt.latest_step()
+        reason = (str(err).strip().splitlines() or [type(err).__name__])[0][:240]
+        return CheckpointWriteFailed(
+            f"the checkpoint at episode {it * config.iteration_episodes} could not be written in "
+            f"{run_dir / 'checkpoints'} ({type(err).__name__}: {reason}); " + (
+                f"the newest complete checkpoint is episode {newest * config.iteration_episodes}: free "
+                f"space (a full disk, say), then resume={run_dir}" if newest is not None else
+                "no checkpoint of this run is complete"))
+
+    def finish_pending() -> None:
+        """Wait for an asynchronous save; its error (raised by orbax in the background) as CheckpointWriteFailed."""
+        nonlocal pending
+        try:
+            ckpt.wait_until_finished()
+        except Exception as err:  # noqa: BLE001  (orbax reports a full disk as ValueError RESOURCE_EXHAUSTED)
+            raise write_failed(pending, err) from err
+        finally:
+            pending = None
+
     ckpt = log = None
     try:
         if lead:
@@ -416,21 +439,17 @@ def train(config: TrainConfig, run_dir: pathlib.Path | None = None) -> pathlib.P
         every = max(1, round(config.checkpoint_every / config.iteration_episodes))
 
         def save(it: int, wait: bool) -> None:
+            nonlocal pending
             meta = {"iteration": it, "episode": it * config.iteration_episodes,
                     "config": json.loads(json.dumps(config.to_dict()))}
+            finish_pending()  # a failed background write is named as its own checkpoint, not this one
             # checkpoint_async: the arrays are copied, then written in the background while training goes on;
             # otherwise training waits for the write, and no second copy of the state (its replay) is made
             try:
                 ckpt.save(it, _checkpoint_state(runner, config), meta, wait=wait)
-            except Exception as err:  # noqa: BLE001  (orbax reports a full disk as ValueError RESOURCE_EXHAUSTED)
-                newest = ckpt.latest_step()
-                reason = (str(err).strip().splitlines() or [type(err).__name__])[0][:240]
-                raise CheckpointWriteFailed(
-                    f"the checkpoint at episode {it * config.iteration_episodes} could not be written in "
-                    f"{run_dir / 'checkpoints'} ({type(err).__name__}: {reason}); " + (
-                        f"the newest complete checkpoint is episode {newest * config.iteration_episodes}: free "
-                        f"space (a full disk, say), then resume={run_dir}" if newest is not None else
-                        "no checkpoint of this run is complete")) from err
+            except Exception as err:  # noqa: BLE001
+                raise write_failed(it, err) from err
+            pending = None if wait else it
 
         def stopped(it: int) -> TrainingStopped:
             """The stop at iteration boundary `it`, after a checkpoint there (none when nothing was trained)."""
@@ -466,10 +485,20 @@ def train(config: TrainConfig, run_dir: pathlib.Path | None = None) -> pathlib.P
         if stop.signal:  # during the last iteration: the run is complete, but its caller asked to stop
             raise stopped(config.num_iterations)
     finally:
+        in_flight = sys.exc_info()[1]
         if log is not None:
             log.close()
         if ckpt is not None:
-            ckpt.close()  # waits for a background save: the handlers stay until it is written
+            failed = None
+            try:
+                finish_pending()  # the handlers stay until a background save is written
+            except CheckpointWriteFailed as err:
+                failed = err
+            ckpt.close()
+            if failed is not None:
+                if in_flight is None:
+                    raise failed
+                print("error: " + " ".join(str(failed).split()), file=sys.stderr)  # beside the error in flight
         stop.restore()
     return run_dir
 
