@@ -69,8 +69,16 @@ PRESET_TABLES = {"tuned": ("2", "4", "5")}
 # Levers: named deviations run on a few cells only, to test an explanation of a shortfall (not in `all`'s default).
 # accel5: PP2 with a prey that reaches its cap of 2.0 (a constant push tops out at 0.4 x accel, 1.6 at openai's
 # accel 4; see simple_tag), on the two pairings that decide PP2's claim.
+# early5k: deception trained for 5,000 episodes, not 60,000. Every Table 4 run's training curves (the episode-mean
+# goal distances of both teams) are lowest at 4,000-8,000 episodes and rise after (table4_diagnose.py): does the
+# shorter budget give the higher success rates?
 LEVERS = {"accel5": (["scenario.env.good_accel=5"],
-                     "PP2's prey reaches 2.0, twice the predators' speed (openai's accel 4 tops out at 1.6)")}
+                     "PP2's prey reaches 2.0, twice the predators' speed (openai's accel 4 tops out at 1.6)"),
+          # buffer_size: 125,000 holds every transition of 5,000 episodes, as 1e6 does, so the samples are the
+          # same (drawn uniformly over the items stored), at 1/8 of the memory
+          "early5k": (["episodes=5000", "buffer_size=125000"],
+                      "deception trained for 5,000 episodes, near the lowest point of every Table 4 run's training "
+                      "curves (4,000-8,000 episodes), where they rise after")}
 OVERRIDES = {**PRESETS, **{name: overrides for name, (overrides, _) in LEVERS.items()}}
 
 
@@ -89,11 +97,16 @@ class Run:
     def scenario(self) -> str:
         return next(o.split("=", 1)[1] for o in self.overrides if o.startswith("scenario="))
 
+    @property
+    def episodes(self) -> int:
+        """The training budget: EPISODES, or a lever's own (`episodes=` among its overrides)."""
+        return next((int(o.split("=", 1)[1]) for o in OVERRIDES[self.preset] if o.startswith("episodes=")), EPISODES)
+
     def command(self) -> list:
-        every = max(min(10000, EPISODES // 2), 1)
-        return ["python", "-m", "jaxmarl_pe.train", f"num_seeds={self.seeds}", f"episodes={EPISODES}"] + BASE \
+        every = max(min(10000, self.episodes // 2), 1)
+        return ["python", "-m", "jaxmarl_pe.train", f"num_seeds={self.seeds}", f"episodes={self.episodes}"] + BASE \
             + [f"checkpoint_every={every}", f"log_every={min(1000, every)}"] + list(self.overrides) \
-            + OVERRIDES[self.preset]
+            + [o for o in OVERRIDES[self.preset] if not o.startswith("episodes=")]
 
 
 def _runs() -> dict:
@@ -121,6 +134,8 @@ def _runs() -> dict:
                     "scenario=simple_crypto", f"good={ag}", f"adversary={adv}"), preset)
     for pair in ("maddpg_ddpg", "ddpg_maddpg"):  # the accel5 lever: PP2's deciding pair, its overrides on top
         runs[f"t3_pp2_{pair}+accel5"] = dataclasses.replace(runs[f"t3_pp2_{pair}"], preset="accel5")
+    for name in [n for n, r in runs.items() if r.table == "4" and r.preset == "faithful"]:  # the early5k lever
+        runs[f"{name}+early5k"] = dataclasses.replace(runs[name], preset="early5k")
     return {n: r for n, r in runs.items() if r.preset not in PRESET_TABLES or r.table in PRESET_TABLES[r.preset]}
 
 

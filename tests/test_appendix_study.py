@@ -126,6 +126,18 @@ def test_table3_compares_the_paper_with_both_readings(tmp_path, monkeypatch):
     assert np.allclose(block["predator_return"]["per_seed"], [10.0, 11.0, 12.0])
 
 
+def test_the_early5k_lever_trains_every_deception_pairing_for_5000_episodes_with_every_transition_kept():
+    from jaxmarl_pe.config import compose
+
+    levers = sorted(n for n in study.RUNS if study.RUNS[n].preset == "early5k")
+    assert levers == sorted(f"t4_n{n}_{a}_{b}+early5k" for n in (2, 4) for a in study.ALGOS for b in study.ALGOS)
+    cmd = study.RUNS["t4_n4_maddpg_ddpg+early5k"].command()
+    assert [a for a in cmd if a.startswith("episodes=")] == ["episodes=5000"]  # the lever's budget, once
+    cfg = compose(cmd[3:])
+    assert cfg.episodes * 25 == cfg.buffer_size == 125000 and cfg.checkpoint_every == 2500  # nothing is evicted
+    assert study.RUNS["t4_n4_maddpg_ddpg"].command()[4] == f"episodes={study.EPISODES}"  # the faithful run's
+
+
 def test_the_accel5_lever_runs_only_pp2s_deciding_pair_and_stays_out_of_the_claims(tmp_path, monkeypatch):
     levers = sorted(n for n in study.RUNS if study.RUNS[n].preset == "accel5")
     assert levers == ["t3_pp2_ddpg_maddpg+accel5", "t3_pp2_maddpg_ddpg+accel5"]

@@ -1,0 +1,50 @@
+"""experiments/table4_diagnose.py: the last-step measures agree with each other on random policies, and the
+curve summary finds the lowest point of a record's curves."""
+from __future__ import annotations
+
+import json
+import pathlib
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "experiments"))
+import table4_diagnose as diag  # noqa: E402
+
+
+def test_last_step_measures_are_consistent(monkeypatch):
+    from jaxmarl_pe.config import compose
+    from jaxmarl_pe.train import make_train, seed_keys
+
+    monkeypatch.setattr(diag, "EPISODES", 256)
+    config = compose(["scenario=simple_adversary", "scenario.env.N=2", "num_seeds=2", "progress=false"])
+    tr = make_train(config)
+    learners = jax.vmap(tr.init_learners)(seed_keys(config))
+    keys = jax.vmap(lambda k: jax.random.fold_in(jax.random.key(0), k))(jnp.arange(2))
+    m = jax.device_get(diag.play_fn(tr)(learners, keys))
+    assert np.asarray(m["adv_goal"]).shape == (2, 256)
+    picks = np.asarray(m["adv_picks_goal"])
+    np.testing.assert_array_equal(np.isclose(m["adv_goal"], m["adv_nearest"]), picks)  # nearest is the goal
+    assert np.all(m["adv_nearest"] <= m["adv_goal"] + 1e-6) and np.all((m["covered"] >= 0) & (m["covered"] <= 2))
+    np.testing.assert_array_equal(m["all_covered"], m["covered"] == 2)
+    assert np.all(m["good_goal"] >= np.where(m["covered"] == 0, diag.RADIUS, 0) - 1e-6)  # no landmark covered
+    assert 0.2 < picks.mean() < 0.8  # an untrained adversary picks one of the two landmarks about by chance
+    rows = diag.summarize(m)
+    assert len(rows) == 2 and rows[0]["adv_succ_pct"] <= rows[0]["adv_at_a_landmark_pct"]
+    assert np.isclose(rows[1]["adv_picks_goal_pct"], 100 * picks[1].mean())
+    assert np.isclose(rows[0]["centroid_succ_pct"], 100 * np.mean(np.asarray(m["goal_centroid"][0]) < diag.RADIUS))
+
+
+def test_curves_give_each_teams_first_lowest_and_last(tmp_path):
+    rec = {"curves": {"episodes": [1000, 2000, 3000], "seeds": [0, 1],
+                      "episode/good_dist": [[0.8, 0.2, 0.5], [0.6, 0.4, 0.7]],
+                      "episode/adversary_dist": [[1.0, 0.9, 0.5], [1.2, 0.7, 0.5]]}}
+    (tmp_path / "t4_n2_x.json").write_text(json.dumps(rec))
+    (tmp_path / "t5_other.json").write_text("{}")  # not Table 4: not read
+    out = diag.curves(tmp_path)
+    assert list(out) == ["t4_n2_x"]
+    good, adv = out["t4_n2_x"]["good"], out["t4_n2_x"]["adversary"]
+    assert np.isclose(good["first"], 0.7) and np.isclose(good["best"], 0.3) and good["best_episode"] == 2000
+    assert np.isclose(good["final"], 0.6) and adv["best_episode"] == 3000 and np.isclose(adv["best"], 0.5)
