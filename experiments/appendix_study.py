@@ -506,7 +506,7 @@ def report(runs: pathlib.Path, command: str, tables=("2", "3", "4", "5")) -> dic
             lines += ["Naming: the paper's caption calls the prey 'the adversaries', so its agent column is the predators "
                       "(MPE's adversary team, `adversary=`) and its adversary column the prey (MPE's good agent, "
                       "`good=`). Pairings below are written the paper's way.", ""]
-        cells = {}
+        cells, preset_cells = {}, {}  # the faithful cells decide the claims; a preset's or lever's are shown apart
         for preset in OVERRIDES:
             rows = [n for n in names if RUNS[n].preset == preset]
             if not rows:
@@ -524,8 +524,8 @@ def report(runs: pathlib.Path, command: str, tables=("2", "3", "4", "5")) -> dic
                 r, s = RUNS[n], summaries[n]
                 st = s["stochastic"]
                 paper = PAPER[t].get((r.setting, r.agent, r.adversary), {})
-                if preset == "faithful":
-                    cells[(r.setting, r.agent, r.adversary)] = st
+                (cells if preset == "faithful" else preset_cells.setdefault(preset, {}))[
+                    (r.setting, r.agent, r.adversary)] = st
                 vals = [fmt(st, m, digits) for m in metrics[:3] if m in st]
                 inside = " / ".join("yes" if st[m]["ci95"][0] <= v <= st[m]["ci95"][1] else "no"
                                     for m, v in paper.items())
@@ -553,6 +553,14 @@ def report(runs: pathlib.Path, command: str, tables=("2", "3", "4", "5")) -> dic
             v = verdict(test, cells)
             verdicts.append({"claim": text, "reproduced": v})
             lines.append(f"| {text} | {'not yet run' if v is None else ('yes' if v else 'no')} |")
+        by_preset = {}
+        for preset, pc in preset_cells.items():
+            by_preset[preset] = [{"claim": text, "reproduced": verdict(test, pc)} for table, text, test in CLAIMS
+                                 if table == t]
+            lines += ["", f"The same orderings on the `{preset}` rows (shown apart: the faithful verdicts above stand):",
+                      "", "| claim | holds |", "|---|---|"]
+            lines += [f"| {c['claim']} | {'not yet run' if c['reproduced'] is None else ('yes' if c['reproduced'] else 'no')} |"
+                      for c in by_preset[preset]]
         walls = [f"`{n}` {summaries[n]['logged_train_s'] / 60:.0f} min" if summaries[n]["logged_train_s"] is not None
                  else f"`{n}` {summaries[n]['provenance']['train_wall_s'] / 60:.0f} min (final attempt's wall time)"
                  for n in names]
@@ -563,7 +571,7 @@ def report(runs: pathlib.Path, command: str, tables=("2", "3", "4", "5")) -> dic
         payload = {"command": command, "table": t, "title": TITLES[t], "definitions": DEFINITIONS[t],
                    "protocol": {"episodes": EPISODES, "eval_episodes": EVAL_EPISODES, "eval_seed": EVAL_SEED},
                    "paper": {" / ".join(str(x) for x in k): v for k, v in PAPER[t].items()},
-                   "runs": summaries, "claims": verdicts}
+                   "runs": summaries, "claims": verdicts, "claims_by_preset": by_preset}
         (RESULTS / f"appendix_table{t}.json").write_text(json.dumps(payload, indent=2))
         all_cells[t] = (cells, summaries)
     fig3(runs, plt)

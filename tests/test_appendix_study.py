@@ -160,8 +160,11 @@ def test_the_accel5_lever_runs_only_pp2s_deciding_pair_and_stays_out_of_the_clai
     md = (results / "appendix_table3.md").read_text()
     assert "## accel5 (`scenario.env.good_accel=5`, PP2's prey reaches 2.0" in md
     assert "| pp2 | MADDPG | DDPG | 3 | 0.30 [" in md and "| claim | reproduced |" in md
-    claims = json.loads((results / "appendix_table3.json").read_text())["claims"]
-    assert all(c["reproduced"] is None for c in claims)  # the lever's row decides nothing
+    out = json.loads((results / "appendix_table3.json").read_text())
+    assert all(c["reproduced"] is None for c in out["claims"])  # the lever's row decides nothing
+    lever = out["claims_by_preset"]["accel5"]  # shown apart: the same claims on the lever's cells, one still open
+    assert [c["claim"] for c in lever] == [c["claim"] for c in out["claims"]] and lever[2]["reproduced"] is None
+    assert "The same orderings on the `accel5` rows (shown apart: the faithful verdicts above stand)" in md
     assert "| 3 | accel5 | 1 / 2 |" in (results / "appendix_study.md").read_text()
 
 
