@@ -28,7 +28,9 @@ Budget: 60,000 episodes per run (openai's default `--num-episodes`), and the pap
 predator-prey, 2x64 for the others). `--preset tuned` adds the Table 1 preset (`algo=tuned`) as extra
 rows, on the tables whose rewards are distances (2, 4, 5; `PRESET_TABLES` says why not Table 3). Levers (`--preset accel5`) are named deviations run on a few cells to test an explanation of a shortfall:
 `accel5` gives PP2's prey `good_accel=5`, so that it reaches its cap of 2.0 (at openai's accel 4 it tops out at
-1.6), on the two pairings that decide PP2's claim; their rows are reported apart and decide no claim.
+1.6), on the two pairings that decide PP2's claim; `early5k` trains every deception pairing for 5,000 episodes
+(where table4_diagnose.py finds every deception run at its best). Lever rows are reported apart, with the paper's
+orderings evaluated on them too, and decide no claim.
 Results: experiments/results/appendix_table{2,3,4,5}.{json,md}, appendix_fig3_left.png and
 appendix_curves.png, with the command, each run's resolved config and the commit that trained it.
 """
