@@ -101,8 +101,10 @@ class Run:
 
     @property
     def episodes(self) -> int:
-        """The training budget: EPISODES, or a lever's own (`episodes=` among its overrides)."""
-        return next((int(o.split("=", 1)[1]) for o in OVERRIDES[self.preset] if o.startswith("episodes=")), EPISODES)
+        """The training budget: EPISODES, or a lever's own (`episodes=` among its overrides), never more than
+        EPISODES (a smoke test's `--episodes` shortens the lever's runs too)."""
+        own = next((int(o.split("=", 1)[1]) for o in OVERRIDES[self.preset] if o.startswith("episodes=")), None)
+        return EPISODES if own is None else min(own, EPISODES)
 
     def command(self) -> list:
         every = max(min(10000, self.episodes // 2), 1)
@@ -219,7 +221,7 @@ def replay_leaves_gib(name: str) -> tuple[float, ...]:
 
 
 def replay_gib(name: str) -> float:
-    """Replay memory of a run's seeds in GiB (buffer 1e6 per seed)."""
+    """Replay memory of a run's seeds in GiB (its buffer_size per seed: 1e6, unless a lever sets it)."""
     return sum(replay_leaves_gib(name))
 
 
@@ -499,7 +501,9 @@ def report(runs: pathlib.Path, command: str, tables=("2", "3", "4", "5")) -> dic
             continue  # nothing of this table has run: its results stay as they are
         summaries = {n: run_summary(runs, n) for n in names}
         digits = 3 if t in ("2",) else (2 if t == "3" else 1)
-        lines = [f"# {TITLES[t]}", "", f"Command: `{command}`. {EPISODES:,} training episodes per run, "
+        budgets = sorted({(RUNS[n].preset, RUNS[n].episodes) for n in names if RUNS[n].episodes != EPISODES})
+        own = "".join(f" ({p}'s rows: {e:,})" for p, e in budgets)
+        lines = [f"# {TITLES[t]}", "", f"Command: `{command}`. {EPISODES:,} training episodes per run{own}, "
                  f"{EVAL_EPISODES} evaluation episodes per seed (evaluation seed {EVAL_SEED}, stochastic actions "
                  "as openai's `--benchmark`; deterministic in the JSON). Each cell: mean over seeds "
                  "[95% bootstrap interval]; every seed's value is in the JSON.", "",
@@ -571,7 +575,8 @@ def report(runs: pathlib.Path, command: str, tables=("2", "3", "4", "5")) -> dic
                   "interruption count every iteration once): " + ", ".join(walls) + "."]
         (RESULTS / f"appendix_table{t}.md").write_text("\n".join(lines) + "\n")
         payload = {"command": command, "table": t, "title": TITLES[t], "definitions": DEFINITIONS[t],
-                   "protocol": {"episodes": EPISODES, "eval_episodes": EVAL_EPISODES, "eval_seed": EVAL_SEED},
+                   "protocol": {"episodes": EPISODES, "eval_episodes": EVAL_EPISODES, "eval_seed": EVAL_SEED,
+                                "episodes_by_preset": {p: e for p, e in budgets}},
                    "paper": {" / ".join(str(x) for x in k): v for k, v in PAPER[t].items()},
                    "runs": summaries, "claims": verdicts, "claims_by_preset": by_preset}
         (RESULTS / f"appendix_table{t}.json").write_text(json.dumps(payload, indent=2))

@@ -115,12 +115,15 @@ DISK_MARGIN_GIB = 2.0  # room left on the disk beside a run's checkpoints
 
 
 def disk_need_gib(replay_gib: float, d: pathlib.Path) -> float:
-    """The disk a run in `d` may still need: two kept checkpoints of at most its replay each (the rest is small;
-    on disk a replay that is not yet full compresses), plus DISK_MARGIN_GIB, less what `d` holds already (a resume
-    has some), and never below the margin. A finished run is pruned to its policies (`drop_replay`)."""
+    """The disk a run in `d` may still need, in GiB: its peak, KEEP_CHECKPOINTS + 1 checkpoints of at most its
+    replay each (orbax writes a new checkpoint before it deletes the oldest kept one; the rest of a checkpoint is
+    small, and on disk a replay that is not yet full compresses), plus DISK_MARGIN_GIB, less what `d` holds already
+    (a resume has some), and never below the margin. A finished run is pruned to its policies (`drop_replay`)."""
     from jaxmarl_pe.rundir import folder_bytes
+    from jaxmarl_pe.train import KEEP_CHECKPOINTS
 
-    return max(2 * replay_gib + DISK_MARGIN_GIB - folder_bytes(d) / 2**30, DISK_MARGIN_GIB)
+    peak = (KEEP_CHECKPOINTS + 1) * replay_gib + DISK_MARGIN_GIB
+    return max(peak - folder_bytes(d) / 2**30, DISK_MARGIN_GIB)
 
 
 def drop_replay(d: pathlib.Path) -> None:

@@ -87,6 +87,9 @@ def summarize(m: dict) -> list:
 
 
 def diagnose(runs_dir: pathlib.Path, names: list) -> dict:
+    """Plays EPISODES episodes per seed of each finished run `names` under `runs_dir`, with its trained networks
+    and with its seeds' initial ones: {name: {"N", "good", "adversary", "trained": [one `summarize` row per
+    seed], "untrained": [...]}}."""
     keys = jax.vmap(lambda k: jax.random.fold_in(jax.random.key(KEY), k))
     result = {}
     for name in names:
@@ -111,23 +114,34 @@ def curves(archive: pathlib.Path = RESULTS / "appendix_runs") -> dict:
             m = np.mean(np.asarray(c[f"episode/{team}_dist"], np.float64), 0)
             i = int(np.argmin(m))
             out[path.stem][team] = {"first": float(m[0]), "best": float(m[i]), "best_episode": int(c["episodes"][i]),
-                                    "final": float(m[-1])}
+                                    "final": float(m[-1]), "final_episode": int(c["episodes"][-1])}
     return out
 
 
 def mean(rows, key):
+    """The mean over seeds of `key` in `rows` (one dict per seed)."""
     return float(np.mean([r[key] for r in rows]))
 
 
 def write(result: dict, command: str) -> None:
+    """Writes table4_diagnosis.{json,md}: the runs of `result` (`diagnose`) and, kept from the file already there,
+    every run diagnosed earlier whose directory is gone (each with the commit it was measured at), then the
+    training curves of every committed Table 4 record (`curves`)."""
     commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=ROOT).stdout.strip()
+    result = {name: {**r, "measured_at": commit} for name, r in result.items()}
+    old = RESULTS / "table4_diagnosis.json"
+    if old.exists():  # run directories do not outlive the machine; their diagnoses stay
+        before = json.loads(old.read_text())
+        kept = {n: {**r, "measured_at": r.get("measured_at", before["commit"])} for n, r in before["runs"].items()
+                if n not in result}
+        result = {**kept, **result}
     curve = curves()
     payload = {"command": command, "commit": commit, "episodes": EPISODES, "eval_key": KEY, "radius": RADIUS,
                "runs": result, "curves": curve}
     (RESULTS / "table4_diagnosis.json").write_text(json.dumps(payload, indent=2))
     lines = ["# Table 4 diagnosis: where the deception teams end", "", f"Command: `{command}` at {commit[:7]}. "
              f"{EPISODES} episodes per seed (evaluation key {KEY}), stochastic actions, at the last step; means over "
-             f"seeds, each seed in the JSON. Success = within {RADIUS} of the goal. 'untrained' = the run's own "
+             f"seeds, each seed (and the commit each run was measured at) in the JSON. Success = within {RADIUS} of the goal. 'untrained' = the run's own "
              "seed-k initial networks. By chance the adversary's nearest landmark is the goal 1/N of the time.", "",
              "| run | N | agent v adversary | ADV succ % | ADV at a landmark % | ADV's nearest is the goal % | "
              "ADV distance: goal / nearest landmark / centroid | AG succ % | landmarks covered (of N) | "
@@ -144,18 +158,20 @@ def write(result: dict, command: str) -> None:
                 f"{mean(rows, 'landmarks_covered'):.2f} | {mean(rows, 'all_covered_pct'):.1f} | "
                 f"{mean(rows, 'goal_centroid_dist'):.2f} ({mean(rows, 'centroid_succ_pct'):.1f}) |")
     lines += ["", "Training curves (every committed Table 4 record): the episode-mean distance to the goal, mean over seeds, "
-              "logged every 1000 episodes: first logged value, the lowest (at episode) and the last (60,000).", "",
-              "| run | good team (closest agent): first / lowest (episode) / last | adversary: first / lowest (episode) "
-              "/ last |", "|---|---|---|"]
+              "logged every 1000 episodes: first logged value, the lowest (at episode) and the last (at episode).", "",
+              "| run | good team (closest agent): first / lowest (episode) / last (episode) | adversary: first / lowest "
+              "(episode) / last (episode) |", "|---|---|---|"]
     for name, c in curve.items():
         lines.append(f"| `{name}` | " + " | ".join(
-            f"{c[t]['first']:.2f} / {c[t]['best']:.2f} ({c[t]['best_episode']:,}) / {c[t]['final']:.2f}"
+            f"{c[t]['first']:.2f} / {c[t]['best']:.2f} ({c[t]['best_episode']:,}) / {c[t]['final']:.2f} "
+            f"({c[t]['final_episode']:,})"
             for t in ("good", "adversary")) + " |")
     (RESULTS / "table4_diagnosis.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {RESULTS}/table4_diagnosis.{{json,md}}")
 
 
 def main(argv=None) -> int:
+    """CLI: diagnose the finished Table 4 runs under --runs (or --names of them); 0, or 2 when none is there."""
     global EPISODES
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--runs", default=str(ROOT / "runs" / "appendix_study"))

@@ -138,6 +138,13 @@ def test_the_early5k_lever_trains_every_deception_pairing_for_5000_episodes_with
     assert study.RUNS["t4_n4_maddpg_ddpg"].command()[4] == f"episodes={study.EPISODES}"  # the faithful run's
 
 
+def test_a_smoke_budget_shortens_a_levers_runs_too(monkeypatch):
+    monkeypatch.setattr(study, "EPISODES", 200)  # as `--episodes 200` sets it
+    assert study.RUNS["t4_n2_maddpg_ddpg+early5k"].episodes == study.RUNS["t4_n2_maddpg_ddpg"].episodes == 200
+    monkeypatch.setattr(study, "EPISODES", 60000)
+    assert study.RUNS["t4_n2_maddpg_ddpg+early5k"].episodes == 5000
+
+
 def test_the_accel5_lever_runs_only_pp2s_deciding_pair_and_stays_out_of_the_claims(tmp_path, monkeypatch):
     levers = sorted(n for n in study.RUNS if study.RUNS[n].preset == "accel5")
     assert levers == ["t3_pp2_ddpg_maddpg+accel5", "t3_pp2_maddpg_ddpg+accel5"]
@@ -273,8 +280,8 @@ def test_a_run_that_may_not_fit_the_disk_waits_or_is_not_started(tmp_path, monke
     monkeypatch.setattr(study.time, "sleep", lambda s: None)
     monkeypatch.setattr(study, "archive_path", lambda name: tmp_path / "none" / f"{name}.json")  # none recorded
     names = ["t4_n4_maddpg_maddpg", "t4_n4_maddpg_ddpg"]
-    assert 17 < study.disk_need_gib(study.replay_gib(names[0]), tmp_path / "absent") < 18
-    for free, expected in ((20.0, [1, 1]), (40.0, [1, 2])):
+    assert 25 < study.disk_need_gib(study.replay_gib(names[0]), tmp_path / "absent") < 26  # 3 x 7.7 + 2
+    for free, expected in ((30.0, [1, 1]), (55.0, [1, 2])):
         started.clear(), peaks.clear()
         _free_disk(monkeypatch, free)
         assert study.run_pool(tmp_path, names, workers=2, mem_gib=100.0) == ([], [])
@@ -283,7 +290,7 @@ def test_a_run_that_may_not_fit_the_disk_waits_or_is_not_started(tmp_path, monke
     _free_disk(monkeypatch, 10.0)
     failed, stopped = study.run_pool(tmp_path, names, workers=2, mem_gib=100.0)
     assert started == [] and failed == study.ordered(names) and stopped == []
-    assert "not started: its checkpoints may need 17.4 GiB of disk and 10.0 GiB are free" in capsys.readouterr().out
+    assert "not started: its checkpoints may need 25.1 GiB of disk and 10.0 GiB are free" in capsys.readouterr().out
 
 
 def test_list_gives_each_runs_replay_and_on_request_its_update_cost(monkeypatch, capsys):

@@ -118,8 +118,8 @@ def test_when_both_runs_finish_at_once_one_process_plays_the_cross_play(tmp_path
 
 
 def test_a_run_the_disk_may_not_hold_is_not_started_nor_the_settings_runs_after_it(tmp_path, monkeypatch, capsys):
-    """pp's S run keeps 1.48 GiB of replay over its 3 seeds, so it may need 2 x 1.48 + the 2 GiB margin of disk;
-    its E run, whose two ensemble teams store every transition once each, twice that replay."""
+    """pp's S run keeps 1.48 GiB of replay over its 3 seeds, so at a save's peak it may need 3 x 1.48 + the 2 GiB
+    margin of disk; its E run, whose two ensemble teams store every transition once each, twice that replay."""
     import collections
 
     runs = tmp_path / "runs"
@@ -132,13 +132,13 @@ def test_a_run_the_disk_may_not_hold_is_not_started_nor_the_settings_runs_after_
     monkeypatch.setattr(study.shutil, "disk_usage", lambda path: usage(0, 0, 4 * 2**30))
     assert study.run_setting(runs, "pp") is False and trained == []
     out = capsys.readouterr().out
-    assert out.count("\n") == 1 and "[pp_S] not started: its checkpoints may need 5.0 GiB of disk and 4.0 GiB" in out
+    assert out.count("\n") == 1 and "[pp_S] not started: its checkpoints may need 6.4 GiB of disk and 4.0 GiB" in out
     (runs / "pp_S").mkdir()
     (runs / "pp_S" / "provenance.json").write_text("{}")  # trained: it needs no more disk; E does
     assert study.run_setting(runs, "pp") is False and trained == []
     assert "[pp_E] not started" in capsys.readouterr().out
-    assert study.run_setting(runs, "pp", ("E",)) is False  # 8.0 GiB may be needed, 4 are free
-    monkeypatch.setattr(study.shutil, "disk_usage", lambda path: usage(0, 0, 9 * 2**30))
+    assert study.run_setting(runs, "pp", ("E",)) is False  # 11.0 GiB may be needed, 4 are free
+    monkeypatch.setattr(study.shutil, "disk_usage", lambda path: usage(0, 0, 12 * 2**30))
     study.run_setting(runs, "pp")  # E fits now (trained here by the stub; the cross-play waits for its provenance)
     assert trained == ["pp_E"]
 

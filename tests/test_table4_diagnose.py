@@ -48,3 +48,23 @@ def test_curves_give_each_teams_first_lowest_and_last(tmp_path):
     good, adv = out["t4_n2_x"]["good"], out["t4_n2_x"]["adversary"]
     assert np.isclose(good["first"], 0.7) and np.isclose(good["best"], 0.3) and good["best_episode"] == 2000
     assert np.isclose(good["final"], 0.6) and adv["best_episode"] == 3000 and np.isclose(adv["best"], 0.5)
+    assert good["final_episode"] == adv["final_episode"] == 3000
+
+
+def test_a_new_diagnosis_keeps_the_earlier_runs_whose_directories_are_gone(tmp_path, monkeypatch):
+    """Run directories do not outlive the machine: writing the diagnosis of a new run keeps every run the file
+    already had (each with the commit it was measured at) and replaces a run diagnosed again."""
+    monkeypatch.setattr(diag, "RESULTS", tmp_path)
+    monkeypatch.setattr(diag, "curves", lambda: {})
+    row = {k: 1.0 for k in ("adv_succ_pct", "adv_at_a_landmark_pct", "adv_picks_goal_pct", "adv_goal_dist",
+                             "adv_nearest_dist", "adv_centroid_dist", "good_succ_pct", "landmarks_covered",
+                             "all_covered_pct", "goal_centroid_dist", "centroid_succ_pct")}
+    entry = {"N": 2, "good": "maddpg", "adversary": "ddpg", "trained": [row], "untrained": [row]}
+    (tmp_path / "table4_diagnosis.json").write_text(json.dumps(
+        {"commit": "old", "runs": {"gone": entry, "again": {**entry, "good": "ddpg"}}}))
+    diag.write({"again": entry, "new": entry}, "cmd")
+    runs = json.loads((tmp_path / "table4_diagnosis.json").read_text())["runs"]
+    assert sorted(runs) == ["again", "gone", "new"] and runs["gone"]["measured_at"] == "old"
+    assert runs["again"]["good"] == "maddpg" and runs["again"]["measured_at"] != "old"
+    md = (tmp_path / "table4_diagnosis.md").read_text()
+    assert all(f"`{n}`" in md for n in runs)

@@ -344,6 +344,44 @@ def test_a_background_checkpoint_that_cannot_be_written_is_one_line_naming_it(tm
     assert [r["episode"] for r in read_metrics(run_dir)[0]] == [20, 40, 60, 80]
 
 
+@pytest.mark.parametrize("fail_at", [2, 4])
+def test_a_stop_after_a_background_checkpoint_that_failed_is_the_write_failure(tmp_path, monkeypatch, capsys,
+                                                                              fail_at):
+    """SIGTERM arrives right after the asynchronous save of checkpoint `fail_at` (of 4) is handed off, and that
+    write fails in the background. The stop finds no new iteration to save, yet the run does not end as a clean
+    stop "at a checkpoint" (exit 4): its last checkpoint is the one that failed, so it is the write failure (exit
+    5, one error line naming that checkpoint), and resume= finishes from the one before."""
+    import os
+    import shutil
+    import signal
+
+    real_save, real_commit = Checkpointer.save, Checkpointer._commit
+
+    def save(self, step, state, metadata, **kwargs):
+        real_save(self, step, state, metadata, **kwargs)
+        if step == fail_at:
+            os.kill(os.getpid(), signal.SIGTERM)  # handled in this (the main) thread before the next bytecode
+
+    def commit(self, step, barrier_name):
+        real_commit(self, step, barrier_name)
+        if step == fail_at:
+            shutil.rmtree(self.directory / str(step))
+            raise ValueError("RESOURCE_EXHAUSTED: Error writing leaf_00003\nmore")
+
+    monkeypatch.setattr(Checkpointer, "save", save)
+    monkeypatch.setattr(Checkpointer, "_commit", commit)
+    run_dir = tmp_path / "full"
+    common = SMALL + ["episodes=80", "checkpoint_every=20", "checkpoint_async=true"]
+    assert train_mod.main(common + [f"run_dir={run_dir}"]) == train_mod.WRITE_FAILED
+    err = capsys.readouterr().err
+    assert err.count("error:") == 1 and f"the checkpoint at episode {20 * fail_at} could not be written" in err, err
+    assert "at a checkpoint; continue" not in err and "more" not in err
+    monkeypatch.setattr(Checkpointer, "save", real_save)
+    monkeypatch.setattr(Checkpointer, "_commit", real_commit)
+    assert train_mod.main([f"resume={run_dir}"]) == 0
+    assert [r["episode"] for r in read_metrics(run_dir)[0]] == [20, 40, 60, 80]
+
+
 @pytest.mark.parametrize("scenario,overrides,random_return,threshold", [
     # random soft-action return per agent: simple about -35; speaker_listener (paper: -2 d^2 summed) about -67
     ("simple", ["episodes=1000", "warmup=2500", "batch_size=256", "num_envs=4", "buffer_size=100000",

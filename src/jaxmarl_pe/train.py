@@ -316,6 +316,7 @@ class TrainingDiverged(RuntimeError):
     """A loss became NaN or inf; the last good checkpoint is kept."""
 
 
+KEEP_CHECKPOINTS = 2  # the newest complete checkpoints a run keeps (a save writes one more before it drops one)
 WRITE_FAILED = 5  # the exit status of a run whose checkpoint could not be written (a full disk, say)
 
 
@@ -405,7 +406,7 @@ def train(config: TrainConfig, run_dir: pathlib.Path | None = None) -> pathlib.P
         finally:
             pending = None
 
-    ckpt = log = None
+    ckpt = log = in_flight = None
     try:
         if lead:
             run_dir.mkdir(parents=True, exist_ok=True)
@@ -413,7 +414,7 @@ def train(config: TrainConfig, run_dir: pathlib.Path | None = None) -> pathlib.P
         tr = make_train(config)
         placed = place(tr, count)
         runner = placed.init(placed.seeds)
-        ckpt = Checkpointer(run_dir / "checkpoints", max_to_keep=2)
+        ckpt = Checkpointer(run_dir / "checkpoints", max_to_keep=KEEP_CHECKPOINTS)
         start, warmup, saved = 0, config.warmup, None  # saved: the iteration of the newest checkpoint
         steps = config.iteration_steps
         if config.resume and ckpt.latest_step() is not None:
@@ -456,6 +457,7 @@ def train(config: TrainConfig, run_dir: pathlib.Path | None = None) -> pathlib.P
             if it == 0:
                 return TrainingStopped(f"stopped by {stop.signal} before the first iteration: nothing was trained "
                                        f"or saved in {run_dir}")
+            finish_pending()  # a background write of `saved` that failed is the error, not a clean stop
             if saved != it:
                 save(it, wait=True)
             return TrainingStopped(f"stopped by {stop.signal} after episode {it * config.iteration_episodes} of "
@@ -484,8 +486,10 @@ def train(config: TrainConfig, run_dir: pathlib.Path | None = None) -> pathlib.P
                 raise stopped(it + 1)
         if stop.signal:  # during the last iteration: the run is complete, but its caller asked to stop
             raise stopped(config.num_iterations)
+    except BaseException as err:  # kept for the finally below: a write failure found there goes beside it
+        in_flight = err
+        raise
     finally:
-        in_flight = sys.exc_info()[1]
         if log is not None:
             log.close()
         if ckpt is not None:
