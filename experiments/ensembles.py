@@ -223,6 +223,7 @@ def run_setting(runs: pathlib.Path, setting: str, kinds=("S", "E")) -> bool:
         for kind in ("S", "E"):
             drop_replay(runs / f"{setting}_{kind}")  # the policies stay for later cross-play
     print(f"[{setting}] evaluated and recorded in {record_path(setting)}", flush=True)
+    return True
 
 
 def _paired_ci(a, b, n: int = 10000, seed: int = 0) -> tuple[float, float]:
@@ -266,6 +267,27 @@ def claims(setting: str, cells: dict) -> list[dict]:
                      "advantage_mean": float(diff.mean()), "advantage_ci95": [lo, hi], "paper_advantage": paper_diff,
                      "paper_holds": bool(paper_diff > 0), "verdict": verdict})
     return rows
+
+
+def tally(claim_rows: dict) -> dict:
+    """The paper's claim, "ensembles are stronger in both roles", over every finished setting: `claim_rows` is
+    {setting: `claims(...)` rows}. Per role and in all, how many comparisons there are, how many have the
+    ensemble's sign (advantage > 0), how many are significant for it (interval above 0) and how many significantly
+    against it (interval below 0). The claim is "reproduced" only when every comparison is significant for the
+    ensemble; "in direction" when some are and none is significantly against it; "mixed" when some are
+    significant each way; else "not reproduced" (none significant for it)."""
+    def count(rows):
+        return {"comparisons": len(rows), "ensemble_sign": sum(r["advantage_mean"] > 0 for r in rows),
+                "significant_for": sum(r["advantage_ci95"][0] > 0 for r in rows),
+                "significant_against": sum(r["advantage_ci95"][1] < 0 for r in rows)}
+
+    rows = [r for setting_rows in claim_rows.values() for r in setting_rows]
+    out = {"all": count(rows), **{role: count([r for r in rows if r["role"] == role]) for role in ("Adv.", "AG.")}}
+    a = out["all"]
+    out["verdict"] = ("reproduced" if a["comparisons"] and a["significant_for"] == a["comparisons"] else
+                      "not reproduced" if not a["significant_for"] else
+                      "mixed" if a["significant_against"] else "in direction")
+    return out
 
 
 def sub_policies(rec: dict) -> list[dict]:
@@ -392,6 +414,20 @@ def report(command: str) -> int:
                       f"[{report_stem()}_curves.png]({report_stem()}_curves.png).", ""]
         if rec.get("reconstructed_from"):
             lines += [f"Record reconstructed from {rec['reconstructed_from']}.", ""]
+    if out["settings"]:
+        t = out["claims_tally"] = tally({k: b["claims"] for k, b in out["settings"].items()})
+        lines += ["## The paper's claim over every finished setting", "",
+                  f"\"Ensembles are stronger in both roles\": **{t['verdict']}** over {', '.join(out['settings'])}. "
+                  + ("With 3 seeds the paired interval's bounds are the smallest and largest seed differences (a "
+                     "resample of one seed three times is 1 in 27, above 2.5%), so 'significant' means that all three "
+                     "seeds agree." if SEEDS == 3 else ""),
+                  "", "| the ensemble as | comparisons | ensemble's sign | significant for it | significantly against it |",
+                  "|---|---:|---:|---:|---:|"]
+        for role in ("Adv.", "AG.", "all"):
+            c = t[role]
+            lines.append(f"| {role} | {c['comparisons']} | {c['ensemble_sign']} | {c['significant_for']} | "
+                         f"{c['significant_against']} |")
+        lines.append("")
     lines += ["## Replay memory per seed", "",
               "Each sub-policy keeps its own replay D^(k) (the paper's Sec. 4.3), rather than one replay whose items are "
               "tagged with the sub-policy: a tagged replay would need a per-tag index to sample one sub-policy's "

@@ -62,7 +62,7 @@ def test_a_finished_setting_is_recorded_and_reported_without_its_run_directories
                                   "adversary": [[1.0, 2.0]] * 3}
     assert study.record_path("pp") == results / "ensembles_runs" / f"pp_{study.EPISODES}x{study.SEEDS}.json"
     shutil.rmtree(runs)  # the report and a rerun need only the record
-    study.run_setting(runs, "pp")  # skipped: recorded
+    assert study.run_setting(runs, "pp") is True  # skipped: recorded
     assert not runs.exists() and study.load_record("pp") == rec
     cells = study._cells(rec)
     assert cells[("E", "S")] == [3.0, 3.1, 3.2]  # E prey (good run E) v S predators (adversary run S)
@@ -91,7 +91,7 @@ def test_a_process_that_trained_one_run_leaves_the_cross_play_to_the_other(tmp_p
     d = runs / "pp_S"
     d.mkdir(parents=True)
     (d / "provenance.json").write_text("{}")  # trained: train_and_evaluate starts nothing
-    study.run_setting(runs, "pp", ("S",))
+    assert study.run_setting(runs, "pp", ("S",)) is True  # not a lack of disk
     assert "cross-play waits for ['pp_E']" in capsys.readouterr().out
     assert study.load_record("pp") is None and not (d / ".lock").exists()
 
@@ -110,9 +110,9 @@ def test_when_both_runs_finish_at_once_one_process_plays_the_cross_play(tmp_path
     monkeypatch.setattr(study, "drop_replay", lambda d: played.append(f"drop {d.name}"))
     with open(runs / "pp.crossplay.lock", "w") as other:  # the other process holds the cross-play
         fcntl.flock(other, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        study.run_setting(runs, "pp", ("E",))
+        assert study.run_setting(runs, "pp", ("E",)) is True
     assert "cross-play is being played by another process" in capsys.readouterr().out and played == []
-    study.run_setting(runs, "pp", ("E",))  # the lock is free: this process plays all four pairings
+    assert study.run_setting(runs, "pp", ("E",)) is True  # the lock is free: this process plays all four pairings
     # four pairings, then the record, then (the record keeping the configs as trained) both replays are dropped
     assert len(played) == 7 and played[4:] == ["record", "drop pp_S", "drop pp_E"]
 
@@ -177,3 +177,20 @@ def test_fig3_right_scores_the_papers_agent_and_normalises_ours_and_the_papers_a
     assert bars["ours"] == [10.0, 6.0, 12.0, 8.0] and np.allclose(bars["ours_norm"], [1 / 3, 1.0, 0.0, 2 / 3])
     # the paper's 7.94, 8.35, 7.74, 8.11 (S.Adv v S.AG, E v S, S v E, E v E): max 8.35 scores 0, min 7.74 scores 1
     assert np.allclose(bars["paper_norm"], [0.41 / 0.61, 0.0, 1.0, 0.24 / 0.61])
+
+
+def test_the_claim_is_tallied_over_every_setting_by_role_with_significance_both_ways():
+    def row(role, mean, lo, hi):
+        return {"role": role, "advantage_mean": mean, "advantage_ci95": [lo, hi]}
+
+    rows = {"a": [row("Adv.", 0.6, 0.01, 1.7), row("Adv.", -0.2, -0.9, 0.6), row("AG.", -0.4, -0.5, -0.2),
+                  row("AG.", 0.5, 0.1, 0.7)],
+            "b": [row("Adv.", 0.1, -0.1, 0.3), row("AG.", 0.1, 0.05, 0.2)]}
+    t = study.tally(rows)
+    assert t["all"] == {"comparisons": 6, "ensemble_sign": 4, "significant_for": 3, "significant_against": 1}
+    assert t["Adv."] == {"comparisons": 3, "ensemble_sign": 2, "significant_for": 1, "significant_against": 0}
+    assert t["AG."] == {"comparisons": 3, "ensemble_sign": 2, "significant_for": 2, "significant_against": 1}
+    assert t["verdict"] == "mixed"  # three significant for the ensemble, one against it
+    assert study.tally({"b": rows["b"]})["verdict"] == "in direction"
+    assert study.tally({"c": [row("AG.", 0.1, 0.05, 0.2)] * 2})["verdict"] == "reproduced"
+    assert study.tally({"d": [row("AG.", 0.1, -0.05, 0.2)]})["verdict"] == "not reproduced"  # none significant
