@@ -141,9 +141,9 @@ def write(result: dict, command: str) -> None:
     (RESULTS / "table4_diagnosis.json").write_text(json.dumps(payload, indent=2))
     lines = ["# Table 4 diagnosis: where the deception teams end", "", f"Command: `{command}` at {commit[:7]}. "
              f"{EPISODES} episodes per seed (evaluation key {KEY}), stochastic actions, at the last step; means over "
-             f"seeds, each seed in the JSON. The command measured the runs it names (all when it names none); the "
-             f"other rows were measured earlier, each at the commit given in the JSON (`measured_at`). Success = within {RADIUS} of the goal. 'untrained' = the run's own "
-             "seed-k initial networks. By chance the adversary's nearest landmark is the goal 1/N of the time.", "",
+             "seeds, each seed in the JSON. The command measured the runs it names (all when it names none); the "
+             f"other rows were measured earlier, each at the commit given in the JSON (`measured_at`). Success = "
+             f"within {RADIUS} of the goal. 'untrained' = the run's own seed-k initial networks. By chance the adversary's nearest landmark is the goal 1/N of the time.", "",
              "| run | N | agent v adversary | ADV succ % | ADV at a landmark % | ADV's nearest is the goal % | "
              "ADV distance: goal / nearest landmark / centroid | AG succ % | landmarks covered (of N) | "
              "all covered % | goal to centroid (at-centroid succ %) |",

@@ -317,22 +317,29 @@ def test_a_checkpoint_that_cannot_be_written_is_one_line_and_the_run_resumes(tmp
     assert [r["episode"] for r in read_metrics(run_dir)[0]] == [20, 40, 60, 80]
 
 
-@pytest.mark.parametrize("fail_at", [2, 4])
-def test_a_background_checkpoint_that_cannot_be_written_is_one_line_naming_it(tmp_path, monkeypatch, capsys, fail_at):
-    """checkpoint_async=true: the write of checkpoint `fail_at` (of 4) fails in the background. Its error surfaces
-    at the next save (fail_at 2) or when the run closes (4, the last): one line naming that checkpoint's episode,
-    exit status 5, and resume= finishes the run."""
+def _fail_commit_at(monkeypatch, fail_at):
+    """Checkpointer._commit as if the write of checkpoint `fail_at` failed: no complete step of it is left, and
+    orbax's error (a full disk) is raised; returns the real _commit."""
     import shutil
 
     real = Checkpointer._commit
 
     def commit(self, step, barrier_name):
         real(self, step, barrier_name)
-        if step == fail_at:  # as a write that failed: no complete step is left
+        if step == fail_at:
             shutil.rmtree(self.directory / str(step))
             raise ValueError("RESOURCE_EXHAUSTED: Error writing leaf_00003\nmore")
 
     monkeypatch.setattr(Checkpointer, "_commit", commit)
+    return real
+
+
+@pytest.mark.parametrize("fail_at", [2, 4])
+def test_a_background_checkpoint_that_cannot_be_written_is_one_line_naming_it(tmp_path, monkeypatch, capsys, fail_at):
+    """checkpoint_async=true: the write of checkpoint `fail_at` (of 4) fails in the background. Its error surfaces
+    at the next save (fail_at 2) or when the run closes (4, the last): one line naming that checkpoint's episode,
+    exit status 5, and resume= finishes the run."""
+    real = _fail_commit_at(monkeypatch, fail_at)
     run_dir = tmp_path / "full"
     common = SMALL + ["episodes=80", "checkpoint_every=20", "checkpoint_async=true"]
     assert train_mod.main(common + [f"run_dir={run_dir}"]) == train_mod.WRITE_FAILED
@@ -352,24 +359,17 @@ def test_a_stop_after_a_background_checkpoint_that_failed_is_the_write_failure(t
     stop "at a checkpoint" (exit 4): its last checkpoint is the one that failed, so it is the write failure (exit
     5, one error line naming that checkpoint), and resume= finishes from the one before."""
     import os
-    import shutil
     import signal
 
-    real_save, real_commit = Checkpointer.save, Checkpointer._commit
+    real_save = Checkpointer.save
 
     def save(self, step, state, metadata, **kwargs):
         real_save(self, step, state, metadata, **kwargs)
         if step == fail_at:
             os.kill(os.getpid(), signal.SIGTERM)  # handled in this (the main) thread before the next bytecode
 
-    def commit(self, step, barrier_name):
-        real_commit(self, step, barrier_name)
-        if step == fail_at:
-            shutil.rmtree(self.directory / str(step))
-            raise ValueError("RESOURCE_EXHAUSTED: Error writing leaf_00003\nmore")
-
     monkeypatch.setattr(Checkpointer, "save", save)
-    monkeypatch.setattr(Checkpointer, "_commit", commit)
+    real_commit = _fail_commit_at(monkeypatch, fail_at)
     run_dir = tmp_path / "full"
     common = SMALL + ["episodes=80", "checkpoint_every=20", "checkpoint_async=true"]
     assert train_mod.main(common + [f"run_dir={run_dir}"]) == train_mod.WRITE_FAILED
