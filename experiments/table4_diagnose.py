@@ -1,6 +1,7 @@
 """Why deception's success rates fall short of the paper's (Table 4): where the trained teams end, per seed.
 
     python experiments/table4_diagnose.py [--runs runs/appendix_study] [--names t4_n4_ddpg_ddpg,...]
+    python experiments/table4_diagnose.py --curves-only   # only the curve tables, from the committed records
 
 For every finished Table 4 run of the appendix study whose directory is here (or `--names`), its last checkpoint
 plays 1000 fresh episodes per seed (evaluation key 777, apart from the training keys and the study's 12345),
@@ -104,7 +105,14 @@ def diagnose(runs_dir: pathlib.Path, names: list) -> dict:
 def curves(archive: pathlib.Path = RESULTS / "appendix_runs") -> dict:
     """From every committed Table 4 record (N = 2 too, whose run directories are gone): the training curves of the
     episode-mean goal distances (`episode/good_dist`: the closest good agent's; `episode/adversary_dist`), mean over
-    seeds: {run: {team: {"first", "best", "best_episode", "final"}}}, best = the lowest logged value."""
+    seeds: {run: {team: {"first", "best", "best_episode", "final"}}}, best = the lowest logged value.
+
+    Also the good team's own objective, `reward`: its per-step reward is d_adv - min_i d_i in both variants
+    (simple_adversary.rewards), so the episode mean of d_adv minus that of the closest agent's d is exactly its
+    episode-mean reward. For it: "first" (the first logged), "at_best_dist" (at the episode where the good team's distance is lowest), "best"
+    (the highest, and its episode) and "final". `seeds_higher_at_end` counts the seeds whose last reward is above
+    their reward at their own lowest good distance: the distance grew while the team's objective rose (it trades
+    reaching the goal for keeping the adversary away), against seeds whose objective fell too (it learns worse)."""
     out = {}
     for path in sorted(archive.glob("t4_*.json")):
         rec = json.loads(path.read_text())
@@ -115,6 +123,14 @@ def curves(archive: pathlib.Path = RESULTS / "appendix_runs") -> dict:
             i = int(np.argmin(m))
             out[path.stem][team] = {"first": float(m[0]), "best": float(m[i]), "best_episode": int(c["episodes"][i]),
                                     "final": float(m[-1]), "final_episode": int(c["episodes"][-1])}
+        good = np.asarray(c["episode/good_dist"], np.float64)  # [seeds, logs]
+        per_seed = np.asarray(c["episode/adversary_dist"], np.float64) - good
+        r = per_seed.mean(0)
+        low = int(np.argmin(good.mean(0)))
+        own = per_seed[np.arange(len(good)), np.argmin(good, 1)]  # each seed at its own lowest good distance
+        out[path.stem]["reward"] = {
+            "first": float(r[0]), "at_best_dist": float(r[low]), "best": float(r.max()), "best_episode": int(c["episodes"][int(r.argmax())]),
+            "final": float(r[-1]), "seeds_higher_at_end": int(np.sum(per_seed[:, -1] > own)), "seeds": len(good)}
     return out
 
 
@@ -167,6 +183,19 @@ def write(result: dict, command: str) -> None:
             f"{c[t]['first']:.2f} / {c[t]['best']:.2f} ({c[t]['best_episode']:,}) / {c[t]['final']:.2f} "
             f"({c[t]['final_episode']:,})"
             for t in ("good", "adversary")) + " |")
+    lines += ["", "The good team's own objective on the same curves: its per-step reward is d_adv - min_i d_i (both "
+              "variants), so the episode mean of the adversary's distance minus the closest agent's is its "
+              "episode-mean reward. 'Higher at the end' counts the seeds whose last reward is above their reward at "
+              "their own lowest good distance: for those the rising distance is the team's objective at work (it "
+              "keeps the adversary away rather than reach the goal); for the others the team learns worse. The reward "
+              "moves with the adversary too: an untrained adversary wanders far from the goal, so the first logged "
+              "reward is high in every run.", "",
+              "| run | good team's reward: first / at its lowest distance / last | seeds higher at the end |",
+              "|---|---|---:|"]
+    for name, c in curve.items():
+        r = c["reward"]
+        lines.append(f"| `{name}` | {r['first']:+.3f} / {r['at_best_dist']:+.3f} / {r['final']:+.3f} | "
+                     f"{r['seeds_higher_at_end']} of {r['seeds']} |")
     (RESULTS / "table4_diagnosis.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {RESULTS}/table4_diagnosis.{{json,md}}")
 
@@ -178,8 +207,18 @@ def main(argv=None) -> int:
     parser.add_argument("--runs", default=str(ROOT / "runs" / "appendix_study"))
     parser.add_argument("--names", default="", help="comma-separated run names (default: every finished t4_ run)")
     parser.add_argument("--episodes", type=int, default=EPISODES, help="episodes per seed (a smoke test: fewer)")
+    parser.add_argument("--curves-only", action="store_true",
+                        help="measure no run: rewrite the curve tables from the committed records, keeping every row")
     args = parser.parse_args(argv)
     EPISODES = args.episodes
+    command = "python experiments/table4_diagnose.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    if args.curves_only:
+        if args.names:
+            print(f"error: --curves-only measures no run, but --names={args.names!r} names some; give one of "
+                  "the two", file=sys.stderr)
+            return 2
+        write({}, command.strip())
+        return 0
     runs_dir = pathlib.Path(args.runs)
     finished = sorted(p.name for p in runs_dir.glob("t4_*") if (p / "eval_stochastic.json").exists())
     names = [n for n in args.names.split(",") if n] or finished
@@ -187,7 +226,6 @@ def main(argv=None) -> int:
     if bad or not names:
         print(f"error: no finished Table 4 run {bad or ''} under {runs_dir}; valid: {finished}", file=sys.stderr)
         return 2
-    command = "python experiments/table4_diagnose.py " + " ".join(argv if argv is not None else sys.argv[1:])
     write(diagnose(runs_dir, names), command.strip())
     return 0
 

@@ -51,6 +51,35 @@ def test_curves_give_each_teams_first_lowest_and_last(tmp_path):
     assert good["final_episode"] == adv["final_episode"] == 3000
 
 
+def test_the_good_teams_reward_curve_is_the_adversarys_distance_less_the_closest_agents(tmp_path):
+    """Per seed the reward is d_adv - d_good: [[0.2, 0.7, 0.0], [0.6, 0.3, -0.2]], mean [0.4, 0.5, -0.1]. Both
+    seeds' distances are lowest at 2,000, where they earned 0.7 and 0.3, and both end lower (0.0, -0.2). A second
+    record's one seed ends higher (0.3 at its lowest distance, 0.5 at the end)."""
+    rec = {"curves": {"episodes": [1000, 2000, 3000], "seeds": [0, 1],
+                      "episode/good_dist": [[0.8, 0.2, 0.5], [0.6, 0.4, 0.7]],
+                      "episode/adversary_dist": [[1.0, 0.9, 0.5], [1.2, 0.7, 0.5]]}}
+    (tmp_path / "t4_n2_x.json").write_text(json.dumps(rec))
+    (tmp_path / "t4_n2_y.json").write_text(json.dumps({"curves": {
+        "episodes": [1000, 2000], "seeds": [0], "episode/good_dist": [[0.2, 0.4]],
+        "episode/adversary_dist": [[0.5, 0.9]]}}))
+    out = diag.curves(tmp_path)
+    r = out["t4_n2_x"]["reward"]
+    assert np.isclose(r["first"], 0.4) and np.isclose(r["at_best_dist"], 0.5) and np.isclose(r["best"], 0.5) and r["best_episode"] == 2000
+    assert np.isclose(r["final"], -0.1) and (r["seeds_higher_at_end"], r["seeds"]) == (0, 2)
+    y = out["t4_n2_y"]["reward"]
+    assert np.isclose(y["at_best_dist"], 0.3) and np.isclose(y["final"], 0.5) and y["seeds_higher_at_end"] == 1
+
+
+def test_curves_only_keeps_every_measured_row_and_refuses_names(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(diag, "RESULTS", tmp_path)
+    monkeypatch.setattr(diag, "curves", lambda: {})
+    (tmp_path / "table4_diagnosis.json").write_text(json.dumps({"commit": "old", "runs": {}}))
+    assert diag.main(["--curves-only", "--names", "t4_n2_x"]) == 2
+    assert "--curves-only" in capsys.readouterr().err and not (tmp_path / "table4_diagnosis.md").exists()
+    assert diag.main(["--curves-only", "--runs", str(tmp_path / "nothing_here")]) == 0
+    assert (tmp_path / "table4_diagnosis.md").exists()
+
+
 def test_a_new_diagnosis_keeps_the_earlier_runs_whose_directories_are_gone(tmp_path, monkeypatch):
     """Run directories do not outlive the machine: writing the diagnosis of a new run keeps every run the file
     already had (each with the commit it was measured at) and replaces a run diagnosed again."""
