@@ -28,7 +28,8 @@ Budget: 60,000 episodes per run (openai's default `--num-episodes`), and the pap
 predator-prey, 2x64 for the others). `--preset tuned` adds the Table 1 preset (`algo=tuned`) as extra
 rows, on the tables whose rewards are distances (2, 4, 5; `PRESET_TABLES` says why not Table 3). Levers (`--preset accel5`) are named deviations run on a few cells to test an explanation of a shortfall:
 `accel5` gives PP2's prey `good_accel=5`, so that it reaches its cap of 2.0 (at openai's accel 4 it tops out at
-1.6), on the two pairings that decide PP2's claim; `early5k` trains every deception pairing for 5,000 episodes
+1.6), on the two pairings that decide PP2's claim; `goalonly` drops the good agents' + d_adv reward term on
+deception N = 2 MADDPG v MADDPG and DDPG v DDPG; `early5k` trains every deception pairing for 5,000 episodes
 (where table4_diagnose.py finds every deception run at its best). Lever rows are reported apart, with the paper's
 orderings evaluated on them too, and decide no claim.
 Results: experiments/results/appendix_table{2,3,4,5}.{json,md}, appendix_fig3_left.png and
@@ -80,7 +81,15 @@ LEVERS = {"accel5": (["scenario.env.good_accel=5"],
           # same (drawn uniformly over the items stored), at 1/8 of the memory
           "early5k": (["episodes=5000", "buffer_size=125000"],
                       "deception trained for 5,000 episodes, near the lowest point of every Table 4 run's training "
-                      "curves (4,000-8,000 episodes), where they rise after")}
+                      "curves (4,000-8,000 episodes), where they rise after"),
+          # goalonly: the good agents' reward without openai's + d_adv term (simple_adversary.adversary_term), on
+          # MADDPG v MADDPG, whose good team ends above its reward at its lowest distance in 10 of 10 seeds (it
+          # keeps the adversary away rather than reach the goal), and on DDPG v DDPG, whose team ends below it in
+          # 10 of 10 (it learns worse; table4_diagnose.py's reward table). If the term drives the first decline,
+          # the first run's good team stays at the goal and the second still declines.
+          "goalonly": (["scenario.env.adversary_term=false"],
+                       "deception's good agents rewarded -min_i d_i only, without openai's + d_adv term: is the "
+                       "good team's drift from the goal that term at work?")}
 OVERRIDES = {**PRESETS, **{name: overrides for name, (overrides, _) in LEVERS.items()}}
 
 
@@ -140,6 +149,8 @@ def _runs() -> dict:
         runs[f"t3_pp2_{pair}+accel5"] = dataclasses.replace(runs[f"t3_pp2_{pair}"], preset="accel5")
     for name in [n for n, r in runs.items() if r.table == "4" and r.preset == "faithful"]:  # the early5k lever
         runs[f"{name}+early5k"] = dataclasses.replace(runs[name], preset="early5k")
+    for name in ("t4_n2_maddpg_maddpg", "t4_n2_ddpg_ddpg"):  # the goalonly lever: one run of each kind of decline
+        runs[f"{name}+goalonly"] = dataclasses.replace(runs[name], preset="goalonly")
     return {n: r for n, r in runs.items() if r.preset not in PRESET_TABLES or r.table in PRESET_TABLES[r.preset]}
 
 

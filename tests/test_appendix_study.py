@@ -138,6 +138,18 @@ def test_the_early5k_lever_trains_every_deception_pairing_for_5000_episodes_with
     assert study.RUNS["t4_n4_maddpg_ddpg"].command()[4] == f"episodes={study.EPISODES}"  # the faithful run's
 
 
+def test_the_goalonly_lever_drops_the_adversary_term_on_one_run_of_each_kind_of_decline():
+    from jaxmarl_pe.config import compose
+    from jaxmarl_pe.envs import make
+
+    levers = sorted(n for n in study.RUNS if study.RUNS[n].preset == "goalonly")
+    assert levers == ["t4_n2_ddpg_ddpg+goalonly", "t4_n2_maddpg_maddpg+goalonly"]
+    lever, faithful = (compose(study.RUNS[n].command()[3:]) for n in ("t4_n2_ddpg_ddpg+goalonly", "t4_n2_ddpg_ddpg"))
+    assert lever.env == {**faithful.env, "adversary_term": False} and faithful.env["adversary_term"] is True
+    assert lever.episodes == faithful.episodes == study.EPISODES  # the same budget: only the reward differs
+    assert not make(lever.scenario, **lever.env).adversary_term
+
+
 def test_a_smoke_budget_shortens_a_levers_runs_too(monkeypatch):
     monkeypatch.setattr(study, "EPISODES", 200)  # as `--episodes 200` sets it
     assert study.RUNS["t4_n2_maddpg_ddpg+early5k"].episodes == study.RUNS["t4_n2_maddpg_ddpg"].episodes == 200

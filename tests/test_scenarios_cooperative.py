@@ -139,6 +139,15 @@ def test_adversary_rewards_and_metrics(variant, adversary_reward):
     np.testing.assert_allclose(m["good_dists"], [2.0, 1.0, 3.0], rtol=1e-6)
 
 
+def test_adversary_without_its_term_pays_the_good_agents_only_their_closest_distance():
+    """adversary_term=False: the good agents get -min_i d_i = -1 (not -1 + 5); the adversary and metrics as before."""
+    env = jaxmarl_pe.make("simple_adversary", N=3, adversary_term=False)
+    np.testing.assert_allclose(env.rewards(adversary_state()), [-25.0, -1.0, -1.0, -1.0], rtol=1e-6)
+    np.testing.assert_allclose(env.metrics(adversary_state())["adversary_dist"], 5.0, rtol=1e-6)
+    with pytest.raises(ValueError, match="adversary_term='no'"):
+        jaxmarl_pe.make("simple_adversary", adversary_term="no")
+
+
 @pytest.mark.parametrize("bad", [0, -1, 2.0, True, "3"])
 def test_adversary_rejects_bad_n(bad):
     with pytest.raises(ValueError, match=f"N={bad!r}"):

@@ -10,6 +10,9 @@ good (4N + 2) = [rel(goal)(2), rel(landmarks)(2N), rel(others)(2N)], others in e
 With d_adv the adversary's and d_i good agent i's distance to the goal:
 * good agents (all the same value): -min_i d_i + d_adv, in both variants.
 * adversary: paper -d_adv^2 (openai squares it); mpe2 -d_adv.
+`adversary_term=False` drops the + d_adv term, leaving the good agents -min_i d_i: not openai's, a lever that
+asks whether the good team's drift from the goal late in training is this term at work (it pays as much for an
+adversary kept away as for a goal reached; experiments/appendix_study.py, `goalonly`).
 Metrics: `adversary_dist` [] = d_adv; `good_dist` [] = min_i d_i (the closest good agent);
 `good_dists` [N] = every d_i. (openai's benchmark_data gives squared distances to every landmark;
 the paper's success rates need only the goal distances, thresholded at evaluation time.)
@@ -26,9 +29,13 @@ from jaxmarl_pe.envs.base import Group, MPEEnv, State, others_index, uniform
 class SimpleAdversary(MPEEnv):
     name = "simple_adversary"
 
-    def __init__(self, variant: str = "paper", N: int = 2, continuous_actions: bool = False):
+    def __init__(self, variant: str = "paper", N: int = 2, continuous_actions: bool = False,
+                 adversary_term: bool = True):
         if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 1:
             raise ValueError(f"simple_adversary: N={N!r} must be an integer >= 1 (good agents = landmarks)")
+        if not isinstance(adversary_term, bool):
+            raise ValueError(f"simple_adversary: adversary_term={adversary_term!r} must be true or false")
+        self.adversary_term = adversary_term
         n = self.n = int(N)
         self.others = others_index(n + 1)  # [N+1, N]
         adversary = Group("adversary", "adversary", ("adversary_0",), 0, obs_dim=4 * n, move=True, msg=0)
@@ -64,7 +71,7 @@ class SimpleAdversary(MPEEnv):
     def rewards(self, state: State) -> jax.Array:
         sq = self._goal_dist_sq(state)
         d = jnp.sqrt(sq)
-        good = d[0] - jnp.min(d[1:])
+        good = (d[0] if self.adversary_term else 0.0) - jnp.min(d[1:])
         adversary = -sq[0] if self.variant == "paper" else -d[0]
         return jnp.concatenate([adversary[None], jnp.full((self.n,), good)])
 
