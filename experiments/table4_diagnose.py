@@ -112,7 +112,11 @@ def curves(archive: pathlib.Path = RESULTS / "appendix_runs") -> dict:
     episode-mean reward. For it: "first" (the first logged), "at_best_dist" (at the episode where the good team's distance is lowest), "best"
     (the highest, and its episode) and "final". `seeds_higher_at_end` counts the seeds whose last reward is above
     their reward at their own lowest good distance: the distance grew while the team's objective rose (it trades
-    reaching the goal for keeping the adversary away), against seeds whose objective fell too (it learns worse)."""
+    reaching the goal for keeping the adversary away), against seeds whose objective fell too (it learns worse).
+
+    A record trained with `scenario.env.adversary_term=false` (the goalonly lever) rewards -min_i d_i only: its
+    `reward` is that (`objective` says which), and `seeds_higher_at_end` is None, since a reward of -d is highest
+    where d is lowest by construction."""
     out = {}
     for path in sorted(archive.glob("t4_*.json")):
         rec = json.loads(path.read_text())
@@ -124,13 +128,15 @@ def curves(archive: pathlib.Path = RESULTS / "appendix_runs") -> dict:
             out[path.stem][team] = {"first": float(m[0]), "best": float(m[i]), "best_episode": int(c["episodes"][i]),
                                     "final": float(m[-1]), "final_episode": int(c["episodes"][-1])}
         good = np.asarray(c["episode/good_dist"], np.float64)  # [seeds, logs]
-        per_seed = np.asarray(c["episode/adversary_dist"], np.float64) - good
+        term = rec.get("config", {}).get("env", {}).get("adversary_term", True)  # openai's reward has the term
+        per_seed = (np.asarray(c["episode/adversary_dist"], np.float64) if term else 0.0) - good
         r = per_seed.mean(0)
         low = int(np.argmin(good.mean(0)))
         own = per_seed[np.arange(len(good)), np.argmin(good, 1)]  # each seed at its own lowest good distance
         out[path.stem]["reward"] = {
             "first": float(r[0]), "at_best_dist": float(r[low]), "best": float(r.max()), "best_episode": int(c["episodes"][int(r.argmax())]),
-            "final": float(r[-1]), "seeds_higher_at_end": int(np.sum(per_seed[:, -1] > own)), "seeds": len(good)}
+            "final": float(r[-1]), "seeds_higher_at_end": int(np.sum(per_seed[:, -1] > own)) if term else None,
+            "seeds": len(good), "objective": "d_adv - min_i d_i" if term else "-min_i d_i"}
     return out
 
 
@@ -189,13 +195,15 @@ def write(result: dict, command: str) -> None:
               "their own lowest good distance: for those the rising distance is the team's objective at work (it "
               "keeps the adversary away rather than reach the goal); for the others the team learns worse. The reward "
               "moves with the adversary too: an untrained adversary wanders far from the goal, so the first logged "
-              "reward is high in every run.", "",
-              "| run | good team's reward: first / at its lowest distance / last | seeds higher at the end |",
-              "|---|---|---:|"]
+              "reward is high in every run. A goalonly run (`scenario.env.adversary_term=false`) is paid -min_i d_i "
+              "only, so its reward is highest where its distance is lowest and the last column does not apply.", "",
+              "| run | objective | good team's reward: first / at its lowest distance / last | seeds higher at the end |",
+              "|---|---|---|---:|"]
     for name, c in curve.items():
         r = c["reward"]
-        lines.append(f"| `{name}` | {r['first']:+.3f} / {r['at_best_dist']:+.3f} / {r['final']:+.3f} | "
-                     f"{r['seeds_higher_at_end']} of {r['seeds']} |")
+        higher = "-" if r["seeds_higher_at_end"] is None else f"{r['seeds_higher_at_end']} of {r['seeds']}"
+        lines.append(f"| `{name}` | {r['objective']} | {r['first']:+.3f} / {r['at_best_dist']:+.3f} / "
+                     f"{r['final']:+.3f} | {higher} |")
     (RESULTS / "table4_diagnosis.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {RESULTS}/table4_diagnosis.{{json,md}}")
 

@@ -70,6 +70,24 @@ def test_the_good_teams_reward_curve_is_the_adversarys_distance_less_the_closest
     assert np.isclose(y["at_best_dist"], 0.3) and np.isclose(y["final"], 0.5) and y["seeds_higher_at_end"] == 1
 
 
+def test_a_goalonly_record_is_paid_only_its_closest_agents_distance(tmp_path):
+    """adversary_term=false: the reward is -d_good, per seed [[-0.8, -0.2, -0.5], [-0.6, -0.4, -0.7]], mean
+    [-0.7, -0.3, -0.6]; the adversary's distance does not enter, and no seed can end above its own best."""
+    curves = {"episodes": [1000, 2000, 3000], "seeds": [0, 1],
+              "episode/good_dist": [[0.8, 0.2, 0.5], [0.6, 0.4, 0.7]],
+              "episode/adversary_dist": [[1.0, 0.9, 0.5], [1.2, 0.7, 0.5]]}
+    (tmp_path / "t4_n2_x+goalonly.json").write_text(json.dumps(
+        {"config": {"env": {"N": 2, "adversary_term": False}}, "curves": curves}))
+    (tmp_path / "t4_n2_x.json").write_text(json.dumps({"config": {"env": {"N": 2}}, "curves": curves}))
+    out = diag.curves(tmp_path)
+    r = out["t4_n2_x+goalonly"]["reward"]
+    assert np.isclose(r["first"], -0.7) and np.isclose(r["at_best_dist"], -0.3) and np.isclose(r["final"], -0.6)
+    assert r["best_episode"] == 2000 and r["seeds_higher_at_end"] is None and r["objective"] == "-min_i d_i"
+    faithful = out["t4_n2_x"]["reward"]
+    assert np.isclose(faithful["first"], 0.4) and faithful["seeds_higher_at_end"] == 0
+    assert faithful["objective"] == "d_adv - min_i d_i"
+
+
 def test_curves_only_keeps_every_measured_row_and_refuses_names(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(diag, "RESULTS", tmp_path)
     monkeypatch.setattr(diag, "curves", lambda: {})
