@@ -447,6 +447,18 @@ def verdict(test, cells):
         return None
 
 
+class _AnyValue(dict):
+    """A stand-in cell: every metric's mean is 0.0 (only which cells exist matters to `covers`)."""
+    def __missing__(self, metric):
+        return {"mean": 0.0}
+
+
+def covers(test, preset) -> bool:
+    """Whether the preset's planned runs hold every cell the claim's test needs (a lever runs only a few cells)."""
+    planned = {(r.setting, r.agent, r.adversary): _AnyValue() for r in RUNS.values() if r.preset == preset}
+    return verdict(test, planned) is not None
+
+
 CLAIMS = _claims()
 
 
@@ -572,11 +584,12 @@ def report(runs: pathlib.Path, command: str, tables=("2", "3", "4", "5")) -> dic
             lines.append(f"| {text} | {'not yet run' if v is None else ('yes' if v else 'no')} |")
         by_preset = {}
         for preset, pc in preset_cells.items():
-            by_preset[preset] = [{"claim": text, "reproduced": verdict(test, pc)} for table, text, test in CLAIMS
-                                 if table == t]
+            by_preset[preset] = [{"claim": text, "reproduced": verdict(test, pc), "in_preset": covers(test, preset)}
+                                 for table, text, test in CLAIMS if table == t]
             lines += ["", f"The same orderings on the `{preset}` rows (shown apart: the faithful verdicts above stand):",
                       "", "| claim | holds |", "|---|---|"]
-            lines += [f"| {c['claim']} | {'not yet run' if c['reproduced'] is None else ('yes' if c['reproduced'] else 'no')} |"
+            lines += [f"| {c['claim']} | " + ("not among this preset's runs" if not c["in_preset"] else "not yet run"
+                                              if c["reproduced"] is None else "yes" if c["reproduced"] else "no") + " |"
                       for c in by_preset[preset]]
         walls = [f"`{n}` {summaries[n]['logged_train_s'] / 60:.0f} min" if summaries[n]["logged_train_s"] is not None
                  else f"`{n}` {summaries[n]['provenance']['train_wall_s'] / 60:.0f} min (final attempt's wall time)"

@@ -183,6 +183,11 @@ def test_the_accel5_lever_runs_only_pp2s_deciding_pair_and_stays_out_of_the_clai
     assert all(c["reproduced"] is None for c in out["claims"])  # the lever's row decides nothing
     lever = out["claims_by_preset"]["accel5"]  # shown apart: the same claims on the lever's cells, one still open
     assert [c["claim"] for c in lever] == [c["claim"] for c in out["claims"]] and lever[2]["reproduced"] is None
+    # the lever runs PP2's deciding pair only: that claim can be decided on its rows, PP1's two cannot
+    assert [c["in_preset"] for c in lever] == [False, False, True]
+    assert "| pp1: MADDPG predators vs DDPG prey get the most touches of the four pairings (16.1) | not among" in md
+    assert "| pp2: MADDPG predators catch DDPG prey more than DDPG predators catch MADDPG prey (0.405 vs 0.298) | " \
+           "not yet run |" in md
     assert "The same orderings on the `accel5` rows (shown apart: the faithful verdicts above stand)" in md
     assert "| 3 | accel5 | 1 / 2 |" in (results / "appendix_study.md").read_text()
 
