@@ -10,7 +10,16 @@ import pytest
 from jaxmarl_pe.stopping import StopRequest
 
 
-def test_signals_set_the_flag_and_handlers_come_back():
+@pytest.fixture
+def ctrl_c_live():
+    """Python's own SIGINT handler for the test, whatever pytest inherited: a shell starts a background job with
+    SIGINT ignored, which `install` keeps (test_an_ignored_signal_stays_ignored)."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
+def test_signals_set_the_flag_and_handlers_come_back(ctrl_c_live):
     before = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGINT)}
     stop = StopRequest().install()
     try:
@@ -26,7 +35,7 @@ def test_signals_set_the_flag_and_handlers_come_back():
     assert {s: signal.getsignal(s) for s in before} == before
 
 
-def test_a_first_ctrl_c_only_requests():
+def test_a_first_ctrl_c_only_requests(ctrl_c_live):
     stop = StopRequest().install()
     try:
         os.kill(os.getpid(), signal.SIGINT)
