@@ -38,6 +38,7 @@ appendix_curves.png, with the command, each run's resolved config and the commit
 from __future__ import annotations
 
 import argparse
+import collections
 import dataclasses
 import functools
 import json
@@ -447,16 +448,18 @@ def verdict(test, cells):
         return None
 
 
-class _AnyValue(dict):
-    """A stand-in cell: every metric's mean is 0.0 (only which cells exist matters to `covers`)."""
-    def __missing__(self, metric):
-        return {"mean": 0.0}
-
-
 def covers(test, preset) -> bool:
-    """Whether the preset's planned runs hold every cell the claim's test needs (a lever runs only a few cells)."""
-    planned = {(r.setting, r.agent, r.adversary): _AnyValue() for r in RUNS.values() if r.preset == preset}
+    """Whether the preset's planned runs hold every cell the claim's test needs (a lever runs only a few cells).
+
+    Each planned cell is a stand-in whose every metric has mean 0.0: only which cells exist matters here."""
+    planned = {(r.setting, r.agent, r.adversary): collections.defaultdict(lambda: {"mean": 0.0})
+               for r in RUNS.values() if r.preset == preset}
     return verdict(test, planned) is not None
+
+
+def verdict_text(v, covered: bool = True) -> str:
+    """A claim's cell in the markdown: yes / no, 'not yet run', or 'not among this preset's runs'."""
+    return "not among this preset's runs" if not covered else "not yet run" if v is None else "yes" if v else "no"
 
 
 CLAIMS = _claims()
@@ -581,16 +584,14 @@ def report(runs: pathlib.Path, command: str, tables=("2", "3", "4", "5")) -> dic
                 continue
             v = verdict(test, cells)
             verdicts.append({"claim": text, "reproduced": v})
-            lines.append(f"| {text} | {'not yet run' if v is None else ('yes' if v else 'no')} |")
+            lines.append(f"| {text} | {verdict_text(v)} |")
         by_preset = {}
         for preset, pc in preset_cells.items():
             by_preset[preset] = [{"claim": text, "reproduced": verdict(test, pc), "in_preset": covers(test, preset)}
                                  for table, text, test in CLAIMS if table == t]
             lines += ["", f"The same orderings on the `{preset}` rows (shown apart: the faithful verdicts above stand):",
                       "", "| claim | holds |", "|---|---|"]
-            lines += [f"| {c['claim']} | " + ("not among this preset's runs" if not c["in_preset"] else "not yet run"
-                                              if c["reproduced"] is None else "yes" if c["reproduced"] else "no") + " |"
-                      for c in by_preset[preset]]
+            lines += [f"| {c['claim']} | {verdict_text(c['reproduced'], c['in_preset'])} |" for c in by_preset[preset]]
         walls = [f"`{n}` {summaries[n]['logged_train_s'] / 60:.0f} min" if summaries[n]["logged_train_s"] is not None
                  else f"`{n}` {summaries[n]['provenance']['train_wall_s'] / 60:.0f} min (final attempt's wall time)"
                  for n in names]
