@@ -74,15 +74,16 @@ PRESET_TABLES = {"tuned": ("2", "4", "5")}
 # accel5: PP2 with a prey that reaches its cap of 2.0 (a constant push tops out at 0.4 x accel, 1.6 at openai's
 # accel 4; see simple_tag), on the two pairings that decide PP2's claim.
 # early5k: deception trained for 5,000 episodes, not 60,000. Every Table 4 run's training curves (the episode-mean
-# goal distances of both teams) are lowest at 4,000-8,000 episodes and rise after (table4_diagnose.py): does the
-# shorter budget give the higher success rates?
+# goal distances of both teams) are lowest early and rise after (table4_diagnose.py): at 4,000-8,000 episodes in
+# the runs finished when the lever was chosen, 4,000-10,000 over all twelve 60,000-episode runs. Does the shorter
+# budget give the higher success rates?
 LEVERS = {"accel5": (["scenario.env.good_accel=5"],
                      "PP2's prey reaches 2.0, twice the predators' speed (openai's accel 4 tops out at 1.6)"),
           # buffer_size: 125,000 holds every transition of 5,000 episodes, as 1e6 does, so the samples are the
           # same (drawn uniformly over the items stored), at 1/8 of the memory
           "early5k": (["episodes=5000", "buffer_size=125000"],
                       "deception trained for 5,000 episodes, near the lowest point of every Table 4 run's training "
-                      "curves (4,000-8,000 episodes), where they rise after"),
+                      "curves (4,000-10,000 episodes), where they rise after"),
           # goalonly: the good agents' reward without openai's + d_adv term (simple_adversary.adversary_term), on
           # MADDPG v MADDPG, whose good team ends above its reward at its lowest distance in 10 of 10 seeds (it
           # keeps the adversary away rather than reach the goal), and on DDPG v DDPG, whose team ends below it in
