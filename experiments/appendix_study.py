@@ -29,7 +29,8 @@ predator-prey, 2x64 for the others). `--preset tuned` adds the Table 1 preset (`
 rows, on the tables whose rewards are distances (2, 4, 5; `PRESET_TABLES` says why not Table 3). Levers (`--preset accel5`) are named deviations run on a few cells to test an explanation of a shortfall:
 `accel5` gives PP2's prey `good_accel=5`, so that it reaches its cap of 2.0 (at openai's accel 4 it tops out at
 1.6), on the two pairings that decide PP2's claim; `goalonly` drops the good agents' + d_adv reward term on
-deception N = 2 MADDPG v MADDPG and DDPG v DDPG; `early5k` trains every deception pairing for 5,000 episodes
+deception N = 2 MADDPG v MADDPG and DDPG v DDPG; `hsqrt10` runs the preset's h(Q) and reward x10 at openai's lr
+on deception N = 2 DDPG v DDPG, the pairing the preset collapses; `early5k` trains every deception pairing for 5,000 episodes
 (where table4_diagnose.py finds every deception run at its best). Lever rows are reported apart, with the paper's
 orderings evaluated on them too, and decide no claim.
 Results: experiments/results/appendix_table{2,3,4,5}.{json,md}, appendix_fig3_left.png and
@@ -91,7 +92,13 @@ LEVERS = {"accel5": (["scenario.env.good_accel=5"],
           # the first run's good team stays at the goal and the second still declines.
           "goalonly": (["scenario.env.adversary_term=false"],
                        "deception's good agents rewarded -min_i d_i only, without openai's + d_adv term: is the "
-                       "good team's drift from the goal that term at work?")}
+                       "good team's drift from the goal that term at work?"),
+          # hsqrt10: two of the Table 1 preset's three switches, h(Q) and the reward x10, at openai's lr 1e-2, on the
+          # pairing the preset collapses (t4_n2_ddpg_ddpg+tuned ends below its untrained networks). Collapses too:
+          # h(Q) x10 does it; holds up like the faithful run: the preset's lower lr 5e-3 (alone or with h(Q) x10).
+          "hsqrt10": (["algo.value_transform=sqrt", "algo.reward_scale=10"],
+                      "the Table 1 preset's h(Q) and reward x10 without its lr 5e-3 (openai's 1e-2 stays), on the "
+                      "deception pairing the preset collapses: which of its switches does it?")}
 OVERRIDES = {**PRESETS, **{name: overrides for name, (overrides, _) in LEVERS.items()}}
 
 
@@ -153,6 +160,7 @@ def _runs() -> dict:
         runs[f"{name}+early5k"] = dataclasses.replace(runs[name], preset="early5k")
     for name in ("t4_n2_maddpg_maddpg", "t4_n2_ddpg_ddpg"):  # the goalonly lever: one run of each kind of decline
         runs[f"{name}+goalonly"] = dataclasses.replace(runs[name], preset="goalonly")
+    runs["t4_n2_ddpg_ddpg+hsqrt10"] = dataclasses.replace(runs["t4_n2_ddpg_ddpg"], preset="hsqrt10")  # the hsqrt10 lever
     return {n: r for n, r in runs.items() if r.preset not in PRESET_TABLES or r.table in PRESET_TABLES[r.preset]}
 
 

@@ -150,6 +150,17 @@ def test_the_goalonly_lever_drops_the_adversary_term_on_one_run_of_each_kind_of_
     assert not make(lever.scenario, **lever.env).adversary_term
 
 
+def test_the_hsqrt10_lever_is_the_preset_at_openais_lr_on_the_pairing_it_collapses():
+    from jaxmarl_pe.config import compose
+
+    assert sorted(n for n in study.RUNS if study.RUNS[n].preset == "hsqrt10") == ["t4_n2_ddpg_ddpg+hsqrt10"]
+    lever, tuned, faithful = (compose(study.RUNS[f"t4_n2_ddpg_ddpg{s}"].command()[3:]).to_dict()
+                              for s in ("+hsqrt10", "+tuned", ""))
+    assert lever["learner"] == {**tuned["learner"], "lr": faithful["learner"]["lr"]} and tuned["learner"]["lr"] == 0.005
+    assert lever["learner"] != faithful["learner"]  # h(Q) and the reward x10 are on
+    assert {k: v for k, v in lever.items() if k != "learner"} == {k: v for k, v in tuned.items() if k != "learner"}
+
+
 def test_a_smoke_budget_shortens_a_levers_runs_too(monkeypatch):
     monkeypatch.setattr(study, "EPISODES", 200)  # as `--episodes 200` sets it
     assert study.RUNS["t4_n2_maddpg_ddpg+early5k"].episodes == study.RUNS["t4_n2_maddpg_ddpg"].episodes == 200
