@@ -1,0 +1,48 @@
+"""experiments/value_drift.py: a logged critic value turned back into the per-step reward it stands for."""
+import json
+import pathlib
+import sys
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "experiments"))
+import value_drift  # noqa: E402
+
+
+def test_h_inv_undoes_the_learners_value_h():
+    from jaxmarl_pe.algos.maddpg import value_h
+
+    x = np.array([-197.0, -3.0, 0.0, 0.5, 24.0, 197.0])
+    np.testing.assert_allclose(value_drift.h_inv(np.asarray(value_h(x))), x, rtol=1e-4, atol=1e-4)
+
+
+def test_implied_reward_by_hand():
+    plain = {"value_transform": "none", "gamma": 0.95, "reward_scale": 1.0}
+    assert value_drift.implied_reward(np.array(20.0), plain) == pytest.approx(1.0)  # r = 1 per step forever: Q = 20
+    # h(Q) with rewards x10: h(15) = sqrt(16) - 1 + 0.015 = 3.015 stands for Q = 15 / 10, r = 0.05 x 1.5 = 0.075
+    tuned = {"value_transform": "sqrt", "gamma": 0.95, "reward_scale": 10.0}
+    assert value_drift.implied_reward(np.array(3.015), tuned) == pytest.approx(0.075, rel=1e-6)
+
+
+def test_drift_of_a_run_directory(tmp_path):
+    run = tmp_path / "t4_x"
+    (run / "metrics").mkdir(parents=True)
+    (run / "config.json").write_text(json.dumps({"scenario": "simple_adversary", "env": {"N": 2},
+                                                  "learner": {"value_transform": "none", "gamma": 0.95, "reward_scale": 1.0}}))
+    rows = [{"episode": 1000, "episode/reward/adversary_0": -10.0, "episode/reward/agent_0": 5.0, "episode/reward/agent_1": 5.0},
+            {"episode": 2000, "episode/reward/adversary_0": -5.0, "episode/reward/agent_0": 2.5, "episode/reward/agent_1": 2.5,
+             "train/q/adversary_0": -4.0, "train/q/agent_0": 10.0, "train/q/agent_1": 30.0}]
+    (run / "metrics" / "seed_0.jsonl").write_text("\n".join(json.dumps(r) for r in rows) + "\n")
+    out = value_drift.drift(run)
+    good, adv = out["good"], out["adversary"]
+    assert good["episodes"] == adv["episodes"] == [2000]  # the point before any update round is left out
+    assert good["realised"] == pytest.approx([0.1]) and good["implied"] == pytest.approx([1.0])  # 2.5/25; 0.05 x 20
+    assert good["ratio"] == pytest.approx([10.0])
+    assert adv["realised"] == pytest.approx([-0.2]) and adv["implied"] == pytest.approx([-0.2])
+
+
+def test_a_missing_run_is_one_line_and_exit_2(tmp_path, capsys):
+    assert value_drift.main(["--names", "nope", "--runs", str(tmp_path), "--results", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "nope" in err and err.count("\n") == 1 and not (tmp_path / "out").exists()
