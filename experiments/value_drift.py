@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import pathlib
+import subprocess
 import sys
 
 import numpy as np
@@ -88,8 +89,8 @@ def markdown(results: dict, points=(5000, 10000, 20000, 40000, 60000)) -> str:
              "h and the reward scale). See the module docstring for what the ratio means.", "",
              "| run | team | " + " | ".join(f"{p:,}" for p in points) + " |",
              "|---|---|" + "---|" * len(points)]
-    for name, teams in sorted(results.items()):
-        for team, c in teams.items():
+    for name, entry in sorted(results.items()):
+        for team, c in entry["teams"].items():
             cells = []
             for p in points:
                 if p in c["episodes"]:
@@ -98,6 +99,7 @@ def markdown(results: dict, points=(5000, 10000, 20000, 40000, 60000)) -> str:
                 else:
                     cells.append("")
             lines.append(f"| `{name}` | {team} | " + " | ".join(cells) + " |")
+    lines += ["", "Each run's command, the commit that measured it and the run's resolved config are in the JSON."]
     return "\n".join(lines) + "\n"
 
 
@@ -115,7 +117,12 @@ def main(argv=None) -> int:
     out_dir = pathlib.Path(args.results)
     path = out_dir / "value_drift.json"
     results = json.loads(path.read_text()) if path.is_file() else {}
-    results.update({n: drift(pathlib.Path(args.runs) / n) for n in names})
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+    command = "python experiments/value_drift.py --names " + ",".join(names)
+    for n in names:
+        d = pathlib.Path(args.runs) / n
+        results[n] = {"command": command, "commit": commit, "config": json.loads((d / "config.json").read_text()),
+                      "teams": drift(d)}
     out_dir.mkdir(parents=True, exist_ok=True)
     for target, text in ((path, json.dumps(results, indent=1)), (out_dir / "value_drift.md", markdown(results))):
         tmp = target.with_suffix(target.suffix + ".tmp")

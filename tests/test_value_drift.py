@@ -46,3 +46,20 @@ def test_a_missing_run_is_one_line_and_exit_2(tmp_path, capsys):
     assert value_drift.main(["--names", "nope", "--runs", str(tmp_path), "--results", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert "nope" in err and err.count("\n") == 1 and not (tmp_path / "out").exists()
+
+
+def test_main_writes_each_run_with_its_command_commit_and_config(tmp_path):
+    run = tmp_path / "runs" / "t4_y"
+    (run / "metrics").mkdir(parents=True)
+    config = {"scenario": "simple_adversary", "env": {"N": 2},
+              "learner": {"value_transform": "sqrt", "gamma": 0.95, "reward_scale": 10.0}}
+    (run / "config.json").write_text(json.dumps(config))
+    row = {"episode": 1000, "episode/reward/adversary_0": -5.0, "episode/reward/agent_0": 2.5,
+           "episode/reward/agent_1": 2.5, "train/q/adversary_0": -3.015, "train/q/agent_0": 3.015, "train/q/agent_1": 3.015}
+    (run / "metrics" / "seed_0.jsonl").write_text(json.dumps(row) + "\n")
+    out = tmp_path / "out"
+    assert value_drift.main(["--names", "t4_y", "--runs", str(tmp_path / "runs"), "--results", str(out)]) == 0
+    entry = json.loads((out / "value_drift.json").read_text())["t4_y"]
+    assert entry["config"] == config and entry["command"].endswith("--names t4_y") and entry["commit"]
+    assert entry["teams"]["good"]["implied"] == pytest.approx([0.075], rel=1e-6)
+    assert "| `t4_y` | good |" in (out / "value_drift.md").read_text()
