@@ -96,6 +96,7 @@ LEVERS = {"accel5": (["scenario.env.good_accel=5"],
           # hsqrt10: two of the Table 1 preset's three switches, h(Q) and the reward x10, at openai's lr 1e-2, on the
           # pairing the preset collapses (t4_n2_ddpg_ddpg+tuned ends below its untrained networks). Collapses too:
           # h(Q) x10 does it; holds up like the faithful run: the preset's lower lr 5e-3 (alone or with h(Q) x10).
+          # It collapsed (AG succ 3.7%, the preset's 2.2%, faithful 29.0%): h(Q) x10 does it.
           "hsqrt10": (["algo.value_transform=sqrt", "algo.reward_scale=10"],
                       "the Table 1 preset's h(Q) and reward x10 without its lr 5e-3 (openai's 1e-2 stays), on the "
                       "deception pairing the preset collapses: which of its switches does it?")}

@@ -31,8 +31,10 @@ RESULTS = ROOT / "experiments" / "results"
 TEAMS = ("good", "adversary")
 
 
-def h_inv(y: np.ndarray, eps: float = 1e-3) -> np.ndarray:
-    """The inverse of Pohlen et al.'s h(x) = sign(x)(sqrt(|x| + 1) - 1) + eps x (as `maddpg.value_h_inv`); any shape."""
+def h_inv(y: np.ndarray) -> np.ndarray:
+    """`maddpg.value_h_inv` in float64 numpy (the learner's runs in jax's float32), with its eps; any shape."""
+    from jaxmarl_pe.algos.maddpg import VALUE_EPS as eps
+
     return np.sign(y) * (np.square((np.sqrt(1.0 + 4.0 * eps * (np.abs(y) + 1.0 + eps)) - 1.0) / (2.0 * eps)) - 1.0)
 
 
@@ -42,7 +44,7 @@ def implied_reward(q: np.ndarray, learner: dict) -> np.ndarray:
     return (1.0 - learner["gamma"]) * raw / learner["reward_scale"]
 
 
-def team_agents(config: dict) -> dict:
+def team_agents(config: dict) -> tuple[dict, int]:
     """{team: agent names} of a run's scenario ("good", "adversary"; teams without agents left out), and its
     episode length in steps, from the run's resolved config."""
     from jaxmarl_pe.envs import make
@@ -60,13 +62,14 @@ def drift(run_dir: pathlib.Path) -> dict:
 
     config = json.loads((run_dir / "config.json").read_text())
     teams, steps = team_agents(config)
+    metrics = read_metrics(run_dir).values()
     out = {}
     for team, agents in teams.items():
         seeds = []
-        for rows in read_metrics(run_dir).values():
+        for rows in metrics:
             rows = [r for r in rows if all(r.get(f"train/q/{a}") is not None for a in agents)]
             if not rows:
-                break
+                continue
             q = np.array([[r[f"train/q/{a}"] for a in agents] for r in rows])
             seeds.append({"episodes": [r["episode"] for r in rows],
                           "realised": [float(np.mean([r[f"episode/reward/{a}"] for a in agents])) / steps for r in rows],
@@ -85,7 +88,7 @@ def markdown(results: dict, points=(5000, 10000, 20000, 40000, 60000)) -> str:
     """The report: per run and team, realised / implied per-step reward at a few episodes."""
     lines = ["# Value drift: does each team's critic track the return its policy gets?", "",
              "Command: `python experiments/value_drift.py --names ...`. Per-step reward, means over seeds: realised "
-             "(the logged episode reward / 25) / implied by the critic's logged mean value ((1 - gamma) Q, undoing "
+             "(the logged episode reward over the episode length) / implied by the critic's logged mean value ((1 - gamma) Q, undoing "
              "h and the reward scale). See the module docstring for what the ratio means.", "",
              "| run | team | " + " | ".join(f"{p:,}" for p in points) + " |",
              "|---|---|" + "---|" * len(points)]
@@ -109,6 +112,9 @@ def main(argv=None) -> int:
     parser.add_argument("--runs", default=str(ROOT / "runs" / "appendix_study"))
     parser.add_argument("--results", default=str(RESULTS))
     args = parser.parse_args(argv)
+    from jaxmarl_pe.render.draw import atomic_write
+    from jaxmarl_pe.rundir import write_json_atomic
+
     names = [n for n in args.names.split(",") if n]
     missing = [n for n in names if not (pathlib.Path(args.runs) / n / "config.json").is_file()]
     if missing:
@@ -117,17 +123,15 @@ def main(argv=None) -> int:
     out_dir = pathlib.Path(args.results)
     path = out_dir / "value_drift.json"
     results = json.loads(path.read_text()) if path.is_file() else {}
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=ROOT).stdout.strip()
     command = "python experiments/value_drift.py --names " + ",".join(names)
     for n in names:
         d = pathlib.Path(args.runs) / n
         results[n] = {"command": command, "commit": commit, "config": json.loads((d / "config.json").read_text()),
                       "teams": drift(d)}
     out_dir.mkdir(parents=True, exist_ok=True)
-    for target, text in ((path, json.dumps(results, indent=1)), (out_dir / "value_drift.md", markdown(results))):
-        tmp = target.with_suffix(target.suffix + ".tmp")
-        tmp.write_text(text)
-        tmp.replace(target)
+    write_json_atomic(path, results)
+    atomic_write(out_dir / "value_drift.md", lambda tmp: pathlib.Path(tmp).write_text(markdown(results)))
     print(f"wrote {out_dir}/value_drift.{{json,md}}")
     return 0
 

@@ -10,11 +10,13 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "experiment
 import value_drift  # noqa: E402
 
 
-def test_h_inv_undoes_the_learners_value_h():
-    from jaxmarl_pe.algos.maddpg import value_h
+def test_h_inv_undoes_the_learners_value_h_and_matches_its_inverse():
+    from jaxmarl_pe.algos.maddpg import value_h, value_h_inv
 
     x = np.array([-197.0, -3.0, 0.0, 0.5, 24.0, 197.0])
-    np.testing.assert_allclose(value_drift.h_inv(np.asarray(value_h(x))), x, rtol=1e-4, atol=1e-4)
+    y = np.asarray(value_h(x))
+    np.testing.assert_allclose(value_drift.h_inv(y), x, rtol=1e-4, atol=1e-4)
+    np.testing.assert_allclose(value_drift.h_inv(y), np.asarray(value_h_inv(y)), rtol=1e-5, atol=1e-5)
 
 
 def test_implied_reward_by_hand():
