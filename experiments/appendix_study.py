@@ -30,7 +30,7 @@ rows, on the tables whose rewards are distances (2, 4, 5; `PRESET_TABLES` says w
 `accel5` gives PP2's prey `good_accel=5`, so that it reaches its cap of 2.0 (at openai's accel 4 it tops out at
 1.6), on the two pairings that decide PP2's claim; `goalonly` drops the good agents' + d_adv reward term on
 deception N = 2 MADDPG v MADDPG and DDPG v DDPG; `hsqrt10` runs the preset's h(Q) and reward x10 at openai's lr
-on deception N = 2 DDPG v DDPG, the pairing the preset collapses; `early5k` trains every deception pairing for 5,000 episodes
+on deception N = 2 DDPG v DDPG, the pairing the preset collapses, and `lr5e3` its lr 5e-3 alone there; `early5k` trains every deception pairing for 5,000 episodes
 (where table4_diagnose.py finds every deception run at its best). Lever rows are reported apart, with the paper's
 orderings evaluated on them too, and decide no claim.
 Results: experiments/results/appendix_table{2,3,4,5}.{json,md}, appendix_fig3_left.png and
@@ -99,7 +99,14 @@ LEVERS = {"accel5": (["scenario.env.good_accel=5"],
           # It collapsed (AG succ 3.7%, the preset's 2.2%, faithful 29.0%): h(Q) x10 does it.
           "hsqrt10": (["algo.value_transform=sqrt", "algo.reward_scale=10"],
                       "the Table 1 preset's h(Q) and reward x10 without its lr 5e-3 (openai's 1e-2 stays), on the "
-                      "deception pairing the preset collapses: which of its switches does it?")}
+                      "deception pairing the preset collapses: which of its switches does it?"),
+          # lr5e3: the complement of hsqrt10, the preset's third switch alone (Adam 5e-3, no h(Q), reward x1), on the
+          # same pairing. With hsqrt10 it splits the preset in two: if this holds up like the faithful run (AG succ
+          # 29.0%), the lower lr is innocent and a preset for shaped rewards is the preset without h(Q) x10. Its
+          # critic (value_drift.py) is the control for the preset's: a critic learnt on the raw reward.
+          "lr5e3": (["algo.lr=0.005"],
+                    "the Table 1 preset's lr 5e-3 alone, without its h(Q) and reward x10, on the deception pairing "
+                    "the preset collapses: the other half of hsqrt10's split")}
 OVERRIDES = {**PRESETS, **{name: overrides for name, (overrides, _) in LEVERS.items()}}
 
 
@@ -162,6 +169,7 @@ def _runs() -> dict:
     for name in ("t4_n2_maddpg_maddpg", "t4_n2_ddpg_ddpg"):  # the goalonly lever: one run of each kind of decline
         runs[f"{name}+goalonly"] = dataclasses.replace(runs[name], preset="goalonly")
     runs["t4_n2_ddpg_ddpg+hsqrt10"] = dataclasses.replace(runs["t4_n2_ddpg_ddpg"], preset="hsqrt10")  # the hsqrt10 lever
+    runs["t4_n2_ddpg_ddpg+lr5e3"] = dataclasses.replace(runs["t4_n2_ddpg_ddpg"], preset="lr5e3")  # the lr5e3 lever
     return {n: r for n, r in runs.items() if r.preset not in PRESET_TABLES or r.table in PRESET_TABLES[r.preset]}
 
 

@@ -161,6 +161,17 @@ def test_the_hsqrt10_lever_is_the_preset_at_openais_lr_on_the_pairing_it_collaps
     assert {k: v for k, v in lever.items() if k != "learner"} == {k: v for k, v in tuned.items() if k != "learner"}
 
 
+def test_the_lr5e3_lever_is_the_faithful_run_at_the_presets_lr_and_nothing_else():
+    from jaxmarl_pe.config import compose
+
+    assert sorted(n for n in study.RUNS if study.RUNS[n].preset == "lr5e3") == ["t4_n2_ddpg_ddpg+lr5e3"]
+    lever, tuned, faithful = (compose(study.RUNS[f"t4_n2_ddpg_ddpg{s}"].command()[3:]).to_dict()
+                              for s in ("+lr5e3", "+tuned", ""))
+    assert lever["learner"] == {**faithful["learner"], "lr": tuned["learner"]["lr"]} and lever["learner"]["lr"] == 0.005
+    assert lever["learner"] != tuned["learner"]  # no h(Q), no reward x10
+    assert {k: v for k, v in lever.items() if k != "learner"} == {k: v for k, v in faithful.items() if k != "learner"}
+
+
 def test_a_smoke_budget_shortens_a_levers_runs_too(monkeypatch):
     monkeypatch.setattr(study, "EPISODES", 200)  # as `--episodes 200` sets it
     assert study.RUNS["t4_n2_maddpg_ddpg+early5k"].episodes == study.RUNS["t4_n2_maddpg_ddpg"].episodes == 200
