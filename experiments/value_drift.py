@@ -124,7 +124,7 @@ def main(argv=None) -> int:
     path = out_dir / "value_drift.json"
     results = json.loads(path.read_text()) if path.is_file() else {}
     commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=ROOT).stdout.strip()
-    command = "python experiments/value_drift.py --names " + ",".join(names)
+    command = "python experiments/value_drift.py " + " ".join(argv if argv is not None else sys.argv[1:])
     for n in names:
         d = pathlib.Path(args.runs) / n
         results[n] = {"command": command, "commit": commit, "config": json.loads((d / "config.json").read_text()),

@@ -62,6 +62,6 @@ def test_main_writes_each_run_with_its_command_commit_and_config(tmp_path):
     out = tmp_path / "out"
     assert value_drift.main(["--names", "t4_y", "--runs", str(tmp_path / "runs"), "--results", str(out)]) == 0
     entry = json.loads((out / "value_drift.json").read_text())["t4_y"]
-    assert entry["config"] == config and entry["command"].endswith("--names t4_y") and entry["commit"]
+    assert entry["config"] == config and entry["command"] == f"python experiments/value_drift.py --names t4_y --runs {tmp_path / 'runs'} --results {out}" and entry["commit"]
     assert entry["teams"]["good"]["implied"] == pytest.approx([0.075], rel=1e-6)
     assert "| `t4_y` | good |" in (out / "value_drift.md").read_text()
