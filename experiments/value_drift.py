@@ -11,10 +11,13 @@ adversaries), at every logged point:
   reward_scale x Q otherwise. Undone, Q is a discounted return; the episodes end by the time limit only, which
   the critics bootstrap through, so a policy that earns r per step has Q = r / (1 - gamma), and the implied
   reward is (1 - gamma) x Q. Means over the team's agents, then over seeds.
-A critic that tracks its policy keeps implied / realised near 1 (the replay's actions, the varying reward within
-an episode and the lag of the logged means keep it from being exact). A ratio that grows while the realised
-reward falls is a value overestimate that the actors follow.
-Writes experiments/results/value_drift.{json,md} (merged by run name with what is there).
+* gap: implied - realised, per step.
+A critic that tracks its policy keeps the gap near 0 (the replay's actions, the varying reward within an episode
+and the lag of the logged means keep it from being exact). A gap that grows while the realised reward falls is a
+value overestimate that the actors follow. (A ratio implied / realised would blow up where the reward crosses 0,
+as the deception good team's does.)
+Writes experiments/results/value_drift.{json,md} (merged by run name with what is there; an entry written before
+the gap was recorded gets it from its stored realised and implied curves).
 """
 from __future__ import annotations
 
@@ -55,7 +58,7 @@ def team_agents(config: dict) -> tuple[dict, int]:
 
 
 def drift(run_dir: pathlib.Path) -> dict:
-    """One run's curves: {team: {"episodes": [E], "realised": [E], "implied": [E], "ratio": [E]}}, means over
+    """One run's curves: {team: {"episodes": [E], "realised": [E], "implied": [E], "gap": [E]}}, means over
     the team's agents and then the seeds, at the logged points where the critics have trained (E of them); per
     seed in "per_seed"."""
     from jaxmarl_pe.logger import read_metrics
@@ -80,7 +83,7 @@ def drift(run_dir: pathlib.Path) -> dict:
         realised = np.mean([s["realised"][:n] for s in seeds], axis=0)
         implied = np.mean([s["implied"][:n] for s in seeds], axis=0)
         out[team] = {"episodes": seeds[0]["episodes"][:n], "realised": realised.tolist(), "implied": implied.tolist(),
-                     "ratio": (implied / realised).tolist(), "per_seed": seeds}
+                     "gap": (implied - realised).tolist(), "per_seed": seeds}
     return out
 
 
@@ -89,7 +92,7 @@ def markdown(results: dict, points=(5000, 10000, 20000, 40000, 60000)) -> str:
     lines = ["# Value drift: does each team's critic track the return its policy gets?", "",
              "Command: `python experiments/value_drift.py --names ...`. Per-step reward, means over seeds: realised "
              "(the logged episode reward over the episode length) / implied by the critic's logged mean value ((1 - gamma) Q, undoing "
-             "h and the reward scale). See the module docstring for what the ratio means.", "",
+             "h and the reward scale). See the module docstring for what the gap between them means.", "",
              "| run | team | " + " | ".join(f"{p:,}" for p in points) + " |",
              "|---|---|" + "---|" * len(points)]
     for name, entry in sorted(results.items()):
@@ -104,6 +107,23 @@ def markdown(results: dict, points=(5000, 10000, 20000, 40000, 60000)) -> str:
             lines.append(f"| `{name}` | {team} | " + " | ".join(cells) + " |")
     lines += ["", "Each run's command, the commit that measured it and the run's resolved config are in the JSON."]
     return "\n".join(lines) + "\n"
+
+
+def load(path: pathlib.Path) -> dict | str:
+    """The results already at `path` ({} if none), each team's curves with its "gap" (derived from "realised" and
+    "implied" for an entry written before the gap was recorded, whose "ratio" is dropped); or an error line for an
+    entry this script cannot read."""
+    results = json.loads(path.read_text()) if path.is_file() else {}
+    for name, entry in results.items():
+        teams = entry.get("teams") if isinstance(entry, dict) else None
+        if not isinstance(teams, dict) or not all(isinstance(c, dict) and {"realised", "implied"} <= c.keys()
+                                                  for c in teams.values()):
+            return (f"error: {path}: entry {name!r} is not in this script's format (a 'teams' map of curves with "
+                    f"'realised' and 'implied'); measure it again or remove it")
+        for c in teams.values():
+            c.pop("ratio", None)
+            c.setdefault("gap", (np.asarray(c["implied"]) - np.asarray(c["realised"])).tolist())
+    return results
 
 
 def main(argv=None) -> int:
@@ -122,7 +142,10 @@ def main(argv=None) -> int:
         return 2
     out_dir = pathlib.Path(args.results)
     path = out_dir / "value_drift.json"
-    results = json.loads(path.read_text()) if path.is_file() else {}
+    results = load(path)
+    if isinstance(results, str):
+        print(results, file=sys.stderr)
+        return 2
     commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=ROOT).stdout.strip()
     command = "python experiments/value_drift.py " + " ".join(argv if argv is not None else sys.argv[1:])
     for n in names:

@@ -40,8 +40,8 @@ def test_drift_of_a_run_directory(tmp_path):
     good, adv = out["good"], out["adversary"]
     assert good["episodes"] == adv["episodes"] == [2000]  # the point before any update round is left out
     assert good["realised"] == pytest.approx([0.1]) and good["implied"] == pytest.approx([1.0])  # 2.5/25; 0.05 x 20
-    assert good["ratio"] == pytest.approx([10.0])
-    assert adv["realised"] == pytest.approx([-0.2]) and adv["implied"] == pytest.approx([-0.2])
+    assert good["gap"] == pytest.approx([0.9])
+    assert adv["realised"] == pytest.approx([-0.2]) and adv["implied"] == pytest.approx([-0.2]) and adv["gap"] == pytest.approx([0.0])
 
 
 def test_a_missing_run_is_one_line_and_exit_2(tmp_path, capsys):
@@ -65,3 +65,22 @@ def test_main_writes_each_run_with_its_command_commit_and_config(tmp_path):
     assert entry["config"] == config and entry["command"] == f"python experiments/value_drift.py --names t4_y --runs {tmp_path / 'runs'} --results {out}" and entry["commit"]
     assert entry["teams"]["good"]["implied"] == pytest.approx([0.075], rel=1e-6)
     assert "| `t4_y` | good |" in (out / "value_drift.md").read_text()
+
+
+def test_an_entry_without_a_gap_gets_it_and_a_stale_one_is_one_line_and_exit_2(tmp_path, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    old = {"t4_old": {"command": "c", "commit": "x", "config": {},
+                      "teams": {"good": {"episodes": [1000, 2000], "realised": [0.25, -0.5], "implied": [0.5, 4.0],
+                                         "ratio": [2.0, -8.0], "per_seed": []}}}}
+    (out / "value_drift.json").write_text(json.dumps(old))
+    good = value_drift.load(out / "value_drift.json")["t4_old"]["teams"]["good"]
+    assert good["gap"] == pytest.approx([0.25, 4.5]) and "ratio" not in good
+    (out / "value_drift.json").write_text(json.dumps({"t4_older": {"good": {"episodes": [1000]}}}))  # before "teams"
+    before = (out / "value_drift.json").read_text()
+    (tmp_path / "runs" / "t4_z").mkdir(parents=True)
+    (tmp_path / "runs" / "t4_z" / "config.json").write_text("{}")
+    assert value_drift.main(["--names", "t4_z", "--runs", str(tmp_path / "runs"), "--results", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "t4_older" in err and err.count("\n") == 1 and (out / "value_drift.json").read_text() == before
+    assert not (out / "value_drift.md").exists()
