@@ -16,8 +16,7 @@ A critic that tracks its policy keeps the gap near 0 (the replay's actions, the 
 and the lag of the logged means keep it from being exact). A gap that grows while the realised reward falls is a
 value overestimate that the actors follow. (A ratio implied / realised would blow up where the reward crosses 0,
 as the deception good team's does.)
-Writes experiments/results/value_drift.{json,md} (merged by run name with what is there; an entry written before
-the gap was recorded gets it from its stored realised and implied curves).
+Writes experiments/results/value_drift.{json,md} (merged by run name with what is there).
 """
 from __future__ import annotations
 
@@ -110,19 +109,14 @@ def markdown(results: dict, points=(5000, 10000, 20000, 40000, 60000)) -> str:
 
 
 def load(path: pathlib.Path) -> dict | str:
-    """The results already at `path` ({} if none), each team's curves with its "gap" (derived from "realised" and
-    "implied" for an entry written before the gap was recorded, whose "ratio" is dropped); or an error line for an
-    entry this script cannot read."""
+    """The results already at `path` ({} if none), or an error line for an entry this script cannot read."""
     results = json.loads(path.read_text()) if path.is_file() else {}
     for name, entry in results.items():
         teams = entry.get("teams") if isinstance(entry, dict) else None
-        if not isinstance(teams, dict) or not all(isinstance(c, dict) and {"realised", "implied"} <= c.keys()
+        if not isinstance(teams, dict) or not all(isinstance(c, dict) and {"realised", "implied", "gap"} <= c.keys()
                                                   for c in teams.values()):
             return (f"error: {path}: entry {name!r} is not in this script's format (a 'teams' map of curves with "
-                    f"'realised' and 'implied'); measure it again or remove it")
-        for c in teams.values():
-            c.pop("ratio", None)
-            c.setdefault("gap", (np.asarray(c["implied"]) - np.asarray(c["realised"])).tolist())
+                    f"'realised', 'implied' and 'gap'); measure it again or remove it")
     return results
 
 

@@ -67,16 +67,13 @@ def test_main_writes_each_run_with_its_command_commit_and_config(tmp_path):
     assert "| `t4_y` | good |" in (out / "value_drift.md").read_text()
 
 
-def test_an_entry_without_a_gap_gets_it_and_a_stale_one_is_one_line_and_exit_2(tmp_path, capsys):
+@pytest.mark.parametrize("stale", [{"t4_older": {"good": {"episodes": [1000]}}},  # before "teams"
+                                   {"t4_older": {"teams": {"good": {"episodes": [1000], "realised": [0.25],
+                                                                    "implied": [0.5], "ratio": [2.0]}}}}])  # before "gap"
+def test_a_stale_entry_is_one_line_and_exit_2_and_nothing_written(tmp_path, capsys, stale):
     out = tmp_path / "out"
     out.mkdir()
-    old = {"t4_old": {"command": "c", "commit": "x", "config": {},
-                      "teams": {"good": {"episodes": [1000, 2000], "realised": [0.25, -0.5], "implied": [0.5, 4.0],
-                                         "ratio": [2.0, -8.0], "per_seed": []}}}}
-    (out / "value_drift.json").write_text(json.dumps(old))
-    good = value_drift.load(out / "value_drift.json")["t4_old"]["teams"]["good"]
-    assert good["gap"] == pytest.approx([0.25, 4.5]) and "ratio" not in good
-    (out / "value_drift.json").write_text(json.dumps({"t4_older": {"good": {"episodes": [1000]}}}))  # before "teams"
+    (out / "value_drift.json").write_text(json.dumps(stale))
     before = (out / "value_drift.json").read_text()
     (tmp_path / "runs" / "t4_z").mkdir(parents=True)
     (tmp_path / "runs" / "t4_z" / "config.json").write_text("{}")
