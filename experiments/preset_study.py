@@ -140,6 +140,14 @@ CANDIDATES = {
     ),
     "tuned_bound": (TUNED + BOUND, "tuned + y clipped to [r_min, r_max] / (1 - gamma), the range seen in the replay"),
     "tuned_twin_bound": (TUNED + TWIN + BOUND, "tuned + twin critics + the reward-range bound on y"),
+    "tuned_matd3_bound": (
+        TUNED + TWIN + ["algo.policy_delay=2"] + BOUND,
+        "tuned + MATD3 (twin critics, actor/target updates every 2nd round) + the reward-range bound on y",
+    ),
+    "tuned_twin_bound_decay": (
+        TUNED + TWIN + BOUND + ["algo.lr_decay=linear"],
+        "tuned + twin critics + the reward-range bound + Adam's lr decayed linearly to 0.1x at the last round",
+    ),
     "tuned_twin_qreg": (
         TUNED + TWIN + ["algo.q_reg=0.001"],
         "tuned + twin critics + the pre-release trainer's 1e-3 mean(Q^2) on the critic",
