@@ -165,6 +165,8 @@ def measure(run_dir: pathlib.Path, episodes: int, eval_seed: int) -> dict:
         mean = {k: v["mean"] for k, v in out[team].items() if isinstance(v, dict)}
         out[team]["honest_vs_G"] = honest(mean["step_q"], mean["step_G"])
         out[team]["honest_vs_realised"] = honest(mean["step_q"], mean["realised"])
+        each = [honest(q, g) for q, g in zip(rows["step_q"], rows["step_G"])]
+        out[team]["honest_seeds_vs_G"] = f"{sum(each)}/{len(each)}"
     return {"teams": out, "checkpoint_episode": meta["episode"], "horizon": H, "episodes": episodes}
 
 
@@ -178,20 +180,31 @@ def what_it_says(results: dict) -> str:
     rows = [(n, t, c) for n, e in sorted(results.items()) if "teams" in e for t, c in e["teams"].items()]
     if not rows:
         return "No run was measured."
-    vs_g = [f"`{n}` {t}" for n, t, c in rows if c["honest_vs_G"]]
-    vs_r = [f"`{n}` {t}" for n, t, c in rows if c["honest_vs_realised"]]
-    text = [
-        f"Against the continuing return it learns, {len(vs_g)} of {len(rows)} team critics are honest "
-        f"(per-step Q within a factor 2, or 0.5 near 0, of per-step G){': ' + ', '.join(vs_g) if vs_g else ''}; "
-        f"against the realised reward per step (value_drift's reference, with these on-policy Q), {len(vs_r)} are."
+    v = lambda c, k: c[k]["mean"]  # noqa: E731
+    bad = [
+        f"`{n}` {t} (Q/G {v(c, 'q_over_G'):.2f}; {c['honest_seeds_vs_G']} seeds honest)"
+        for n, t, c in rows
+        if not c["honest_vs_G"]
     ]
-    for n, t, c in rows:
-        v = {k: x["mean"] for k, x in c.items() if isinstance(x, dict)}
+    text = [
+        f"Against the return of the continuing task it learns, {len(rows) - len(bad)} of {len(rows)} team critics "
+        f"are honest (per-step Q within a factor 2 of per-step G, or 0.5 near 0)"
+        + (f"; not: {', '.join(bad)}." if bad else ".")
+        + f" Against the realised reward per step, {sum(c['honest_vs_realised'] for *_, c in rows)} are."
+    ]
+    fair = [(n, t, c) for n, t, c in rows if c["honest_vs_G"] and not c["honest_vs_realised"]]
+    for n, t, c in fair:
         text.append(
-            f"`{n}` {t}: Q/G {v['q_over_G']:.2f}; per step Q {v['step_q']:+.3f}, G {v['step_G']:+.3f}, realised "
-            f"{v['realised']:+.3f} (front-loading: realised - G per step = {v['realised'] - v['step_G']:+.3f}); "
-            f"Jensen h^-1(mean h(Q)) {v['jensen_h_inv_mean_h']:+.2f} vs mean Q {v['jensen_mean_q']:+.2f}."
+            f"`{n}` {t}: realised {v(c, 'realised'):+.3f} per step, but the continuing return is "
+            f"{v(c, 'step_G'):+.3f} per step (G^25 at t = 0 / 24: {v(c, 'G25_t0'):+.1f} / {v(c, 'G25_t24'):+.1f}: "
+            f"the reward is front-loaded) and Q {v(c, 'step_q'):+.3f}, Q/G {v(c, 'q_over_G'):.2f}."
         )
+    shrink = [v(c, "jensen_h_inv_mean_h") / v(c, "jensen_mean_q") for *_, c in rows]
+    text.append(
+        f"Jensen: h^-1(mean h(Q)), what value_drift reads, is {min(shrink):.2f} to {max(shrink):.2f} times the "
+        f"mean Q here: it understates |Q|, so a logged implied value near the truth can hide a critic that "
+        f"overstates |Q|."
+    )
     return " ".join(text)
 
 
@@ -207,7 +220,7 @@ def markdown(results: dict) -> str:
         "per step: (1 - gamma) x . / reward_scale; realised: the episode's mean reward per step.",
         "",
         "| run | team | Q (min) | Q (mean heads) | G | G^25 | Q/G | per step Q | per step G | realised | "
-        "honest vs G / vs realised |",
+        "honest vs G (seeds) / vs realised |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     f2 = "{:+.2f}"
@@ -221,7 +234,8 @@ def markdown(results: dict) -> str:
                 f"| `{n}` | {t} | {cell(c['q_min'], f2)} | {cell(c['q_mean_heads'], f2)} | {cell(c['G'], f2)} | "
                 f"{cell(c['G25'], f2)} | {cell(c['q_over_G'], '{:.2f}')} | {cell(c['step_q'])} | "
                 f"{cell(c['step_G'])} | {cell(c['realised'])} | "
-                f"{'yes' if c['honest_vs_G'] else 'NO'} / {'yes' if c['honest_vs_realised'] else 'NO'} |"
+                f"{'yes' if c['honest_vs_G'] else 'NO'} ({c['honest_seeds_vs_G']} seeds) / "
+                f"{'yes' if c['honest_vs_realised'] else 'NO'} |"
             )
     L += ["", "Q / G / G^25 by within-episode step t (means over seeds):", ""]
     L += ["| run | team | " + " | ".join(f"t = {t}" for t in AT_STEPS) + " |", "|---|---|" + "---|" * len(AT_STEPS)]
