@@ -58,7 +58,6 @@ from experiments.ensembles_settings import FIG3_ORDER, SETTINGS, _cells, claims,
 from experiments.figures import normalised_bars, pyplot
 from experiments.runner import (
     ROOT,
-    bootstrap_ci,
     drop_replay,
     locked_by_other,
     logged_train_s,
@@ -299,13 +298,7 @@ def report(command: str) -> int:
         minutes = {k: (logged.get(k) or prov[k]["train_wall_s"]) / 60 for k in ("S", "E")}
         block = {
             "cells": {
-                f"{a}.Adv v {g}.AG": {
-                    "per_seed": v,
-                    "mean": float(np.mean(v)),
-                    "ci95": bootstrap_ci(v),
-                    "paper": s["paper"][(a, g)],
-                }
-                for (a, g), v in cells.items()
+                f"{a}.Adv v {g}.AG": {**runner.stat(v), "paper": s["paper"][(a, g)]} for (a, g), v in cells.items()
             },
             "claims": claims(setting, cells),
             "K": s["K"],

@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from experiments.figures import minmax
+from jaxmarl_pe.stats import bootstrap_ci
 
 SETTINGS = {
     "ka": {
@@ -61,14 +62,6 @@ def team_runs(setting: str, adv_kind: str, ag_kind: str) -> tuple[str, str]:
     return adv_kind, ag_kind  # pp: the paper's adversary is MPE's good team (the prey)
 
 
-def _paired_ci(a, b, n: int = 10000, seed: int = 0) -> tuple[float, float]:
-    """95% bootstrap interval of mean(a - b) over seeds (paired: seed k against seed k)."""
-    d = np.asarray(a, float) - np.asarray(b, float)
-    draws = np.random.default_rng(seed).integers(0, len(d), (n, len(d)))
-    means = d[draws].mean(1)
-    return float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
-
-
 def _cells(rec: dict | None) -> dict | None:
     """{(Adv. kind, AG. kind): per-seed metric values} of a setting's record, or None when it has none."""
     if rec is None:
@@ -99,7 +92,7 @@ def claims(setting: str, cells: dict) -> list[dict]:
         # the advantage of the ensemble in its role, in metric units signed so that > 0 means the ensemble is better
         role_sign = sign if role == "Adv." else -sign
         diff = role_sign * (np.asarray(cells[better]) - np.asarray(cells[worse]))
-        lo, hi = _paired_ci(diff, np.zeros_like(diff))
+        lo, hi = bootstrap_ci(diff)  # paired: seed k against seed k
         paper_diff = role_sign * (paper[better] - paper[worse])
         verdict = "reproduced" if lo > 0 else ("same sign, not significant" if diff.mean() > 0 else "not reproduced")
         rows.append(

@@ -32,7 +32,8 @@ import numpy as np
 
 from experiments import runner
 from experiments.figures import pyplot
-from experiments.runner import ROOT, bootstrap_ci, train_and_evaluate
+from experiments.runner import ROOT, train_and_evaluate
+from jaxmarl_pe.stats import bootstrap_ci, bootstrap_diff_ci
 
 RESULTS = runner.RESULTS
 SEEDS, EPISODES, EVAL_EPISODES, EVAL_SEED = 10, 25000, 1000, 12345
@@ -71,14 +72,6 @@ def committed() -> dict:
 
 def _done(runs, name) -> bool:
     return all((runs / name / f"eval_{a}.json").exists() for a in EVAL_ACTIONS)
-
-
-def _diff_ci(a, b, n: int = 10000, seed: int = 0) -> tuple[float, float]:
-    """95% bootstrap interval of mean(a) - mean(b), seeds resampled within each row."""
-    rng = np.random.default_rng(seed)
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    diffs = a[rng.integers(0, len(a), (n, len(a)))].mean(1) - b[rng.integers(0, len(b), (n, len(b)))].mean(1)
-    return float(np.percentile(diffs, 2.5)), float(np.percentile(diffs, 97.5))
 
 
 def curves(run: pathlib.Path) -> dict:
@@ -143,14 +136,14 @@ def report(runs: pathlib.Path, command: str) -> int:
     claims = {}
     if len(done) == 2:
         t, i = rows["true"], rows["inferred"]
-        lo, hi = _diff_ci(
+        lo, hi = bootstrap_diff_ci(
             i["stochastic"]["target_reach_pct"]["per_seed"], t["stochastic"]["target_reach_pct"]["per_seed"]
         )
         claims["same success rate"] = {"difference_ci95": [lo, hi], "reproduced": bool(lo <= 0.0 <= hi)}
         ct = [x for x in t["converged_episode"]["per_seed"] if x is not None]
         ci = [x for x in i["converged_episode"]["per_seed"] if x is not None]
         if len(ct) == len(ci) == SEEDS:
-            lo, hi = _diff_ci(ci, ct)
+            lo, hi = bootstrap_diff_ci(ci, ct)
             claims["no significant slowdown"] = {"difference_ci95": [lo, hi], "reproduced": bool(lo <= 0.0)}
         else:
             claims["no significant slowdown"] = {

@@ -16,7 +16,7 @@ Metrics per episode: the mean over agents of the episode return (both variants' 
 the task metric read from the world (ours: `info["metrics"]`; mpe2: its `world` entities):
 speaker-listener success (listener within 0.115 of the goal at the last step) and final distance; spread
 `avg_dist` (per step, sum over landmarks of the nearest agent's distance, averaged over the 25 steps).
-Each mean gets a 95% percentile bootstrap interval over episodes (`runner.bootstrap_ci`), and the
+Each mean gets a 95% percentile bootstrap interval over episodes (`jaxmarl_pe.stats.bootstrap_ci`), and the
 mpe2 - ours difference one from resampling both sides; the two agree when that interval contains 0.
 Writes experiments/results/interop_transfer.{json,md}.
 """
@@ -33,7 +33,8 @@ import time
 
 import numpy as np
 
-from experiments.runner import ROOT, bootstrap_ci, train_and_evaluate
+from experiments.runner import ROOT, train_and_evaluate
+from jaxmarl_pe.stats import bootstrap_ci, bootstrap_diff_ci
 
 # run name -> (scenario, mpe2 module, extra training overrides)
 TASKS = {
@@ -45,15 +46,6 @@ COMMON = ["variant=mpe2", "num_seeds=1", "seed=0", "progress=false", "tensorboar
 MODES = {"stochastic / Box": (False, True, "stochastic"), "argmax / Discrete": (True, False, "deterministic")}
 EVAL_SEED = 12345  # jaxmarl_pe.evaluate's default
 SL_RADIUS = 0.115  # evaluate's target_reach_pct radius
-
-
-def diff_ci(a, b, n: int = 10000, seed: int = 0) -> tuple[float, float]:
-    """95% percentile bootstrap interval of mean(a) - mean(b), a and b independent samples."""
-    rng = np.random.default_rng(seed)
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    da = a[rng.integers(0, len(a), (n, len(a)))].mean(1)
-    db = b[rng.integers(0, len(b), (n, len(b)))].mean(1)
-    return float(np.percentile(da - db, 2.5)), float(np.percentile(da - db, 97.5))
 
 
 def task_metrics(scenario: str, rewards, metrics) -> dict:
@@ -120,7 +112,7 @@ def compare(a: dict, b: dict) -> dict:
     """{metric: mean and 95% CI of mpe2 (a), ours (b), their difference, and whether they agree}."""
     out = {}
     for name in a:
-        lo, hi = diff_ci(a[name], b[name])
+        lo, hi = bootstrap_diff_ci(a[name], b[name])
         ci_a, ci_b = bootstrap_ci(a[name]), bootstrap_ci(b[name])
         out[name] = {
             "mpe2": {"mean": float(np.mean(a[name])), "ci95": ci_a},

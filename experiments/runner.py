@@ -21,14 +21,14 @@ from typing import Callable
 import numpy as np
 
 from jaxmarl_pe.envs import MAX_STEPS
-from jaxmarl_pe.evaluate import bootstrap_ci  # the studies' 95% interval over seeds: one definition
+from jaxmarl_pe.stats import bootstrap_ci  # the studies' 95% interval over seeds: one definition
 from jaxmarl_pe.train import STOPPED  # a trainer stopped by SIGTERM/SIGINT at a checkpoint
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "experiments" / "results"
 DISK_MARGIN_GIB = 2.0  # room left on the disk beside a run's checkpoints
 
-__all__ = ["ROOT", "RESULTS", "STOPPED", "bootstrap_ci"]
+__all__ = ["ROOT", "RESULTS", "STOPPED"]
 
 
 def command_line(study: str, argv: list | None) -> str:

@@ -36,6 +36,7 @@ import pathlib
 from experiments import runner
 from experiments import table1_study as t1
 from experiments.figures import pyplot
+from jaxmarl_pe.stats import bootstrap_ci
 
 RESULTS = runner.RESULTS
 BASELINES = ("dqn", "trpo", "actor_critic", "reinforce")  # each method's row, as the paper's appendix reads
@@ -200,7 +201,7 @@ def fig4(runs: pathlib.Path, path: pathlib.Path, shown: list) -> list[str]:
         style = {"color": matplotlib.colormaps["tab10"](i % 10), "ls": ":" if n in READINGS else "-"}
         label = labels[n] if n in labels else f"{labels[n.split('_b')[0]]}, {READING_LABELS[n]}"
         for ax, values in zip(axes, (reward, dist)):
-            band = np.asarray([runner.bootstrap_ci(values[:, t]) for t in range(values.shape[1])])
+            band = np.asarray([bootstrap_ci(values[:, t]) for t in range(values.shape[1])])
             ax.plot(episodes, values.mean(0), label=label, **style)
             ax.fill_between(episodes, band[:, 0], band[:, 1], color=style["color"], alpha=0.15)
     axes[0].set_ylabel("listener's episode return (training, mean of 10 seeds)")

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from experiments import infer_policies as study
+from jaxmarl_pe.stats import bootstrap_diff_ci
 
 
 def test_convergence_episode_is_the_first_logged_episode_below_the_threshold():
@@ -16,9 +17,9 @@ def test_convergence_episode_is_the_first_logged_episode_below_the_threshold():
 
 
 def test_difference_interval_covers_the_difference_of_means():
-    lo, hi = study._diff_ci([90, 92, 94, 96], [50, 52, 54, 56])
+    lo, hi = bootstrap_diff_ci([90, 92, 94, 96], [50, 52, 54, 56])
     assert 36 < lo < 40 < hi < 44  # the means differ by 40; each row spans +-3
-    lo, hi = study._diff_ci([90, 92, 94, 96], [90, 92, 94, 96])
+    lo, hi = bootstrap_diff_ci([90, 92, 94, 96], [90, 92, 94, 96])
     assert lo < 0 < hi
 
 

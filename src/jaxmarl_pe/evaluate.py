@@ -31,6 +31,7 @@ import numpy as np
 
 from jaxmarl_pe import runtime
 from jaxmarl_pe.envs import MAX_STEPS, scenario_spec
+from jaxmarl_pe.stats import bootstrap_ci
 
 ACTIONS = {"stochastic": False, "deterministic": True, "softmax": "softmax"}  # name -> MADDPG.act(deterministic=)
 
@@ -154,14 +155,6 @@ def eval_keys(seed: int, num_seeds: int):
     """[num_seeds] evaluation keys fold_in(key(seed), k) for the run's k-th training seed: a stream apart
     from training's key(config.seed + k)."""
     return jax.vmap(lambda k: jax.random.fold_in(jax.random.key(seed), k))(jnp.arange(num_seeds))
-
-
-def bootstrap_ci(values, n: int = 10000, seed: int = 0) -> tuple[float, float]:
-    """95% percentile bootstrap interval of the mean. values: [S] (one per seed) -> (low, high)."""
-    values = np.asarray(values, float)
-    draws = np.random.default_rng(seed).integers(0, len(values), (n, len(values)))  # [n, S] resampled seeds
-    means = values[draws].mean(axis=1)
-    return float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
 
 
 def headline_metrics(summary: dict) -> list[str]:
