@@ -34,6 +34,7 @@ import time
 import numpy as np
 
 from experiments.runner import ROOT, train_and_evaluate
+from jaxmarl_pe.atomic import write_text_atomic
 from jaxmarl_pe.stats import bootstrap_ci, bootstrap_diff_ci
 
 # run name -> (scenario, mpe2 module, extra training overrides)
@@ -224,9 +225,7 @@ def main(argv=None) -> int:
     result["wall_s"] = time.time() - tic
     out = pathlib.Path(args.out)
     for suffix, text in ((".json", json.dumps(result, indent=2, default=list)), (".md", markdown(result))):
-        tmp = out.with_suffix(suffix + ".tmp")
-        tmp.write_text(text)
-        tmp.replace(out.with_suffix(suffix))
+        write_text_atomic(out.with_suffix(suffix), text)
     print(markdown(result))
     return 0
 

@@ -13,12 +13,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import pathlib
 import subprocess
 import sys
 
 from experiments.runner import ROOT, child_env, train_and_evaluate
+from jaxmarl_pe.atomic import write_json_atomic
 
 OUT = ROOT / "experiments" / "results" / "gifs"
 BASE = ["seed=0", "num_seeds=1", "devices=1", "progress=false", "tensorboard=false", "save_buffer=false"]
@@ -83,9 +83,7 @@ def main(argv=None) -> int:
         command="python -m experiments.make_gifs " + " ".join(argv if argv is not None else sys.argv[1:]),
         **git_commit(),
     )
-    tmp = record_path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(record, indent=2))
-    os.replace(tmp, record_path)
+    write_json_atomic(record_path, record)
     return 0
 
 

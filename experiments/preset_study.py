@@ -28,6 +28,7 @@ import sys
 
 from experiments import runner
 from experiments.runner import ROOT, drop_replay, logged_train_s, train_and_evaluate
+from jaxmarl_pe.atomic import write_text_atomic
 
 RESULTS = runner.RESULTS
 EVAL_EPISODES, EVAL_SEED = 1000, 12345
@@ -335,9 +336,7 @@ def report(command: str) -> dict:
     ]
     lines += [f"- `{c}`: {desc}. Overrides: `{' '.join(o) or '(none)'}`." for c, (o, desc) in CANDIDATES.items()]
     runner.write_record(RESULTS / "preset_study.json", out, indent=2)
-    tmp = RESULTS / "preset_study.md.tmp"
-    tmp.write_text("\n".join(lines) + "\n")
-    tmp.replace(RESULTS / "preset_study.md")
+    write_text_atomic(RESULTS / "preset_study.md", "\n".join(lines) + "\n")
     print(f"wrote {RESULTS}/preset_study.{{json,md}}")
     return out
 

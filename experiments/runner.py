@@ -20,6 +20,7 @@ from typing import Callable
 
 import numpy as np
 
+from jaxmarl_pe.atomic import write_json_atomic
 from jaxmarl_pe.envs import MAX_STEPS
 from jaxmarl_pe.stats import bootstrap_ci  # the studies' 95% interval over seeds: one definition
 from jaxmarl_pe.train import STOPPED  # a trainer stopped by SIGTERM/SIGINT at a checkpoint
@@ -267,9 +268,7 @@ def team_curves(d: pathlib.Path) -> dict:
 def write_record(path: pathlib.Path, rec: dict, indent: int | None = None) -> dict:
     """Write a finished run's durable record (committed under experiments/results/<study>_runs/) atomically."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(rec, indent=indent, default=list))
-    os.replace(tmp, path)
+    write_json_atomic(path, rec, indent=indent)
     return rec
 
 

@@ -16,12 +16,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import pathlib
 import sys
 
 from experiments.make_gifs import BASE, git_commit
 from experiments.runner import ROOT, train_and_evaluate
+from jaxmarl_pe.atomic import atomic_path, write_json_atomic
 
 OUT = ROOT / "experiments" / "results"
 TIMES = (0, 5, 25)
@@ -64,10 +64,9 @@ def figure(snapshots: dict, path: pathlib.Path) -> None:
                 ax.set_title(f"{algo}, t = {t}", fontsize=9)
         axes[r, 0].set_ylabel(row, fontsize=10)
     fig.tight_layout()
-    tmp = path.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=110)
+    with atomic_path(path) as tmp:  # the temporary name keeps path's suffix: savefig writes a PNG
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
-    os.replace(tmp, path)
 
 
 def main(argv=None) -> int:
@@ -114,9 +113,7 @@ def main(argv=None) -> int:
         actions="stochastic",
         **git_commit(),
     )
-    tmp = OUT / "snapshot_fig_disp.json.tmp"
-    tmp.write_text(json.dumps(record, indent=2))
-    os.replace(tmp, OUT / "snapshot_fig_disp.json")
+    write_json_atomic(OUT / "snapshot_fig_disp.json", record)
     print(f"wrote {png}")
     return 0
 

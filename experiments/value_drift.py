@@ -153,8 +153,7 @@ def main(argv=None) -> int:
     parser.add_argument("--runs", default=str(ROOT / "runs" / "appendix_study"))
     parser.add_argument("--results", default=str(RESULTS))
     args = parser.parse_args(argv)
-    from jaxmarl_pe.render.draw import atomic_write
-    from jaxmarl_pe.rundir import write_json_atomic
+    from jaxmarl_pe.atomic import write_json_atomic, write_text_atomic
 
     names = [n for n in args.names.split(",") if n]
     missing = [n for n in names if not (pathlib.Path(args.runs) / n / "config.json").is_file()]
@@ -178,7 +177,7 @@ def main(argv=None) -> int:
         }
     out_dir.mkdir(parents=True, exist_ok=True)
     write_json_atomic(path, results)
-    atomic_write(out_dir / "value_drift.md", lambda tmp: pathlib.Path(tmp).write_text(markdown(results)))
+    write_text_atomic(out_dir / "value_drift.md", markdown(results))
     print(f"wrote {out_dir}/value_drift.{{json,md}}")
     return 0
 

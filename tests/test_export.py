@@ -30,9 +30,9 @@ def write_untrained_run(path: pathlib.Path, overrides: list[str]) -> pathlib.Pat
     """A run directory (config.json + one checkpoint) as `train` writes it, holding random parameters in the
     runner state's exact structure (from `jax.eval_shape`, so nothing is compiled): what `load_run` and every
     reader of runs needs, in seconds."""
+    from jaxmarl_pe.atomic import write_json_atomic
     from jaxmarl_pe.checkpoint import Checkpointer
     from jaxmarl_pe.cli import config_from_argv
-    from jaxmarl_pe.rundir import write_json_atomic
     from jaxmarl_pe.train import make_train, seed_keys
 
     config = config_from_argv(

@@ -142,6 +142,17 @@ def test_generic_modules_import_no_other_package_module(owner, allowed):
     assert _violations(_modules_within(owner), forbidden) == []
 
 
+@pytest.mark.parametrize("module,third_party", [("jaxmarl_pe.atomic", set()), ("jaxmarl_pe.stats", {"numpy"})])
+def test_the_shared_helpers_import_nothing_heavy(module, third_party):
+    """atomic (every save) and stats (every interval) import no package module and nothing beyond the stdlib
+    (and numpy for stats), so any module, an env's included, may use them."""
+
+    def forbidden(_, name):
+        return _ours(name) or name.partition(".")[0] not in set(sys.stdlib_module_names) | third_party
+
+    assert module in MODULES and _violations([module], forbidden) == []
+
+
 def test_algorithms_know_no_env_buffer_or_driver():
     banned = [
         "jaxmarl_pe.envs",

@@ -182,7 +182,7 @@ def test_resume_truncates_without_duplicates(tmp_path):
             run.log(20, _metrics(20), sps=1.0)
         second = {"episode/reward/good": np.array([-4.0, -5.0])}
         run.log(30, second, sps=1.0)
-    assert not list((tmp_path / "metrics").glob("*.tmp"))
+    assert not list((tmp_path / "metrics").glob("*.tmp*"))  # jaxmarl_pe.atomic's temporary files
     metrics = read_metrics(tmp_path)
     for s, seed in enumerate(SEEDS):
         rows = metrics[seed]
@@ -247,6 +247,8 @@ def test_bad_constructor_arguments(tmp_path, kwargs, match):
 
 
 def test_heavy_imports_are_lazy_and_no_other_package_module():
+    """The logger imports tensorboardX, matplotlib and tqdm lazily, and of the package only jaxmarl_pe.atomic
+    (the standard library's writes), never jax or flax."""
     tree = ast.parse(pathlib.Path(logger_mod.__file__).read_text())
     top = {alias.name.split(".")[0] for node in tree.body if isinstance(node, ast.Import) for alias in node.names}
     top |= {node.module.split(".")[0] for node in tree.body if isinstance(node, ast.ImportFrom)}
@@ -255,4 +257,7 @@ def test_heavy_imports_are_lazy_and_no_other_package_module():
         alias.name.split(".")[0] for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names
     }
     anywhere |= {node.module.split(".")[0] for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
-    assert not anywhere & {"jax", "jaxmarl_pe", "flax"}
+    assert not anywhere & {"jax", "flax"}
+    names = {a.name for node in ast.walk(tree) if isinstance(node, ast.Import) for a in node.names}
+    names |= {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
+    assert {name for name in names if name.split(".")[0] == "jaxmarl_pe"} == {"jaxmarl_pe.atomic"}

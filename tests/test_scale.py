@@ -254,7 +254,7 @@ def test_two_processes_match_one_and_resume_after_sigkill(tmp_path):
     # every row bit-identical per seed: those the two processes logged before the checkpoint (the same
     # per-device program as one process's) and those the resumed single process logged after it
     assert _metrics(killed) == _metrics(one)
-    assert not (killed / "metrics" / "seed_0.jsonl.tmp").exists()
+    assert not list((killed / "metrics").glob("*.tmp*"))  # jaxmarl_pe.atomic's temporary files
 
 
 def test_distributed_needs_a_named_run_dir(tmp_path):

@@ -30,6 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxmarl_pe import runtime
+from jaxmarl_pe.atomic import atomic_path, write_json_atomic
 from jaxmarl_pe.envs import MAX_STEPS, scenario_spec
 from jaxmarl_pe.stats import bootstrap_ci
 
@@ -204,9 +205,8 @@ def plot_seeds(result: dict, path) -> pathlib.Path:
         fontsize=10,
     )
     path = pathlib.Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    fig.savefig(tmp, dpi=90, format="png")
-    tmp.replace(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=90, format="png")
     return path
 
 
@@ -307,9 +307,7 @@ def evaluate(
         "mean": mean,
     }
     result["eval_seed"] = seed
-    tmp = run_dir / (out + ".tmp")
-    tmp.write_text(json.dumps(result, indent=2))
-    tmp.replace(run_dir / out)
+    write_json_atomic(run_dir / out, result)
     plot_seeds(result, run_dir / (out[: -len(".json")] + "_seeds.png"))
     ensure_learning_curve(run_dir, config)
     return result
@@ -433,9 +431,7 @@ def main(argv=None) -> int:
             result = evaluate(opts["run"], opts["episodes"], opts["actions"], opts["seed"], opts["out"])
         else:
             result = cross_play(opts["run"], opts["adversary_run"], opts["episodes"], opts["actions"], opts["seed"])
-            tmp = pathlib.Path(opts["run"]) / (opts["out"] + ".tmp")
-            tmp.write_text(json.dumps(result, indent=2))
-            tmp.replace(pathlib.Path(opts["run"]) / opts["out"])
+            write_json_atomic(pathlib.Path(opts["run"]) / opts["out"], result)
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

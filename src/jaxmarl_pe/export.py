@@ -25,14 +25,13 @@ before anything is loaded or written.
 from __future__ import annotations
 
 import json
-import os
 import pathlib
 import sys
-import tempfile
 
 import numpy as np
 
 from jaxmarl_pe import runtime
+from jaxmarl_pe.atomic import atomic_path
 
 FORMATS = {"npz": ".npz", "safetensors": ".safetensors"}
 FORMAT_VERSION = 1
@@ -100,46 +99,25 @@ def description(config, groups, seeds, checkpoint_episode, fmt: str, file_name: 
     }
 
 
-def _write_atomic(path: pathlib.Path, write) -> str:
-    """Call write(tmp_path) on a temporary file beside `path`; returns the temporary path (renamed by the caller)."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        write(tmp)
-    except BaseException:
-        os.unlink(tmp)
-        raise
-    return tmp
-
-
 def write_export(path: pathlib.Path, fmt: str, arrays: dict, meta: dict) -> pathlib.Path:
     """Write `arrays` to `path` (npz or safetensors) and `meta` to `path` with suffix .json, atomically.
 
-    Returns the JSON path. The data file is renamed into place first, then the JSON.
+    Returns the JSON path. Both are written to temporary files first; the data file is renamed into place first,
+    then the JSON. An error before the renames leaves both files as they were and no temporary file.
     """
     path = pathlib.Path(path)
     json_path = path.with_suffix(".json")
-
-    def write_data(tmp):
+    # the inner block's file is renamed first, when it ends; an error unwinds both, removing both temporary files
+    with atomic_path(json_path) as tmp_json, atomic_path(path) as tmp_data:
         if fmt == "npz":
-            with open(tmp, "wb") as f:
+            with open(tmp_data, "wb") as f:
                 np.savez(f, **arrays)
         else:
             from safetensors.numpy import save_file
 
-            save_file(arrays, tmp, metadata={"jaxmarl_pe": json.dumps(meta)})
-
-    def write_json(tmp):
-        pathlib.Path(tmp).write_text(json.dumps(meta, indent=2))
-
-    tmp_data = _write_atomic(path, write_data)
-    try:
-        tmp_json = _write_atomic(json_path, write_json)
-    except BaseException:
-        os.unlink(tmp_data)
-        raise
-    os.replace(tmp_data, path)
-    os.replace(tmp_json, json_path)
+            save_file(arrays, str(tmp_data), metadata={"jaxmarl_pe": json.dumps(meta)})
+        with open(tmp_json, "w", encoding="utf-8") as f:
+            f.write(json.dumps(meta, indent=2))
     return json_path
 
 

@@ -11,7 +11,7 @@ On-disk layout of a run directory::
 
 `k` is the seed value itself, not its index. Non-finite values are stored as JSON `null` so the files stay strict JSON.
 Appends are flushed after every call, so a crash loses at most the row being written; a torn last line is skipped by
-`read_metrics`. Resuming truncates each file to episodes <= E by rewriting it through a temp file and `os.replace`,
+`read_metrics`. Resuming truncates each file to episodes <= E by rewriting it atomically (`jaxmarl_pe.atomic`),
 and tells TensorBoard to purge events from step E+1 on, so neither sink shows duplicates.
 
 tensorboardX, tqdm's bar and matplotlib are imported lazily, where used.
@@ -22,11 +22,12 @@ from __future__ import annotations
 import json
 import logging
 import math
-import os
 import pathlib
 import re
 
 import numpy as np
+
+from jaxmarl_pe.atomic import atomic_path, write_text_atomic
 
 _LOG = logging.getLogger(__name__)
 _RESERVED = ("episode", "sps")
@@ -223,12 +224,7 @@ class RunLogger:
         """Keep rows with row["episode"] <= episode; returns the last kept episode (-1 if none)."""
         rows = _read_rows(path) if path.exists() else []
         kept = [row for row in rows if row["episode"] <= episode]
-        tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "w", encoding="utf-8") as f:
-            f.writelines(json.dumps(row, allow_nan=False) + "\n" for row in kept)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
+        write_text_atomic(path, "".join(json.dumps(row, allow_nan=False) + "\n" for row in kept))
         return max((row["episode"] for row in kept), default=-1)
 
     def _expand(self, metrics: dict) -> list[tuple[str, list]]:
@@ -364,7 +360,7 @@ def plot_metrics(run_dir, seeds, path=None, key_prefix: str = _REWARD_PREFIX) ->
       key_prefix: which metrics to plot, e.g. "episode/reward/" (teams and agents) or "eval/".
 
     Returns:
-      The path of the PNG written.
+      The path of the PNG, written atomically.
     """
     # Figure + the Agg canvas directly: no pyplot global state, no GUI backend, nothing to leak between calls.
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -403,5 +399,6 @@ def plot_metrics(run_dir, seeds, path=None, key_prefix: str = _REWARD_PREFIX) ->
         axes[0].legend(loc="best", fontsize="small")
     fig.suptitle(run_dir.name)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=100)  # the temporary name keeps path's suffix: the format is chosen as before
     return path

@@ -23,7 +23,8 @@ import sys
 import jax
 import numpy as np
 
-from jaxmarl_pe.rundir import folder_bytes, write_json_atomic
+from jaxmarl_pe.atomic import write_json_atomic
+from jaxmarl_pe.rundir import folder_bytes
 
 NEW, OLD = "checkpoints.prune-new", "checkpoints.prune-old"
 

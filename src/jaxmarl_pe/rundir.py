@@ -3,17 +3,25 @@
 A fresh run never writes into a directory that already holds a run (any of `RUN_FILES`): `run_dir=<such a dir>`
 is refused, and `resume=<dir>` is the only way to continue one. A default name (no run_dir=) that is already
 taken gets a suffix -2, -3, ... An empty directory, or one holding only other files (a study's lock), is used
-as it is. JSON files are written atomically.
+as it is. JSON files are written atomically (`write_json_atomic`, from `jaxmarl_pe.atomic`).
 """
 
 from __future__ import annotations
 
 import datetime
-import json
-import os
 import pathlib
 
+from jaxmarl_pe.atomic import write_json_atomic
 from jaxmarl_pe.config import TrainConfig
+
+__all__ = [
+    "RUN_FILES",
+    "default_run_dir",
+    "folder_bytes",
+    "run_directory",
+    "run_files",
+    "write_json_atomic",  # re-exported: train.py writes config.json with it
+]
 
 
 def default_run_dir(config: TrainConfig) -> pathlib.Path:
@@ -62,10 +70,3 @@ def folder_bytes(path: pathlib.Path) -> int:
     """Total size of the files under `path` (0 when it does not exist)."""
     path = pathlib.Path(path)
     return sum(f.stat().st_size for f in path.rglob("*") if f.is_file()) if path.exists() else 0
-
-
-def write_json_atomic(path: pathlib.Path, obj) -> None:
-    """Write JSON through a temporary file and an atomic rename."""
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=2, default=list))
-    os.replace(tmp, path)

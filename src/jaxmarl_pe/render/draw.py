@@ -15,12 +15,12 @@ Nothing here is jitted: `frame` reads a concrete `State` (numpy or device arrays
 from __future__ import annotations
 
 import functools
-import os
 import pathlib
 
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
+from jaxmarl_pe.atomic import atomic_path
 from jaxmarl_pe.envs.spec import LETTERS, Style
 
 CAMERA_RANGE = 1.0  # the image shows [-CAMERA_RANGE, CAMERA_RANGE]^2 around the origin
@@ -132,19 +132,6 @@ def frame(env, state, *, size: int = 400, messages=None, step=None) -> np.ndarra
     return np.asarray(image.convert("RGB"))
 
 
-def atomic_write(path, write) -> pathlib.Path:
-    """Call write(tmp_path) on a temporary file beside `path`, then os.replace it onto `path`."""
-    path = pathlib.Path(path)
-    tmp = str(path.with_name(f".{path.name}.{os.getpid()}.tmp"))  # a plain file: the umask's permissions
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
-
-
 def write_gif(frames, path, durations_ms=None) -> pathlib.Path:
     """Write an animated, looping GIF atomically. frames: uint8 [T, H, W, 3]; durations_ms: [T] per-frame
     display times (default FRAME_MS each). Returns the path."""
@@ -153,15 +140,17 @@ def write_gif(frames, path, durations_ms=None) -> pathlib.Path:
         raise ValueError(f"frames have shape {frames.shape}, expected [T >= 1, H, W, 3]")
     durations = [FRAME_MS] * len(frames) if durations_ms is None else [int(d) for d in durations_ms]
     images = [Image.fromarray(f) for f in frames]
-
-    def save(tmp):
+    path = pathlib.Path(path)
+    with atomic_path(path) as tmp:
         images[0].save(
             tmp, format="GIF", save_all=True, append_images=images[1:], duration=durations, loop=0, disposal=1
         )
-
-    return atomic_write(path, save)
+    return path
 
 
 def write_png(image, path) -> pathlib.Path:
     """Write an RGB picture uint8 [H, W, 3] as a PNG, atomically. Returns the path."""
-    return atomic_write(path, lambda tmp: Image.fromarray(np.asarray(image, np.uint8)).save(tmp, format="PNG"))
+    path = pathlib.Path(path)
+    with atomic_path(path) as tmp:
+        Image.fromarray(np.asarray(image, np.uint8)).save(tmp, format="PNG")
+    return path
