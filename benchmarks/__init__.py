@@ -50,3 +50,17 @@ def machine_info() -> dict:
         "git_commit": commit,
         "git_dirty": bool(git("status", "--porcelain", "--untracked-files=no")) if commit else None,
     }
+
+
+def write_results(out, stem: str, result: dict, report: str) -> None:
+    """Write a benchmark's `<out>/<stem>.json` (`json.dumps(result, indent=1)` and a newline) and `<stem>.md`
+    (`report`), each atomically (`jaxmarl_pe.atomic`), creating `out` when it is missing."""
+    import json
+    import pathlib
+
+    from jaxmarl_pe.atomic import write_text_atomic  # here: importing this package imports no jaxmarl_pe
+
+    out = pathlib.Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(out / f"{stem}.json", json.dumps(result, indent=1) + "\n")
+    write_text_atomic(out / f"{stem}.md", report)

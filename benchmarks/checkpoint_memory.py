@@ -29,6 +29,8 @@ import subprocess
 import sys
 import tempfile
 
+from jaxmarl_pe.atomic import write_text_atomic
+
 REPO = pathlib.Path(__file__).resolve().parents[1]
 PEAK = """
 def peak_gib():
@@ -157,8 +159,8 @@ def main(argv=None) -> dict:
     args = parser.parse_args(argv)
     result = run(False)
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "checkpoint_memory.json").write_text(json.dumps(result, indent=1))
-    (args.out / "checkpoint_memory.md").write_text(markdown(result))
+    write_text_atomic(args.out / "checkpoint_memory.json", json.dumps(result, indent=1))
+    write_text_atomic(args.out / "checkpoint_memory.md", markdown(result))
     print(markdown(result))
     return result
 

@@ -22,6 +22,8 @@ import subprocess
 import sys
 import tempfile
 
+from benchmarks import write_results
+
 REPO = pathlib.Path(__file__).resolve().parents[1]
 TINY = ["scenario.hidden=[8,8]", "batch_size=32", "buffer_size=1000", "warmup=100", "episodes=40", "log_every=20"]
 CHILD = """
@@ -111,9 +113,7 @@ def main(argv=None) -> dict:
     result = run(False, tuple(args.scenarios))
     report = markdown(result)
     print(report)
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "compile_cache.json").write_text(json.dumps(result, indent=1) + "\n")
-    (args.out / "compile_cache.md").write_text(report)
+    write_results(args.out, "compile_cache", result, report)
     return result
 
 

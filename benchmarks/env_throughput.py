@@ -35,6 +35,7 @@ import numpy as np
 
 import jaxmarl_pe
 from benchmarks import machine_info, package_version
+from jaxmarl_pe.atomic import write_text_atomic
 
 SCAN_STEPS = 100
 BATCHES = (1, 64, 1024, 4096, 16384)
@@ -334,8 +335,7 @@ def main(argv=None):
     result = run(args.quick, args.scenarios, args.batches, args.repeats)
     print(markdown(result))
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(result, f, indent=1)
+        write_text_atomic(args.json, json.dumps(result, indent=1))
 
 
 if __name__ == "__main__":

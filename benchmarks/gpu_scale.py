@@ -23,7 +23,6 @@ minute. Results: benchmarks/results/gpu_scale{_tiny}.{json,md} (`--out` to chang
 from __future__ import annotations
 
 import argparse
-import json
 import pathlib
 import time
 
@@ -32,7 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxmarl_pe
-from benchmarks import env_throughput, machine_info
+from benchmarks import env_throughput, machine_info, write_results
 from benchmarks.train_throughput import iteration_times
 from jaxmarl_pe.config import compose
 from jaxmarl_pe.placement import place
@@ -249,10 +248,7 @@ def main(argv=None) -> dict:
     result = run(args.tiny, args.api, scenarios=args.scenarios)
     report = markdown(result)
     print(report, flush=True)
-    args.out.mkdir(parents=True, exist_ok=True)
-    suffix = "_tiny" if args.tiny else ""
-    (args.out / f"gpu_scale{suffix}.json").write_text(json.dumps(result, indent=1) + "\n")
-    (args.out / f"gpu_scale{suffix}.md").write_text(report)
+    write_results(args.out, "gpu_scale" + ("_tiny" if args.tiny else ""), result, report)
     return result
 
 

@@ -25,6 +25,8 @@ import tempfile
 
 import numpy as np
 
+from benchmarks import write_results
+
 REPO = pathlib.Path(__file__).resolve().parents[1]
 SCENARIOS = (
     "simple",
@@ -136,9 +138,7 @@ def main(argv=None) -> dict:
     result = run(False, tuple(args.scenarios), args.seeds)
     report = markdown(result)
     print(report)
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "init_compile.json").write_text(json.dumps(result, indent=1) + "\n")
-    (args.out / "init_compile.md").write_text(report)
+    write_results(args.out, "init_compile", result, report)
     return result
 
 

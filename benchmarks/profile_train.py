@@ -13,7 +13,6 @@ fusions. Results: `benchmarks/results/profile_<scenario>.{json,md}` with the com
 from __future__ import annotations
 
 import collections
-import json
 import os
 import pathlib
 import re
@@ -25,7 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from benchmarks import machine_info
+from benchmarks import machine_info, write_results
 from jaxmarl_pe import buffer
 from jaxmarl_pe.config import compose
 from jaxmarl_pe.train import make_train, update_schedule
@@ -203,14 +202,12 @@ def main(argv=None) -> dict:
         "profile": profile(overrides),
         "command": "python -m benchmarks.profile_train " + " ".join(overrides),
     }
-    out.mkdir(parents=True, exist_ok=True)
     name = (
         "profile_"
         + cfg.scenario
         + ("" if len(overrides) == 1 else "_" + "_".join(re.sub(r"[^A-Za-z0-9]+", "-", o) for o in overrides[1:]))[:80]
     )
-    (out / f"{name}.json").write_text(json.dumps(result, indent=1) + "\n")
-    (out / f"{name}.md").write_text(markdown(result))
+    write_results(out, name, result, markdown(result))
     print(markdown(result))
     return result
 

@@ -47,6 +47,8 @@ import sys
 import tempfile
 import time
 
+from benchmarks import write_results
+
 REPO = pathlib.Path(__file__).resolve().parents[1]
 DEFAULT_BASELINE = "0346ce8"
 BASELINE_ENV = "JAXMARL_PE_BASELINE"
@@ -483,11 +485,9 @@ def main(argv=None) -> dict:
     )
     report = markdown(result)
     print(report)
-    args.out.mkdir(parents=True, exist_ok=True)
     partial = args.cases or args.episodes is not None or args.extra or args.no_baseline
     suffix = "_tiny" if args.tiny else ("_quick" if args.quick else "") + ("_partial" if partial else "")
-    (args.out / f"protocol{suffix}.json").write_text(json.dumps(result, indent=1) + "\n")
-    (args.out / f"protocol{suffix}.md").write_text(report)
+    write_results(args.out, f"protocol{suffix}", result, report)
     return result
 
 

@@ -17,10 +17,10 @@ from __future__ import annotations
 import argparse
 import importlib
 import importlib.util
-import json
 import pathlib
 
-from benchmarks import machine_info
+from benchmarks import machine_info, write_results
+from jaxmarl_pe.atomic import write_text_atomic
 
 # section name -> module under benchmarks/. Add a section with one line.
 SECTIONS = {
@@ -62,8 +62,7 @@ def main(argv=None) -> dict:
         print(f"[{name}] running benchmarks.{module} ({size})", flush=True)
         result = section.run(args.quick, tiny=True) if args.tiny else section.run(args.quick)
         report = section.markdown(result)
-        (args.out / f"{name}{suffix}.json").write_text(json.dumps(result, indent=1) + "\n")
-        (args.out / f"{name}{suffix}.md").write_text(report)
+        write_results(args.out, f"{name}{suffix}", result, report)
         results[name], reports = result, reports + [report]
         print(report, flush=True)
     if reports:
@@ -76,7 +75,7 @@ def main(argv=None) -> dict:
             f"# jaxmarl_pe benchmarks{f' ({size})' if flag else ''}\n\nWritten by `python -m benchmarks.run"
             f"{flag}` (last run {info['date']}, commit {info['git_commit']}).\n\n"
         )
-        (args.out / f"README{suffix}.md").write_text(header + "\n".join(parts))
+        write_text_atomic(args.out / f"README{suffix}.md", header + "\n".join(parts))
     return results
 
 

@@ -12,6 +12,7 @@ from experiments.appendix_paper import DEFINITIONS, FIG3, METRICS, PAPER, PAPER_
 from experiments.appendix_runs import CURVES, EVAL_ACTIONS, EVAL_SEED, LEVERS, OVERRIDES, RUNS, is_done, ordered
 from experiments.figures import normalised_bars, pyplot
 from experiments.runner import seed_block, write_record
+from jaxmarl_pe.atomic import savefig_atomic, write_text_atomic
 
 
 def run_summary(runs, name) -> dict:
@@ -186,7 +187,7 @@ def table_report(runs, t: str, command: str) -> tuple[dict, dict] | None:
         "two runs side by side on 2 cores; compiles and checkpoint writes not included; runs "
         "resumed after an interruption count every iteration once): " + ", ".join(walls) + ".",
     ]
-    (spec.RESULTS / f"appendix_table{t}.md").write_text("\n".join(lines) + "\n")
+    write_text_atomic(spec.RESULTS / f"appendix_table{t}.md", "\n".join(lines) + "\n")
     write_record(
         spec.RESULTS / f"appendix_table{t}.json",
         {
@@ -274,7 +275,7 @@ def status(runs, command: str) -> None:
         "once; compiles and checkpoint writes are left out), or its final attempt's wall time where it logged "
         "no rates.",
     ]
-    (spec.RESULTS / "appendix_study.md").write_text("\n".join(lines) + "\n")
+    write_text_atomic(spec.RESULTS / "appendix_study.md", "\n".join(lines) + "\n")
 
 
 def fig3(runs, plt) -> None:
@@ -291,7 +292,7 @@ def fig3(runs, plt) -> None:
         [f"{algo_name(a)} vs {algo_name(b)}" for a, b in envs[0]["pairs"]],
     )
     ax.legend(fontsize=7)
-    fig.tight_layout(), fig.savefig(spec.RESULTS / "appendix_fig3_left.png", dpi=120)
+    fig.tight_layout(), savefig_atomic(fig, spec.RESULTS / "appendix_fig3_left.png", dpi=120)
     plt.close(fig)
     note = (
         "min-max over the four pairings of each environment, higher better for the paper's agent; ours from "
@@ -326,7 +327,7 @@ def fig3(runs, plt) -> None:
             + ("yes" if e["maddpg_beats_ddpg"] else "no")
             + " |"
         )
-    (spec.RESULTS / "appendix_fig3_left.md").write_text("\n".join(lines) + "\n")
+    write_text_atomic(spec.RESULTS / "appendix_fig3_left.md", "\n".join(lines) + "\n")
 
 
 def curves(runs, tables, plt) -> None:
@@ -362,5 +363,5 @@ def curves(runs, tables, plt) -> None:
         ax.set_title(f"Table {t} {s}", fontsize=9), ax.set_xlabel("episode")
         ax.set_ylabel("; ".join(c[2] for c in CURVES[t]), fontsize=7)
         ax.legend(fontsize=6)
-    fig.tight_layout(), fig.savefig(spec.RESULTS / "appendix_curves.png", dpi=110)
+    fig.tight_layout(), savefig_atomic(fig, spec.RESULTS / "appendix_curves.png", dpi=110)
     plt.close(fig)

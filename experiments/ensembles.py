@@ -64,6 +64,7 @@ from experiments.runner import (
     team_curves,
     train_and_evaluate,
 )
+from jaxmarl_pe.atomic import savefig_atomic, write_json_atomic, write_text_atomic
 
 RESULTS = runner.RESULTS
 SEEDS, EPISODES, EVAL_EPISODES, EVAL_SEED, BUFFER = 3, 60000, 1000, 12345, 1_000_000
@@ -412,7 +413,7 @@ def report(command: str) -> int:
         )
     lines.append("")
     stem = report_stem()
-    (RESULTS / f"{stem}.md").write_text("\n".join(lines) + "\n")
+    write_text_atomic(RESULTS / f"{stem}.md", "\n".join(lines) + "\n")
     done = [k for k in SETTINGS if k in out["settings"]]
     if done:  # Fig. 3 (right): 0-1 normalised score of the paper's agent, over the four pairings of each setting
         bars = fig3_scores({k: out["settings"][k] for k in done})
@@ -424,10 +425,10 @@ def report(command: str) -> int:
         )
         ax.legend(fontsize=8, bbox_to_anchor=(1.01, 1.0), loc="upper left")
         ax.set_title(f"ensemble (E) v single (S), {EPISODES:,} episodes, {SEEDS} seeds")
-        fig.tight_layout(), fig.savefig(RESULTS / f"{stem}.png", dpi=120)
+        fig.tight_layout(), savefig_atomic(fig, RESULTS / f"{stem}.png", dpi=120)
         plt.close(fig)
         out["fig3_right"] = bars
-    (RESULTS / f"{stem}.json").write_text(json.dumps(out, indent=2))
+    write_json_atomic(RESULTS / f"{stem}.json", out)
     with_curves = [k for k in done if recs[k].get("curves")]
     if with_curves:  # the training curves that say whether the budget converged: S solid, E dashed
         fig, axes = plt.subplots(len(with_curves), 2, figsize=(9, 2.8 * len(with_curves)), squeeze=False)
@@ -441,7 +442,7 @@ def report(command: str) -> int:
                     ax.fill_between(c["episodes"], y.min(0), y.max(0), alpha=0.15)
                 ax.set_title(f"{setting}: MPE's {team} team", fontsize=9), ax.set_xlabel("episode", fontsize=8)
                 ax.set_ylabel("episode return (team mean)", fontsize=8), ax.legend(fontsize=7)
-        fig.tight_layout(), fig.savefig(RESULTS / f"{stem}_curves.png", dpi=110)
+        fig.tight_layout(), savefig_atomic(fig, RESULTS / f"{stem}_curves.png", dpi=110)
         plt.close(fig)
     print(
         f"wrote {RESULTS}/{stem}.{{json,md}}"

@@ -33,6 +33,7 @@ import numpy as np
 from experiments import runner
 from experiments.figures import pyplot
 from experiments.runner import ROOT, train_and_evaluate
+from jaxmarl_pe.atomic import savefig_atomic, write_json_atomic, write_text_atomic
 from jaxmarl_pe.stats import bootstrap_ci, bootstrap_diff_ci
 
 RESULTS = runner.RESULTS
@@ -165,7 +166,7 @@ def report(runs: pathlib.Path, command: str) -> int:
         "rows": rows,
         "claims": claims,
     }
-    (RESULTS / "infer_policies.json").write_text(json.dumps(payload, indent=2))
+    write_json_atomic(RESULTS / "infer_policies.json", payload)
 
     lines = [
         f"# Inferring other agents' policies (fig:approx): cooperative communication, {SEEDS} seeds",
@@ -207,7 +208,7 @@ def report(runs: pathlib.Path, command: str) -> int:
                 f"{AGENTS[a]}: " + " ".join(f"{x:.2f}" for x in v) for a, v in rows["inferred"]["final_kl"].items()
             ),
         ]
-    (RESULTS / "infer_policies.md").write_text("\n".join(lines) + "\n")
+    write_text_atomic(RESULTS / "infer_policies.md", "\n".join(lines) + "\n")
     if all(_done(runs, n) for n in rows):  # the figure needs the logs
         figure(runs, rows)
     print(f"wrote {RESULTS}/infer_policies.{{json,md,png}}")
@@ -236,7 +237,7 @@ def figure(runs: pathlib.Path, rows: dict) -> None:
     left.legend(fontsize=8)
     right.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(RESULTS / "infer_policies.png", dpi=110)
+    savefig_atomic(fig, RESULTS / "infer_policies.png", dpi=110)
     plt.close(fig)
 
 

@@ -40,6 +40,7 @@ from flax.linen.initializers import constant, orthogonal
 from flax.training.train_state import TrainState
 
 import jaxmarl_pe
+from jaxmarl_pe.atomic import write_text_atomic
 from jaxmarl_pe.interop.jaxmarl import to_jaxmarl
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -339,8 +340,8 @@ def main(argv=None):
     }
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "jaxmarl_dropin.json").write_text(json.dumps(result, indent=1) + "\n")
-    (out / "jaxmarl_dropin.md").write_text(markdown(result))
+    write_text_atomic(out / "jaxmarl_dropin.json", json.dumps(result, indent=1) + "\n")
+    write_text_atomic(out / "jaxmarl_dropin.md", markdown(result))
     print(markdown(result))
 
 

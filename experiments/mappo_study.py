@@ -40,6 +40,7 @@ import numpy as np
 from experiments import runner
 from experiments.figures import pyplot
 from experiments.runner import ROOT, stat, train_and_evaluate
+from jaxmarl_pe.atomic import savefig_atomic, write_json_atomic, write_text_atomic
 
 RESULTS = runner.RESULTS
 SEEDS, EVAL_EPISODES, EVAL_SEED = 10, 1000, 12345
@@ -228,7 +229,7 @@ def report(runs: pathlib.Path, results: pathlib.Path, command_line: str) -> None
         "common_return": common,
         "cells": summaries,
     }
-    (results / "mappo_study.json").write_text(json.dumps(payload, indent=2))
+    write_json_atomic(results / "mappo_study.json", payload)
 
     lines = [
         "# MAPPO and IPPO against MADDPG on the MAPPO paper's MPE tasks",
@@ -290,7 +291,7 @@ def report(runs: pathlib.Path, results: pathlib.Path, command_line: str) -> None
         f"- `{n}`: `{summaries[n]['provenance']['command']}` (commit {summaries[n]['provenance']['commit'][:7]})"
         for n in done
     ]
-    (results / "mappo_study.md").write_text("\n".join(lines) + "\n")
+    write_text_atomic(results / "mappo_study.md", "\n".join(lines) + "\n")
 
     tasks = [t for t in TASKS if t in common]
     fig, axes = plt.subplots(2, len(tasks), figsize=(5 * len(tasks), 8), squeeze=False)
@@ -305,7 +306,7 @@ def report(runs: pathlib.Path, results: pathlib.Path, command_line: str) -> None
             axes[i, j].axhline(common[t]["level"], color="k", lw=0.6, ls=":")
             axes[i, j].set_xlabel(xlabel), axes[i, j].set_ylabel("team return (mean, seed range)")
             axes[i, j].set_title(f"{t}: {TASKS[t].scenario}", fontsize=9), axes[i, j].legend(fontsize=7)
-    fig.tight_layout(), fig.savefig(results / "mappo_study_curves.png", dpi=110)
+    fig.tight_layout(), savefig_atomic(fig, results / "mappo_study_curves.png", dpi=110)
     plt.close(fig)
     metrics = [(t, k) for t in tasks for k in TASKS[t].metrics[:2] + ("return",)]
     fig, axes = plt.subplots(1, len(metrics), figsize=(2.6 * len(metrics), 3.4), squeeze=False)
@@ -332,7 +333,7 @@ def report(runs: pathlib.Path, results: pathlib.Path, command_line: str) -> None
                 ax.scatter([x + 0.3], [paper], marker="_", s=200, color="C3", zorder=3)
         ax.set_xticks(range(len(names)), [summaries[n]["algo"] for n in names], fontsize=7)
         ax.set_title(f"{t}: {k}", fontsize=8)
-    fig.tight_layout(), fig.savefig(results / "mappo_study_metrics.png", dpi=110)
+    fig.tight_layout(), savefig_atomic(fig, results / "mappo_study_metrics.png", dpi=110)
     plt.close(fig)
     print(f"wrote {results}/mappo_study.{{json,md}} and mappo_study_{{curves,metrics}}.png ({len(done)} cells)")
 

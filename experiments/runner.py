@@ -154,18 +154,16 @@ def train_and_evaluate(d: pathlib.Path, train_args: list, evals: dict, resume: b
             )
             raise SystemExit(STOPPED)  # the study ends too, starting nothing more
         rows = [json.loads(line) for line in attempts.read_text().splitlines()]
-        (d / "provenance.json").write_text(
-            json.dumps(
-                {
-                    "commit": rows[0]["commit"],
-                    "dirty_src": any(r["dirty_src"] for r in rows),
-                    "commits": sorted({r["commit"] for r in rows}),
-                    "command": " ".join(["python -m jaxmarl_pe.train"] + train_args),
-                    "train_wall_s": sum(r["wall_s"] for r in rows),
-                    "attempts": len(rows),
-                },
-                indent=2,
-            )
+        write_json_atomic(
+            d / "provenance.json",
+            {
+                "commit": rows[0]["commit"],
+                "dirty_src": any(r["dirty_src"] for r in rows),
+                "commits": sorted({r["commit"] for r in rows}),
+                "command": " ".join(["python -m jaxmarl_pe.train"] + train_args),
+                "train_wall_s": sum(r["wall_s"] for r in rows),
+                "attempts": len(rows),
+            },
         )
     for out, args in evals.items():
         if not (d / out).exists():

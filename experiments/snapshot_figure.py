@@ -21,7 +21,7 @@ import sys
 
 from experiments.make_gifs import BASE, git_commit
 from experiments.runner import ROOT, train_and_evaluate
-from jaxmarl_pe.atomic import atomic_path, write_json_atomic
+from jaxmarl_pe.atomic import savefig_atomic, write_json_atomic
 
 OUT = ROOT / "experiments" / "results"
 TIMES = (0, 5, 25)
@@ -64,8 +64,7 @@ def figure(snapshots: dict, path: pathlib.Path) -> None:
                 ax.set_title(f"{algo}, t = {t}", fontsize=9)
         axes[r, 0].set_ylabel(row, fontsize=10)
     fig.tight_layout()
-    with atomic_path(path) as tmp:  # the temporary name keeps path's suffix: savefig writes a PNG
-        fig.savefig(tmp, dpi=110)
+    savefig_atomic(fig, path, dpi=110)
     plt.close(fig)
 
 

@@ -36,6 +36,7 @@ import pathlib
 from experiments import runner
 from experiments import table1_study as t1
 from experiments.figures import pyplot
+from jaxmarl_pe.atomic import savefig_atomic, write_json_atomic, write_text_atomic
 from jaxmarl_pe.stats import bootstrap_ci
 
 RESULTS = runner.RESULTS
@@ -208,7 +209,7 @@ def fig4(runs: pathlib.Path, path: pathlib.Path, shown: list) -> list[str]:
     axes[1].set_ylabel("listener-goal distance, mean over training steps")
     for ax in axes:
         ax.set_xlabel("episode")
-    axes[0].legend(fontsize=7), fig.tight_layout(), fig.savefig(path, dpi=120)
+    axes[0].legend(fontsize=7), fig.tight_layout(), savefig_atomic(fig, path, dpi=120)
     plt.close(fig)
     return names
 
@@ -338,8 +339,8 @@ def report(runs: pathlib.Path, command: str) -> int:
         "actor_critic_ablation": ablation,
         "paper": {k: {"target_reach_pct": v[1], "avg_dist": v[2]} for k, v in PAPER_ROWS.items()},
     }
-    (RESULTS / "table1_baselines.json").write_text(json.dumps(out, indent=2))
-    (RESULTS / "table1_baselines.md").write_text("\n".join(lines) + "\n")
+    write_json_atomic(RESULTS / "table1_baselines.json", out)
+    write_text_atomic(RESULTS / "table1_baselines.md", "\n".join(lines) + "\n")
     print(f"wrote {RESULTS}/table1_baselines.{{json,md}} and table1_fig4.png")
     return 0
 

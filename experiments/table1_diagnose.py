@@ -20,13 +20,14 @@ Writes experiments/results/table1_diagnosis.{json,md}.
 
 from __future__ import annotations
 
-import json
 import pathlib
 import sys
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+
+from jaxmarl_pe.atomic import write_json_atomic, write_text_atomic
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "experiments" / "results"
@@ -194,9 +195,9 @@ def main(argv=None) -> int:
         )
         out["runs"][run_dir.name] = entry
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "table1_diagnosis.json").write_text(json.dumps(out, indent=2))
+    write_json_atomic(RESULTS / "table1_diagnosis.json", out)
     lines += probe_lines
-    (RESULTS / "table1_diagnosis.md").write_text("\n".join(lines) + "\n")
+    write_text_atomic(RESULTS / "table1_diagnosis.md", "\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0
 

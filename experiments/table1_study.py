@@ -34,6 +34,7 @@ import numpy as np
 from experiments import runner
 from experiments.figures import pyplot
 from experiments.runner import ROOT, train_and_evaluate
+from jaxmarl_pe.atomic import savefig_atomic, write_json_atomic, write_text_atomic
 
 RESULTS = runner.RESULTS
 SEEDS, EPISODES, EVAL_EPISODES, EVAL_SEED = 10, 25000, 1000, 12345
@@ -323,7 +324,7 @@ def report(runs: pathlib.Path, command: str) -> None:
         "paper": PAPER,
         "levers": summaries,
     }
-    (RESULTS / "table1_study.json").write_text(json.dumps(payload, indent=2))
+    write_json_atomic(RESULTS / "table1_study.json", payload)
 
     lines = [
         "# Table 1 study: cooperative communication (simple_speaker_listener)",
@@ -415,7 +416,7 @@ def report(runs: pathlib.Path, command: str) -> None:
     lines += ["", "Levers:", ""] + [
         f"- `{n}`: {LEVERS[n][1]}. Overrides: `{' '.join(LEVERS[n][0]) or '(none)'}`." for n in summaries
     ]
-    (RESULTS / "table1_study.md").write_text("\n".join(lines) + "\n")
+    write_text_atomic(RESULTS / "table1_study.md", "\n".join(lines) + "\n")
 
     if all(is_done(runs, n) for n in summaries):  # the learning curves need every lever's logs
         curves_figure(runs, summaries, plt)
@@ -430,14 +431,18 @@ def report(runs: pathlib.Path, command: str) -> None:
         )
     ax.axvline(0.115, color="k", lw=0.5, ls=":")
     ax.set_xlabel("reach threshold r"), ax.set_ylabel("% episodes ending within r of the goal (stochastic)")
-    ax.legend(fontsize=6, ncol=2), fig.tight_layout(), fig.savefig(RESULTS / "table1_reach_threshold.png", dpi=120)
+    (
+        ax.legend(fontsize=6, ncol=2),
+        fig.tight_layout(),
+        savefig_atomic(fig, RESULTS / "table1_reach_threshold.png", dpi=120),
+    )
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(7, 4))
     names = list(summaries)
     ax.bar(range(len(names)), [summaries[n]["success_rate_pct"] for n in names])
     ax.set_xticks(range(len(names)), names, rotation=70, fontsize=6)
     ax.set_ylabel("policy learning success rate % (of 10 seeds)"), fig.tight_layout()
-    fig.savefig(RESULTS / "table1_success.png", dpi=120)
+    savefig_atomic(fig, RESULTS / "table1_success.png", dpi=120)
     plt.close(fig)
     print(f"wrote {RESULTS}/table1_study.{{json,md}} and figures ({len(summaries)} levers)")
 
@@ -460,7 +465,7 @@ def curves_figure(runs: pathlib.Path, summaries: dict, plt) -> None:
     for ax in axes:
         ax.set_xlabel("episode")
     axes[1].axhline(-25 * 4 / 9, color="k", lw=0.5, ls=":")  # a listener parked at the landmarks' centroid
-    axes[0].legend(fontsize=6, ncol=2), fig.tight_layout(), fig.savefig(RESULTS / "table1_curves.png", dpi=120)
+    axes[0].legend(fontsize=6, ncol=2), fig.tight_layout(), savefig_atomic(fig, RESULTS / "table1_curves.png", dpi=120)
     plt.close(fig)
 
 

@@ -33,6 +33,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxmarl_pe.atomic import write_json_atomic, write_text_atomic
 from jaxmarl_pe.envs.base import bound_penalty
 from jaxmarl_pe.envs.registry import scenario_arguments
 
@@ -166,7 +167,7 @@ def write(result: dict, command: str) -> None:
         "runs": result["runs"],
         "round_robin": [{"prey_of": n, "predators_of": m, "seeds": rows} for (n, m), rows in robin.items()],
     }
-    (RESULTS / "table3_diagnosis.json").write_text(json.dumps(payload, indent=2))
+    write_json_atomic(RESULTS / "table3_diagnosis.json", payload)
     lines = [
         "# Table 3 diagnosis: what the predator-prey teams do",
         "",
@@ -226,7 +227,7 @@ def write(result: dict, command: str) -> None:
     for n, r in result["runs"].items():
         by = np.mean([x["touches_by_step"] for x in r["trained"]], 0)
         lines.append(f"| `{n}` | " + " | ".join(f"{by[s - 1]:.3f}" for s in STEPS_SHOWN) + " |")
-    (RESULTS / "table3_diagnosis.md").write_text("\n".join(lines) + "\n")
+    write_text_atomic(RESULTS / "table3_diagnosis.md", "\n".join(lines) + "\n")
     print(f"wrote {RESULTS}/table3_diagnosis.{{json,md}}")
 
 

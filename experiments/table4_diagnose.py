@@ -32,6 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from experiments.table3_diagnose import load  # a run's config, Train, trained and untrained learners
+from jaxmarl_pe.atomic import write_json_atomic, write_text_atomic
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "experiments" / "results"
@@ -203,7 +204,7 @@ def write(result: dict, command: str) -> None:
         "runs": result,
         "curves": curve,
     }
-    (RESULTS / "table4_diagnosis.json").write_text(json.dumps(payload, indent=2))
+    write_json_atomic(RESULTS / "table4_diagnosis.json", payload)
     lines = [
         "# Table 4 diagnosis: where the deception teams end",
         "",
@@ -271,7 +272,7 @@ def write(result: dict, command: str) -> None:
             f"| `{name}` | {r['objective']} | {r['first']:+.3f} / {r['at_best_dist']:+.3f} / "
             f"{r['final']:+.3f} | {higher} |"
         )
-    (RESULTS / "table4_diagnosis.md").write_text("\n".join(lines) + "\n")
+    write_text_atomic(RESULTS / "table4_diagnosis.md", "\n".join(lines) + "\n")
     print(f"wrote {RESULTS}/table4_diagnosis.{{json,md}}")
 
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from jaxmarl_pe import atomic
-from jaxmarl_pe.atomic import atomic_path, write_bytes_atomic, write_json_atomic, write_text_atomic
+from jaxmarl_pe.atomic import atomic_path, savefig_atomic, write_bytes_atomic, write_json_atomic, write_text_atomic
 
 
 class Boom(Exception):
@@ -140,3 +140,25 @@ def test_json_is_indented_without_a_trailing_newline_and_lists_what_json_cannot_
     assert path.read_text() == json.dumps({"a": [1, 2], "s": [3], "g": [0, 1]}, indent=2)
     write_json_atomic(path, {"a": 1}, indent=None)
     assert path.read_text() == '{"a": 1}'
+
+
+def test_savefig_picks_the_format_from_the_target_name_and_cleans_up_on_error(tmp_path):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(1, 1))
+    FigureCanvasAgg(fig)
+    fig.subplots().plot([0, 1])
+    assert savefig_atomic(fig, tmp_path / "a.png", dpi=20) == tmp_path / "a.png"
+    assert (tmp_path / "a.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    savefig_atomic(fig, tmp_path / "a.svg")
+    assert (tmp_path / "a.svg").read_text().lstrip().startswith("<?xml")
+
+    class Broken:
+        def savefig(self, path, **kwargs):
+            pathlib.Path(path).write_bytes(b"half")
+            raise Boom
+
+    with pytest.raises(Boom):
+        savefig_atomic(Broken(), tmp_path / "a.png")
+    assert _names(tmp_path) == ["a.png", "a.svg"] and (tmp_path / "a.png").read_bytes()[:4] == b"\x89PNG"

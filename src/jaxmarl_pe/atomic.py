@@ -20,7 +20,7 @@ import pathlib
 import secrets
 from collections.abc import Iterator
 
-__all__ = ["atomic_path", "write_bytes_atomic", "write_json_atomic", "write_text_atomic"]
+__all__ = ["atomic_path", "savefig_atomic", "write_bytes_atomic", "write_json_atomic", "write_text_atomic"]
 
 
 def _create_temp(path: pathlib.Path) -> pathlib.Path:
@@ -92,3 +92,12 @@ def write_json_atomic(path, obj, indent: int | None = 2) -> pathlib.Path:
     object JSON has no type for is passed to `list`, so a set or a generator is written as the list of its
     items. Returns the Path."""
     return write_text_atomic(path, json.dumps(obj, indent=indent, default=list))
+
+
+def savefig_atomic(fig, path, **savefig_kwargs) -> pathlib.Path:
+    """`fig.savefig(temporary path, **savefig_kwargs)` for a matplotlib figure, renamed onto `path` as
+    `atomic_path` does; the format follows `path`'s suffix unless `format=` is given. Returns the Path."""
+    path = pathlib.Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, **savefig_kwargs)
+    return path

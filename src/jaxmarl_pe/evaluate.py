@@ -30,7 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxmarl_pe import runtime
-from jaxmarl_pe.atomic import atomic_path, write_json_atomic
+from jaxmarl_pe.atomic import savefig_atomic, write_json_atomic
 from jaxmarl_pe.envs import MAX_STEPS, scenario_spec
 from jaxmarl_pe.stats import bootstrap_ci
 
@@ -204,10 +204,7 @@ def plot_seeds(result: dict, path) -> pathlib.Path:
         f" {len(seeds)} seeds x {result['episodes']} episodes, actions={result['actions']}",
         fontsize=10,
     )
-    path = pathlib.Path(path)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=90, format="png")
-    return path
+    return savefig_atomic(fig, path, dpi=90, format="png")
 
 
 def ensure_learning_curve(run_dir, config) -> pathlib.Path | None:

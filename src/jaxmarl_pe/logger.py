@@ -27,7 +27,7 @@ import re
 
 import numpy as np
 
-from jaxmarl_pe.atomic import atomic_path, write_text_atomic
+from jaxmarl_pe.atomic import savefig_atomic, write_text_atomic
 
 _LOG = logging.getLogger(__name__)
 _RESERVED = ("episode", "sps")
@@ -399,6 +399,4 @@ def plot_metrics(run_dir, seeds, path=None, key_prefix: str = _REWARD_PREFIX) ->
         axes[0].legend(loc="best", fontsize="small")
     fig.suptitle(run_dir.name)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=100)  # the temporary name keeps path's suffix: the format is chosen as before
-    return path
+    return savefig_atomic(fig, path, dpi=100)  # the temporary name keeps path's suffix: the format as before
