@@ -20,15 +20,16 @@ from typing import Callable
 
 import numpy as np
 
+from jaxmarl_pe.atomic import write_json_atomic
 from jaxmarl_pe.envs import MAX_STEPS
-from jaxmarl_pe.evaluate import bootstrap_ci  # the studies' 95% interval over seeds: one definition
+from jaxmarl_pe.stats import bootstrap_ci  # the studies' 95% interval over seeds: one definition
 from jaxmarl_pe.train import STOPPED  # a trainer stopped by SIGTERM/SIGINT at a checkpoint
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "experiments" / "results"
 DISK_MARGIN_GIB = 2.0  # room left on the disk beside a run's checkpoints
 
-__all__ = ["ROOT", "RESULTS", "STOPPED", "bootstrap_ci"]
+__all__ = ["ROOT", "RESULTS", "STOPPED"]
 
 
 def command_line(study: str, argv: list | None) -> str:
@@ -153,18 +154,16 @@ def train_and_evaluate(d: pathlib.Path, train_args: list, evals: dict, resume: b
             )
             raise SystemExit(STOPPED)  # the study ends too, starting nothing more
         rows = [json.loads(line) for line in attempts.read_text().splitlines()]
-        (d / "provenance.json").write_text(
-            json.dumps(
-                {
-                    "commit": rows[0]["commit"],
-                    "dirty_src": any(r["dirty_src"] for r in rows),
-                    "commits": sorted({r["commit"] for r in rows}),
-                    "command": " ".join(["python -m jaxmarl_pe.train"] + train_args),
-                    "train_wall_s": sum(r["wall_s"] for r in rows),
-                    "attempts": len(rows),
-                },
-                indent=2,
-            )
+        write_json_atomic(
+            d / "provenance.json",
+            {
+                "commit": rows[0]["commit"],
+                "dirty_src": any(r["dirty_src"] for r in rows),
+                "commits": sorted({r["commit"] for r in rows}),
+                "command": " ".join(["python -m jaxmarl_pe.train"] + train_args),
+                "train_wall_s": sum(r["wall_s"] for r in rows),
+                "attempts": len(rows),
+            },
         )
     for out, args in evals.items():
         if not (d / out).exists():
@@ -267,9 +266,7 @@ def team_curves(d: pathlib.Path) -> dict:
 def write_record(path: pathlib.Path, rec: dict, indent: int | None = None) -> dict:
     """Write a finished run's durable record (committed under experiments/results/<study>_runs/) atomically."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(rec, indent=indent, default=list))
-    os.replace(tmp, path)
+    write_json_atomic(path, rec, indent=indent)
     return rec
 
 

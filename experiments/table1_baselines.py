@@ -36,6 +36,8 @@ import pathlib
 from experiments import runner
 from experiments import table1_study as t1
 from experiments.figures import pyplot
+from jaxmarl_pe.atomic import savefig_atomic, write_json_atomic, write_text_atomic
+from jaxmarl_pe.stats import bootstrap_ci
 
 RESULTS = runner.RESULTS
 BASELINES = ("dqn", "trpo", "actor_critic", "reinforce")  # each method's row, as the paper's appendix reads
@@ -200,14 +202,14 @@ def fig4(runs: pathlib.Path, path: pathlib.Path, shown: list) -> list[str]:
         style = {"color": matplotlib.colormaps["tab10"](i % 10), "ls": ":" if n in READINGS else "-"}
         label = labels[n] if n in labels else f"{labels[n.split('_b')[0]]}, {READING_LABELS[n]}"
         for ax, values in zip(axes, (reward, dist)):
-            band = np.asarray([runner.bootstrap_ci(values[:, t]) for t in range(values.shape[1])])
+            band = np.asarray([bootstrap_ci(values[:, t]) for t in range(values.shape[1])])
             ax.plot(episodes, values.mean(0), label=label, **style)
             ax.fill_between(episodes, band[:, 0], band[:, 1], color=style["color"], alpha=0.15)
     axes[0].set_ylabel("listener's episode return (training, mean of 10 seeds)")
     axes[1].set_ylabel("listener-goal distance, mean over training steps")
     for ax in axes:
         ax.set_xlabel("episode")
-    axes[0].legend(fontsize=7), fig.tight_layout(), fig.savefig(path, dpi=120)
+    axes[0].legend(fontsize=7), fig.tight_layout(), savefig_atomic(fig, path, dpi=120)
     plt.close(fig)
     return names
 
@@ -337,8 +339,8 @@ def report(runs: pathlib.Path, command: str) -> int:
         "actor_critic_ablation": ablation,
         "paper": {k: {"target_reach_pct": v[1], "avg_dist": v[2]} for k, v in PAPER_ROWS.items()},
     }
-    (RESULTS / "table1_baselines.json").write_text(json.dumps(out, indent=2))
-    (RESULTS / "table1_baselines.md").write_text("\n".join(lines) + "\n")
+    write_json_atomic(RESULTS / "table1_baselines.json", out)
+    write_text_atomic(RESULTS / "table1_baselines.md", "\n".join(lines) + "\n")
     print(f"wrote {RESULTS}/table1_baselines.{{json,md}} and table1_fig4.png")
     return 0
 

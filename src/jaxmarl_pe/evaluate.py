@@ -30,7 +30,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxmarl_pe import runtime
+from jaxmarl_pe.atomic import savefig_atomic, write_json_atomic
 from jaxmarl_pe.envs import MAX_STEPS, scenario_spec
+from jaxmarl_pe.stats import bootstrap_ci
 
 ACTIONS = {"stochastic": False, "deterministic": True, "softmax": "softmax"}  # name -> MADDPG.act(deterministic=)
 
@@ -156,14 +158,6 @@ def eval_keys(seed: int, num_seeds: int):
     return jax.vmap(lambda k: jax.random.fold_in(jax.random.key(seed), k))(jnp.arange(num_seeds))
 
 
-def bootstrap_ci(values, n: int = 10000, seed: int = 0) -> tuple[float, float]:
-    """95% percentile bootstrap interval of the mean. values: [S] (one per seed) -> (low, high)."""
-    values = np.asarray(values, float)
-    draws = np.random.default_rng(seed).integers(0, len(values), (n, len(values)))  # [n, S] resampled seeds
-    means = values[draws].mean(axis=1)
-    return float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
-
-
 def headline_metrics(summary: dict) -> list[str]:
     """The names to plot per seed: every summary metric but the raw episode means (`raw/...`) and the
     per-threshold copies (`...@r`)."""
@@ -210,11 +204,7 @@ def plot_seeds(result: dict, path) -> pathlib.Path:
         f" {len(seeds)} seeds x {result['episodes']} episodes, actions={result['actions']}",
         fontsize=10,
     )
-    path = pathlib.Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    fig.savefig(tmp, dpi=90, format="png")
-    tmp.replace(path)
-    return path
+    return savefig_atomic(fig, path, dpi=90, format="png")
 
 
 def ensure_learning_curve(run_dir, config) -> pathlib.Path | None:
@@ -314,9 +304,7 @@ def evaluate(
         "mean": mean,
     }
     result["eval_seed"] = seed
-    tmp = run_dir / (out + ".tmp")
-    tmp.write_text(json.dumps(result, indent=2))
-    tmp.replace(run_dir / out)
+    write_json_atomic(run_dir / out, result)
     plot_seeds(result, run_dir / (out[: -len(".json")] + "_seeds.png"))
     ensure_learning_curve(run_dir, config)
     return result
@@ -440,9 +428,7 @@ def main(argv=None) -> int:
             result = evaluate(opts["run"], opts["episodes"], opts["actions"], opts["seed"], opts["out"])
         else:
             result = cross_play(opts["run"], opts["adversary_run"], opts["episodes"], opts["actions"], opts["seed"])
-            tmp = pathlib.Path(opts["run"]) / (opts["out"] + ".tmp")
-            tmp.write_text(json.dumps(result, indent=2))
-            tmp.replace(pathlib.Path(opts["run"]) / opts["out"])
+            write_json_atomic(pathlib.Path(opts["run"]) / opts["out"], result)
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
