@@ -77,13 +77,13 @@ def fingerprint() -> str:
 
 
 def run_pin() -> dict[str, np.ndarray]:
-    """{name: array}: every leaf of the final learners ([2 seeds, ...]) and of the per-iteration outputs."""
+    """{name: array}: every leaf of the final learners' networks ([2 seeds, ...]) and of the per-iteration outputs."""
     tr = make_train(compose(OVERRIDES))
     keys = jax.vmap(jax.random.key)(jnp.asarray(SEEDS))
     learners = jax.jit(jax.vmap(tr.init_learners), compiler_options=INIT_COMPILER_OPTIONS)(keys)
     runner, out = jax.jit(jax.vmap(tr.run))(keys, learners)
     arrays = {}
-    for prefix, tree in (("learners", runner.learners), ("out", out)):
+    for prefix, tree in (("learners", runner.learners.agents), ("out", out)):  # the networks, not the replay
         for path, leaf in jax.tree_util.tree_leaves_with_path(jax.device_get(tree)):
             arrays[prefix + jax.tree_util.keystr(path)] = np.asarray(leaf)
     return arrays

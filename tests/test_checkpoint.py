@@ -118,6 +118,12 @@ def test_a_partial_restore_skips_whole_fields(tmp_path):
     assert metadata == METADATA
     assert checkpoint._under(".buffer.data['obs'][0]", "buffer") and checkpoint._under("['host']['x']", "host")
     assert not checkpoint._under(".buffers", "buffer") and not checkpoint._under(".learners[0]", "buffer")
+    # a dotted field: the replay inside the learner's state (train.REPLAY), not the networks beside it
+    assert checkpoint._under(".learners.replay[1].data['obs'][0]", "learners.replay")
+    assert checkpoint._under("['learners']['replay']", "learners.replay")
+    assert not checkpoint._under(".learners.agents[0]", "learners.replay") and not checkpoint._under(
+        ".replay", "learners.replay"
+    )
 
 
 def test_restored_keys_are_usable_keys(tmp_path):

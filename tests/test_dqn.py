@@ -49,9 +49,9 @@ def _batch(b=32, seed=0):
 
 def test_a_round_steps_every_agent_moves_targets_by_tau_and_counts_rounds():
     learner = DQN(SPECS, DQNConfig(hidden=(16,), tau=0.25))
-    state = learner.init(jax.random.key(0))
+    state = learner.init_agents(jax.random.key(0))
     batch = _batch()
-    new, metrics = jax.jit(lambda key, st: learner.update(key, st, lambda k: batch))(jax.random.key(1), state)
+    new, metrics = jax.jit(lambda key, st: learner.update_round(key, st, lambda k: batch))(jax.random.key(1), state)
     assert int(new.rounds) == 1 and sorted(metrics) == ["epsilon", "q", "q_loss"] and metrics["q"].shape == (3,)
     for g in range(2):
         for old_t, online, new_t in zip(
@@ -68,7 +68,7 @@ def test_a_round_steps_every_agent_moves_targets_by_tau_and_counts_rounds():
 
 def test_acting_is_uniform_at_epsilon_one_and_greedy_when_deterministic():
     learner = DQN(SPECS, DQNConfig(hidden=(16,)), total_rounds=10)
-    state = learner.init(jax.random.key(0))  # rounds 0: epsilon = eps_start = 1
+    state = learner.init_agents(jax.random.key(0))  # rounds 0: epsilon = eps_start = 1
     obs = (jax.random.normal(jax.random.key(1), (4000, 1, 3)), jax.random.normal(jax.random.key(2), (4000, 2, 4)))
     explore = learner.act(jax.random.key(3), state, obs)
     counts = np.bincount(np.asarray(decode(explore[1], (5, 4))).ravel(), minlength=20) / 8000

@@ -12,7 +12,7 @@ import pytest
 from jaxmarl_pe import distributions, evaluate, export
 from jaxmarl_pe.algos.maddpg import MADDPG, AgentSpec, MADDPGConfig, take
 from jaxmarl_pe.config import compose
-from jaxmarl_pe.train import make_train, replay_streams, train
+from jaxmarl_pe.train import make_train, train
 
 # an ensemble group of two agents (obs 4, 5 moves, K = 3) and a single-policy agent (obs 3, 5 moves)
 SPECS = (
@@ -28,7 +28,7 @@ def _moved(a, b) -> bool:
 
 def test_each_row_acts_with_its_episodes_sub_policy_and_the_critic_is_one_per_agent():
     learner = MADDPG(SPECS, MADDPGConfig(hidden=(16,)))
-    learners = learner.init(jax.random.key(0))
+    learners = learner.init_agents(jax.random.key(0))
     kernel = learners[0].actor["params"]["Dense_0"]["kernel"]
     assert kernel.shape == (2, 3, 4, 16)  # [n_g, K, in, out]
     assert learners[0].critic["params"]["Dense_0"]["kernel"].shape[0] == 2  # one critic per agent
@@ -47,7 +47,7 @@ def test_each_row_acts_with_its_episodes_sub_policy_and_the_critic_is_one_per_ag
     # acting: the argmax of the row's sub-policy; the single group ignores the index
     obs_all = (obs, jax.random.normal(jax.random.key(2), (6, 1, 3)))
     acts = learner.act(
-        jax.random.key(3), learners, obs_all, deterministic=True, policy_index=(index, jnp.zeros((6,), jnp.int32))
+        jax.random.key(3), learners, obs_all, deterministic=True, context=(index, jnp.zeros((6,), jnp.int32))
     )
     np.testing.assert_array_equal(acts[0], distributions.mode(picked, (5,)))
     # y's next actions come from the target of the stored sub-policy
@@ -60,7 +60,7 @@ def test_each_row_acts_with_its_episodes_sub_policy_and_the_critic_is_one_per_ag
 
 def test_a_round_steps_every_sub_policy_on_its_own_replay_and_the_shared_critic_each_time():
     learner = MADDPG(SPECS, MADDPGConfig(hidden=(16,)))
-    learners = learner.init(jax.random.key(0))
+    learners = learner.init_agents(jax.random.key(0))
     asked = []
 
     def sample_batch(key, policy=None):
@@ -76,7 +76,7 @@ def test_a_round_steps_every_sub_policy_on_its_own_replay_and_the_shared_critic_
             "policy_index": (jnp.full((b,), 0 if policy is None else policy[1], jnp.int32), jnp.zeros((b,), jnp.int32)),
         }
 
-    new, metrics = learner.update(jax.random.key(5), learners, sample_batch)
+    new, metrics = learner.update_round(jax.random.key(5), learners, sample_batch)
     # agents 0 and 1 (ensemble group 0) ask for D^(0), D^(1), D^(2) in turn; agent 2 for every transition
     assert asked == [(0, 0), (0, 1), (0, 2)] * 2 + [None]
     for k in range(3):
@@ -108,11 +108,12 @@ def test_config_checks_of_ensembles():
 def test_replay_streams_and_a_team_shares_its_draw_across_groups():
     cfg = compose(["scenario=simple_world_comm", "adversary_ensemble=3", "num_envs=4"])
     tr = make_train(cfg)
-    assert replay_streams(tr.env, cfg) == (None, ("adversary", 0), ("adversary", 1), ("adversary", 2))
-    assert replay_streams(tr.env, compose(["scenario=simple_world_comm"])) == ()
-    both = compose(["scenario=simple_tag", "adversary_ensemble=2", "good_ensemble=2"])
-    assert replay_streams(make_train(both).env, both) == (("good", 0), ("good", 1), ("adversary", 0), ("adversary", 1))
-    index = tr.draw_policy_index(jax.random.key(0), 400)
+    assert tr.learner.replay.streams == (None, ("adversary", 0), ("adversary", 1), ("adversary", 2))
+    assert make_train(compose(["scenario=simple_world_comm"])).learner.replay.streams == ()
+    both = make_train(compose(["scenario=simple_tag", "adversary_ensemble=2", "good_ensemble=2"]))
+    assert both.learner.replay.streams == (("good", 0), ("good", 1), ("adversary", 0), ("adversary", 1))
+    assert tr.learner.on_reset(jax.random.key(0), None, 4)[0].shape == (4,)  # the hook the trainer calls per reset
+    index = tr.learner.replay.draw_policy_index(jax.random.key(0), 400)
     teams = [g.team for g in tr.env.groups]
     adv = [np.asarray(i) for i, t in zip(index, teams) if t == "adversary"]
     assert len(adv) == 2 and all(np.array_equal(adv[0], a) for a in adv)  # leader and adversaries share it
@@ -141,9 +142,9 @@ def test_a_short_ensemble_run_routes_each_episode_to_its_replay_and_evaluates(tm
     )
     run = train(cfg)
     config, tr, runner, meta = evaluate.load_run(run, buffer=True)
-    assert evaluate.load_run(run)[2].buffer is None  # a policy's load skips the replay
+    assert evaluate.load_run(run)[2].learners.replay is None  # a policy's load skips the replay
     adv_group = next(g for g, grp in enumerate(tr.env.groups) if grp.team == "adversary")
-    whole, *subs = runner.buffer
+    whole, *subs = runner.learners.replay
     total = 40 * 25
     assert np.asarray(whole.size).tolist() == [total, total]
     assert (sum(np.asarray(b.size) for b in subs) == total).all()  # D^(0..2) partition every transition
@@ -155,7 +156,7 @@ def test_a_short_ensemble_run_routes_each_episode_to_its_replay_and_evaluates(tm
     idx = np.asarray(whole.data["policy_index"][adv_group][:, :total]).reshape(2, 40 // 4, 25, 4)
     assert (idx == idx[:, :, :1, :]).all()
     assert len(np.unique(idx[:, :, 0, :])) == 3 and not np.array_equal(idx[0], idx[1])  # seeds differ
-    actor = runner.learners[adv_group].actor
+    actor = runner.learners.agents[adv_group].actor
     assert _moved(jax.tree.map(lambda x: x[:, :, 0], actor), jax.tree.map(lambda x: x[:, :, 1], actor))
     result = evaluate.evaluate(run, episodes=16)
     assert result["adversary_ensemble"] == 3 and np.isfinite(result["mean"]["adversary_goal_frames"])

@@ -79,7 +79,7 @@ def reference(run_dir):
         key = jax.random.key(0)
         return logits, tr.learner.act(key, learners, obs, True), tr.learner.act(key, learners, obs, "softmax")
 
-    return tr.env.groups, obs, jax.device_get(jax.jit(jax.vmap(one_seed))(runner.learners))
+    return tr.env.groups, obs, jax.device_get(jax.jit(jax.vmap(one_seed))(runner.learners.agents))
 
 
 @pytest.mark.parametrize("fmt", ["npz", "safetensors"])

@@ -67,7 +67,7 @@ def test_fit_loss_hand_numbers():
 # --- the fit step and the target ------------------------------------------------------------------------------
 def test_fit_steps_move_each_fit_to_its_agents_actions_and_never_fit_oneself():
     learner = MADDPG(SPECS, MADDPGConfig(infer_policies=True))
-    learners, b = learner.init(jax.random.key(0)), _batch()
+    learners, b = learner.init_agents(jax.random.key(0)), _batch()
     spec = SPECS[1]  # agent 1 fits agents 0 and 2
     me0 = take(learners[1], spec.slot)
     fit = jax.jit(lambda me: infer.fit_policies(learner, spec, me, learners, b))
@@ -90,7 +90,7 @@ def test_fit_steps_move_each_fit_to_its_agents_actions_and_never_fit_oneself():
 
 def test_targets_from_fits_that_copy_the_true_targets_are_the_true_target_actions():
     learner = MADDPG(SPECS, MADDPGConfig(infer_policies=True, target_actions="argmax"))
-    learners, b = learner.init(jax.random.key(1)), _batch(seed=3)
+    learners, b = learner.init_agents(jax.random.key(1)), _batch(seed=3)
     for spec in SPECS:
         me = take(learners[spec.group], spec.slot)
         me = me.replace(target_approx=tuple(lg.target_actor for lg in learners))
@@ -133,8 +133,9 @@ def test_a_short_run_with_inferred_policies():
     assert (loss["approx_loss"] > 0).all() and (loss["approx_kl"] > 0).all()
     # the speaker's fit of the listener moved; the listener's fit of itself did not
     moved = lambda a, b: any(not np.array_equal(x, y) for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)))  # noqa: E731
-    assert moved(take(runner.learners[0].approx[1], 0), take(start[0].approx[1], 0))
-    assert not moved(take(runner.learners[1].approx[1], 0), take(start[1].approx[1], 0))
+    final, start = runner.learners.agents, start.agents
+    assert moved(take(final[0].approx[1], 0), take(start[0].approx[1], 0))
+    assert not moved(take(final[1].approx[1], 0), take(start[1].approx[1], 0))
 
 
 def test_ddpg_teams_keep_no_fits_and_continuous_actions_are_refused():

@@ -142,10 +142,9 @@ def test_generic_modules_import_no_other_package_module(owner, allowed):
     assert _violations(_modules_within(owner), forbidden) == []
 
 
-def test_algorithms_know_no_env_buffer_or_driver():
+def test_algorithms_know_no_env_or_driver_and_only_replay_the_buffer():
     banned = [
         "jaxmarl_pe.envs",
-        "jaxmarl_pe.buffer",
         "jaxmarl_pe.train",
         "jaxmarl_pe.checkpoint",
         "jaxmarl_pe.logger",
@@ -155,9 +154,12 @@ def test_algorithms_know_no_env_buffer_or_driver():
         "jaxmarl_pe.rundir",
     ]
     assert _violations(_modules_within("jaxmarl_pe.algos"), lambda _, i: any(_within(i, b) for b in banned)) == []
+    others = [m for m in _modules_within("jaxmarl_pe.algos") if m != "jaxmarl_pe.algos.replay"]
+    assert _violations(others, lambda _, i: _within(i, "jaxmarl_pe.buffer")) == []
 
 
-# Each algorithm family and the modules it owns; `algos.common` is what they share, `algos.learner` the registry.
+# Each algorithm family and the modules it owns; `algos.common` and `algos.replay` are what they share, `algos.learner`
+# the registry.
 FAMILIES = {
     "maddpg": ("jaxmarl_pe.algos.maddpg", "jaxmarl_pe.algos.losses", "jaxmarl_pe.algos.infer"),
     "dqn": ("jaxmarl_pe.algos.dqn",),
@@ -171,6 +173,7 @@ def test_no_algorithm_imports_another_and_common_imports_none():
         "jaxmarl_pe.algos",
         "jaxmarl_pe.algos.common",
         "jaxmarl_pe.algos.learner",
+        "jaxmarl_pe.algos.replay",
     }
 
     def forbidden(module, name):

@@ -82,7 +82,7 @@ def test_value_rescaling_hand_numbers_and_inverse():
 
 def test_sqrt_value_transform_regresses_h_of_the_target():
     b = batch()
-    learners = MADDPG(SPECS, MADDPGConfig()).init(jax.random.key(0))
+    learners = MADDPG(SPECS, MADDPGConfig()).init_agents(jax.random.key(0))
     out = {}
     for vt in ("none", "sqrt"):
         learner = MADDPG(SPECS, MADDPGConfig(value_transform=vt))
@@ -110,8 +110,8 @@ def test_gumbel_temperature_flattens_samples():
 
 # --- what each learner switch changes -----------------------------------------------------------------------
 def test_target_init_independent_or_copied():
-    own = MADDPG(SPECS, MADDPGConfig()).init(jax.random.key(0))
-    copy = MADDPG(SPECS, MADDPGConfig(target_init="copy")).init(jax.random.key(0))
+    own = MADDPG(SPECS, MADDPGConfig()).init_agents(jax.random.key(0))
+    copy = MADDPG(SPECS, MADDPGConfig(target_init="copy")).init_agents(jax.random.key(0))
     assert leaves_equal(own[1].actor, copy[1].actor)  # the online networks do not depend on the switch
     assert leaves_equal(copy[1].target_actor, copy[1].actor) and leaves_equal(copy[0].target_critic, copy[0].critic)
     assert not leaves_equal(own[1].target_actor, own[1].actor)  # openai: the targets' own random init
@@ -120,7 +120,7 @@ def test_target_init_independent_or_copied():
 
 def test_hard_gumbel_executes_one_hot_and_argmax_targets_are_the_mode():
     learner = MADDPG(SPECS, MADDPGConfig(hard_gumbel=True, target_actions="argmax"))
-    learners = learner.init(jax.random.key(0))
+    learners = learner.init_agents(jax.random.key(0))
     b = batch()
     acts = learner.act(jax.random.key(2), learners, b["obs"])
     for a in acts:  # what the trainer executes and stores
@@ -139,7 +139,7 @@ def test_hard_gumbel_executes_one_hot_and_argmax_targets_are_the_mode():
 
 def test_argmax_other_actions_feed_the_current_policies_mode(monkeypatch):
     learner = MADDPG(SPECS, MADDPGConfig(actor_other_actions="argmax"))
-    learners = learner.init(jax.random.key(0))
+    learners = learner.init_agents(jax.random.key(0))
     seen = []
     original = learner.q_value
     monkeypatch.setattr(learner, "q_value", lambda spec, p, obs, act: seen.append(act) or original(spec, p, obs, act))
@@ -155,7 +155,9 @@ def test_after_round_targets_make_sequential_equal_simultaneous():
     for update in ("per_agent", "after_round"):
         for order in ("sequential", "simultaneous"):
             learner = MADDPG(SPECS, MADDPGConfig(target_update=update, update_order=order))
-            out[update, order] = learner.update(jax.random.key(5), learner.init(jax.random.key(0)), lambda k: b)[0]
+            out[update, order] = learner.update_round(
+                jax.random.key(5), learner.init_agents(jax.random.key(0)), lambda k: b
+            )[0]
     # with the replay's other actions, an agent reads only the others' target actors, and after_round keeps them
     assert leaves_equal(out["after_round", "sequential"], out["after_round", "simultaneous"])
     assert not leaves_equal(out["per_agent", "sequential"][1].critic, out["per_agent", "simultaneous"][1].critic)
@@ -167,10 +169,10 @@ def test_after_round_targets_make_sequential_equal_simultaneous():
 
 def test_policy_delay_skips_actor_and_targets_on_odd_rounds():
     learner = MADDPG(SPECS, MADDPGConfig(policy_delay=2, num_critics=2))
-    learners = learner.init(jax.random.key(0))
+    learners = learner.init_agents(jax.random.key(0))
     b = batch()
-    even, _ = learner.update(jax.random.key(1), learners, lambda k: b, round_index=2)
-    odd, _ = learner.update(jax.random.key(1), learners, lambda k: b, round_index=3)
+    even, _ = learner.update_round(jax.random.key(1), learners, lambda k: b, round_index=2)
+    odd, _ = learner.update_round(jax.random.key(1), learners, lambda k: b, round_index=3)
     for g in range(2):
         assert not leaves_equal(even[g].actor, learners[g].actor) and not leaves_equal(
             even[g].target_critic, learners[g].target_critic
@@ -208,7 +210,9 @@ def test_reward_scale_and_buffer_norm_change_the_critic_target():
     ):
         learner = MADDPG(SPECS, cfg)
         losses[name] = float(
-            learner.update(jax.random.key(1), learner.init(jax.random.key(0)), lambda k: data)[1]["critic_loss"][1]
+            learner.update_round(jax.random.key(1), learner.init_agents(jax.random.key(0)), lambda k: data)[1][
+                "critic_loss"
+            ][1]
         )
     assert losses["scaled"] > 10 * losses["plain"]  # targets 10x larger, an untrained critic near 0
     assert losses["buffer"] != losses["plain"]
@@ -262,7 +266,7 @@ def test_tuned_preset_changes_three_learner_switches_and_not_the_task():
 
 def test_action_modes_of_the_evaluation_differ_as_documented():
     learner = MADDPG(SPECS, MADDPGConfig())
-    learners = learner.init(jax.random.key(0))
+    learners = learner.init_agents(jax.random.key(0))
     obs = batch()["obs"]
     logits = learner.logits(1, learners[1].actor, obs[1])
     soft = learner.act(jax.random.key(1), learners, obs, deterministic="softmax")[1]
@@ -316,8 +320,8 @@ def test_target_bound_cuts_a_runaway_target_and_tracks_the_reward_range():
     out = {}
     for bound in ("none", "reward_range"):
         learner = MADDPG(SPECS, MADDPGConfig(target_bound=bound))
-        learners = _inflate_target_critics(learner.init(jax.random.key(0)), 1000.0)
-        out[bound] = learner.update(jax.random.key(1), learners, lambda k: b)
+        learners = _inflate_target_critics(learner.init_agents(jax.random.key(0)), 1000.0)
+        out[bound] = learner.update_round(jax.random.key(1), learners, lambda k: b)
     assert out["none"][0][0].reward_range is None  # off by default: no state
     # unbounded, y is about r + 0.95 * 1000; bounded, y <= max(0, r_hi) / (1 - gamma) = 0, so the untrained
     # critic (outputs near 0) has a small loss
@@ -330,10 +334,10 @@ def test_target_bound_cuts_a_runaway_target_and_tracks_the_reward_range():
 def test_target_bound_under_h_bounds_the_untransformed_value():
     b = batch()
     learner = MADDPG(SPECS, MADDPGConfig(target_bound="reward_range", value_transform="sqrt"))
-    learners = _inflate_target_critics(learner.init(jax.random.key(0)), 50.0)  # h^-1(50) ~ 2.6e3
+    learners = _inflate_target_critics(learner.init_agents(jax.random.key(0)), 50.0)  # h^-1(50) ~ 2.6e3
     plain = MADDPG(SPECS, MADDPGConfig(value_transform="sqrt"))
-    bounded = float(learner.update(jax.random.key(1), learners, lambda k: b)[1]["critic_loss"][0])
-    unbounded = float(plain.update(jax.random.key(1), learners, lambda k: b)[1]["critic_loss"][0])
+    bounded = float(learner.update_round(jax.random.key(1), learners, lambda k: b)[1]["critic_loss"][0])
+    unbounded = float(plain.update_round(jax.random.key(1), learners, lambda k: b)[1]["critic_loss"][0])
     assert unbounded > 100 * bounded  # y_h = h(clip(...)) stays within h([-19.4, 0]) = [-3.5, 0]
 
 

@@ -110,7 +110,7 @@ def test_switches_run_one_update(overrides):
 
     specs = (AgentSpec(0, 0, 3, (3,), "maddpg"), AgentSpec(1, 0, 11, (5,), "ddpg"))
     learner = MADDPG(specs, MADDPGConfig(**overrides))
-    learners = learner.init(jax.random.key(0))
+    learners = learner.init_agents(jax.random.key(0))
     b = 64
     k = jax.random.split(jax.random.key(1), 4)
     batch = {
@@ -123,7 +123,7 @@ def test_switches_run_one_update(overrides):
     acts = learner.act(jax.random.key(2), learners, batch["obs"])
     assert [a.shape for a in acts] == [(b, 1, 3), (b, 1, 5)]
     assert all(float(a.min()) >= 0.0 and float(a.max()) <= 1.0 for a in acts)
-    new, metrics = jax.jit(lambda ls, key: learner.update(key, ls, lambda _: batch))(learners, jax.random.key(3))
+    new, metrics = jax.jit(lambda ls, key: learner.update_round(key, ls, lambda _: batch))(learners, jax.random.key(3))
     assert all(np.all(np.isfinite(v)) for v in metrics.values())
     changed = [
         not np.array_equal(x, y) for x, y in zip(jax.tree.leaves(new[0].actor), jax.tree.leaves(learners[0].actor))

@@ -181,7 +181,9 @@ def test_the_trainer_collects_whole_batches_and_updates_once_per_batch():
     tr.learner.update = spy
     state0, iteration = tr.init(jax.random.key(0)), jax.jit(tr.iteration)
     runner, out = iteration(state0, np.zeros(config.iteration_steps, np.int32))
-    assert runner.buffer == () and int(runner.updates) == 2 and int(out["num_updates"]) == 2  # 32 episodes / 16
+    assert (
+        not hasattr(runner.learners, "replay") and int(runner.updates) == 2 and int(out["num_updates"]) == 2
+    )  # 32 episodes / 16
     assert out["loss"]["last_ok"].tolist() == [2, 2] and out["loss"]["next_ok"].tolist() == [2, 2]  # both batches
     batch = seen[0]  # traced once: the shapes of every batch
     assert batch["obs"][0].shape == (50, 8, 1, 3) and batch["act"][1].shape == (50, 8, 1, 5)  # 2 episodes per env

@@ -249,7 +249,7 @@ def test_mappo_trains_in_the_fused_loop(tmp_path):
     state0 = tr.init(jax.random.key(0))
     assert jax.tree.leaves(state0.learners[0].params["v"])[1].shape == (1, 54, 16)  # one shared V over 3 x 18
     runner, out = jax.jit(tr.iteration)(state0, np.zeros(config.iteration_steps, np.int32))
-    assert int(runner.updates) == 1 and runner.buffer == ()
+    assert int(runner.updates) == 1 and not hasattr(runner.learners, "replay")
     assert all(np.isfinite(np.asarray(v)).all() for v in out["loss"].values())
     assert float(out["loss"]["kl"][0]) > 0 and len(set(np.asarray(out["loss"]["v_loss"]).tolist())) == 1
     moved = [

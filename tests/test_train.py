@@ -114,7 +114,7 @@ def test_truncation_bootstraps_and_stores_the_real_next_obs():
     tr = make_train(cfg)
     runner = tr.init(jax.random.key(0))
     runner, _ = jax.jit(tr.iteration)(runner, jnp.zeros(cfg.iteration_steps, jnp.int32))
-    data = jax.device_get(runner.buffer.data)
+    data = jax.device_get(runner.learners.replay.data)
     assert not data["terminated"].any()  # the 25-step limit is truncation, never termination
     obs, nxt = data["obs"][0], data["next_obs"][0]  # [T, 1, 4] for simple; env e at rows t*2+e
     for t in range(cfg.iteration_steps - 1):

@@ -137,8 +137,11 @@ RESTORE_BATCH_BYTES = 256 * 2**20  # restore reads at most this much per orbax c
 
 
 def _under(path: str, field: str) -> bool:
-    """Whether the leaf at `path` (a `jax.tree_util.keystr`) lies in top-level field or dict key `field`."""
-    return any(path == head or path.startswith((head + ".", head + "[")) for head in (f".{field}", f"[{field!r}]"))
+    """Whether the leaf at `path` (a `jax.tree_util.keystr`) lies in `field`: a top-level field or dict key, or a
+    dotted path of them ("learners.replay": field or key `replay` of top-level field or key `learners`)."""
+    parts = field.split(".")
+    attrs, keys = "".join(f".{p}" for p in parts), "".join(f"[{p!r}]" for p in parts)
+    return any(path == head or path.startswith((head + ".", head + "[")) for head in (attrs, keys))
 
 
 def _is_key(leaf) -> bool:
@@ -445,9 +448,9 @@ class Checkpointer:
 
         The arrays are read a batch at a time (at most RESTORE_BATCH_BYTES per orbax call, a larger leaf alone):
         orbax holds a transient host copy of what it reads, so the peak is the state plus its largest batch.
-        skip: top-level fields or dict keys of the saved state (`"buffer"`, say) not to read: their leaves are
-        neither read nor allocated, and `target` holds none of them (the field set to None). A partial read, so a
-        policy can be loaded without the replay that fills most of a checkpoint.
+        skip: fields or dict keys of the saved state, top-level or dotted paths (`"learners.replay"`, say), not to
+        read: their leaves are neither read nor allocated, and `target` holds none of them (the field set to None).
+        A partial read, so a policy can be loaded without the replay that fills most of a checkpoint.
 
         target: a pytree with the saved structure, global shapes and dtypes (the freshly initialised state
         or its `jax.eval_shape`). Its treedef is used for the result; each jax leaf comes back with the

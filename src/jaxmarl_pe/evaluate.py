@@ -72,22 +72,25 @@ def make_play(env, policy, episodes: int):
 
 
 def ensemble_policy(tr, deterministic):
-    """The trained actors of `tr` (a Train) as a `make_play` policy: ((learners, policy_index), key, obs, state) ->
-    actions. policy_index: per group [episodes] int32, each episode's sub-policy, or None without ensembles.
+    """The trained actors of `tr` (a Train) as a `make_play` policy: ((learners, context), key, obs, state) ->
+    actions. context: the learner's `on_reset` context of the episodes (MADDPG's: per group [episodes] int32, each
+    episode's sub-policy, or None without ensembles), or None for a learner without that hook.
     deterministic: False (Gumbel-softmax samples), True (argmax) or "softmax" (see MADDPG.act)."""
 
     def policy(params, key, obs, state):
-        learners, index = params
-        if index is None:
+        learners, context = params
+        if context is None:
             return tr.learner.act(key, learners, obs, deterministic=deterministic)
-        return tr.learner.act(key, learners, obs, deterministic=deterministic, policy_index=index)
+        return tr.learner.act(key, learners, obs, deterministic=deterministic, context=context)
 
     return policy
 
 
-def draw_index(tr, key, episodes: int):
-    """Each episode's sub-policies of `tr`'s ensemble teams (uniform, shared by a team, as in training), or None."""
-    return None if tr.draw_policy_index is None else tr.draw_policy_index(jax.random.fold_in(key, 3), episodes)
+def draw_index(tr, key, episodes: int, learners=None):
+    """The learner's `on_reset` context of `episodes` episodes (ensembles: each episode's sub-policies, uniform and
+    shared by a team, as in training), or None (no ensembles, or a learner without that hook)."""
+    on_reset = getattr(tr.learner, "on_reset", None)
+    return None if on_reset is None else on_reset(jax.random.fold_in(key, 3), learners, episodes)
 
 
 def make_rollout(tr, episodes: int, deterministic):
@@ -99,7 +102,7 @@ def make_rollout(tr, episodes: int, deterministic):
     play = make_play(tr.env, ensemble_policy(tr, deterministic), episodes)
 
     def rollout(learners, key):
-        _, metrics, rewards = play((learners, draw_index(tr, key, episodes)), key)
+        _, metrics, rewards = play((learners, draw_index(tr, key, episodes, learners)), key)
         return metrics, rewards
 
     return rollout
@@ -125,8 +128,8 @@ def make_cross_rollout(tr_good, tr_adv, episodes: int, deterministic):
 
     def rollout(learners_good, learners_adv, key):
         params = (
-            (learners_good, draw_index(tr_good, jax.random.fold_in(key, 1), episodes)),
-            (learners_adv, draw_index(tr_adv, jax.random.fold_in(key, 2), episodes)),
+            (learners_good, draw_index(tr_good, jax.random.fold_in(key, 1), episodes, learners_good)),
+            (learners_adv, draw_index(tr_adv, jax.random.fold_in(key, 2), episodes, learners_adv)),
         )
         _, metrics, rewards = play(params, key)
         return metrics, rewards, (params[0][1], params[1][1])
@@ -233,12 +236,13 @@ def ensure_learning_curve(run_dir, config) -> pathlib.Path | None:
 def load_run(run_dir, buffer: bool = False):
     """(config, Train, runner state with leading [num_seeds] axis, checkpoint meta) of a run's last checkpoint.
 
-    The replay buffer is read only when `buffer` (and the run saved one); otherwise `runner.buffer` is None and
-    the read skips it, so loading a policy costs no replay memory. ValueError when run_dir is not a run.
+    The replay buffer is read only when `buffer` (and the run saved one); otherwise the learner's replay
+    (`runner.learners.replay`) is None and the read skips it, so loading a policy costs no replay memory.
+    ValueError when run_dir is not a run.
     """
     from jaxmarl_pe.checkpoint import Checkpointer
     from jaxmarl_pe.config import from_dict
-    from jaxmarl_pe.train import _checkpoint_state, make_train, seed_keys
+    from jaxmarl_pe.train import REPLAY, checkpoint_state, make_train, seed_keys
 
     run_dir = pathlib.Path(run_dir)
     cfg_path = run_dir / "config.json"
@@ -250,10 +254,8 @@ def load_run(run_dir, buffer: bool = False):
     try:
         if ckpt.latest_step() is None:
             raise ValueError(f"run={str(run_dir)!r} has no checkpoint")
-        target = _checkpoint_state(jax.eval_shape(jax.vmap(tr.init), seed_keys(config)), config)
-        if not buffer:
-            target = target.replace(buffer=None)
-        runner, meta = ckpt.restore(target, skip=() if buffer else ("buffer",))  # none saved: nothing to skip
+        target = checkpoint_state(jax.eval_shape(jax.vmap(tr.init), seed_keys(config)), config.save_buffer and buffer)
+        runner, meta = ckpt.restore(target, skip=() if buffer else (REPLAY,))  # none saved: nothing to skip
     finally:
         ckpt.close()
     return config, tr, runner, meta
@@ -268,7 +270,7 @@ def require_single_maddpg(tr, config, key: str, run_dir, what: str) -> None:
             f"{key}={str(run_dir)!r} was trained by {type(tr.learner).__name__}; "
             f"{what} takes MADDPG / DDPG runs (their actors) only"
         )
-    if tr.draw_policy_index is not None:
+    if tr.learner.ensembles:
         raise ValueError(
             f"{key}={str(run_dir)!r} holds policy ensembles (good_ensemble={config.good_ensemble}, "
             f"adversary_ensemble={config.adversary_ensemble}); {what} takes single-policy runs only"

@@ -260,7 +260,7 @@ def export(run_dir, fmt: str = "npz", out=None) -> pathlib.Path:
     config, tr, runner, meta = load_run(run_dir)
     require_single_maddpg(tr, config, "run", run_dir, "export")
     seeds = list(range(config.seed, config.seed + config.num_seeds))
-    arrays, groups = actor_arrays(tr, runner.learners, seeds)
+    arrays, groups = actor_arrays(tr, runner.learners.agents, seeds)
     write_export(out, fmt, arrays, description(config, groups, seeds, meta.get("episode"), fmt, out.name))
     return out
 

@@ -98,8 +98,8 @@ class Placement:
 # constants, so XLA's unoptimised backend computes them bit for bit as the default one does (tests/test_train.py
 # compares them) and compiles them faster: the learner init is chains of random-number fusions, run once. The
 # initial state's first call takes 1.5-2.5x less time than as one default-compiled program
-# (benchmarks/init_compile.py). The env reset and the buffer keep the default compile: their float arithmetic
-# may round differently without it.
+# (benchmarks/init_compile.py). A replay learner's empty replay comes with them (zeros: exact either way); the env
+# reset keeps the default compile: its float arithmetic may round differently without it.
 INIT_COMPILER_OPTIONS = {"xla_backend_optimization_level": 0}
 
 
@@ -114,7 +114,8 @@ def place(tr, count: int | None = None) -> Placement:
     mesh = seed_mesh(count)
     learners = jax.vmap(lambda s: tr.init_learners(jax.random.key(s)))
     compiled_learners = jax.jit(learners, compiler_options=INIT_COMPILER_OPTIONS)
-    rest = jax.jit(jax.vmap(lambda s, lg: tr.init(jax.random.key(s), lg)))
+    # the learners (a replay learner's hold its replay) are donated: the state takes them over, with no copy
+    rest = jax.jit(jax.vmap(lambda s, lg: tr.init(jax.random.key(s), lg)), donate_argnums=1)
     iteration = jax.jit(jax.vmap(tr.iteration, in_axes=(0, None)), donate_argnums=0)
     seeds = np.arange(config.seed, config.seed + config.num_seeds, dtype=np.int32)
 

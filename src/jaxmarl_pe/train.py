@@ -1,25 +1,25 @@
-"""Composition root: environment + replay buffer + a learner (`jaxmarl_pe.algos.learner`), fused into jitted
+"""Composition root: environment + a learner (`jaxmarl_pe.algos.learner`) + the update schedule, fused into jitted
 pure functions. The learner comes from the registry of algorithm families, and the trainer uses only its protocol
-(init, act, update, item_spec, zero_metrics, reward_moments, recent_window, batch_episodes): no algorithm is
-special-cased here.
+(init, act, observe, update, the optional on_reset, batch_episodes): no algorithm is special-cased here, and a
+replay learner keeps its replay in its own state (`RunnerState.learners`).
 
 `make_train(config)` returns `Train(init, iteration, run)`:
 * `init(key) -> RunnerState` (one seed);
 * `iteration(runner, update_counts) -> (runner, metrics)`: ONE `lax.scan` over `config.iteration_steps`
-  vectorized env steps; each step acts in `num_envs` envs, adds the transitions to the buffer (with the true
-  next observation and terminated=False: the time limit bootstraps), resets the envs where the 25-step
-  episode ends (a host-known boundary, so a real `cond`), and performs the update rounds that fall due
-  (`update_counts[k]` for step k, computed on the host by `update_schedule` so that updates happen exactly at
-  openai's transitions t % update_every == 0, t >= warmup, for any num_envs);
-  An on-policy learner (`learner.batch_episodes` > 0: REINFORCE, Actor-Critic, TRPO) keeps no replay: its
-  iteration is a scan over whole batches, each a scan of 25 * batch_episodes / num_envs env steps with the
-  current policy, then one `update` on the batch's items, time-major [steps, num_envs, ...];
+  vectorized env steps; each step acts in `num_envs` envs, hands the transitions to the learner's `observe` (with
+  the true next observation and terminated=False: the time limit bootstraps), resets the envs where the 25-step
+  episode ends (a host-known boundary, so a real `cond`), and calls the learner's `update` with the update rounds
+  that fall due (`update_counts[k]` for step k, computed on the host by `update_schedule` so that updates happen
+  exactly at openai's transitions t % update_every == 0, t >= warmup, for any num_envs);
+  An on-policy learner (`learner.batch_episodes` > 0: REINFORCE, Actor-Critic, TRPO, IPPO, MAPPO) keeps no
+  replay: its iteration is a scan over whole batches, each a scan of 25 * batch_episodes / num_envs env steps with
+  the current policy, then one `update` on the batch's items, time-major [steps, num_envs, ...];
 * `run(key) -> (runner, metrics)`: every iteration in one program (`lax.scan` over iterations).
 Seeds are a plain `vmap` axis over all three (no collective), so `jax.jit(jax.vmap(run))` sweeps seeds.
-Policy ensembles (`good_ensemble=K`, `adversary_ensemble=K`, Sec. 4.3): at every reset, inside the scan, each env
-draws each ensemble team's sub-policy (uniform, shared by the team's agents; `RunnerState.policy_index`); the
-transitions carry it and go to each stream they belong to (`replay_streams`: that team's D^(k), and every
-transition for a single-policy team), and the learner samples each sub-policy's minibatches from its own stream.
+A learner with the `on_reset` hook draws a context for every new episode (at init and at every reset, inside the
+scan; `RunnerState.context`), which the trainer hands back to its `act` and `observe`: MADDPG's policy ensembles
+(`good_ensemble=K`, `adversary_ensemble=K`, Sec. 4.3) draw each team's sub-policy there, and keep one replay per
+sub-policy (`jaxmarl_pe.algos.replay`).
 The host loop (`main`) runs only between iterations: logging, progress, checkpoints, NaN checks, and stop
 requests: SIGTERM or SIGINT ends the run after the iteration in flight, at a checkpoint, with exit status 4
 (`jaxmarl_pe.stopping`), so `resume=<dir>` loses nothing.
@@ -51,9 +51,10 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from jaxmarl_pe import buffer, runtime, summary
+from jaxmarl_pe import runtime, summary
 from jaxmarl_pe.algos.common import AgentSpec
 from jaxmarl_pe.algos.learner import Learner, make_learner
+from jaxmarl_pe.algos.replay import ReplayConfig, ReplayState
 from jaxmarl_pe.cli import RUNTIME_HELP, check, claim_run_dir, split_runtime
 from jaxmarl_pe.config import TrainConfig, help_text
 from jaxmarl_pe.envs import MAX_STEPS, make
@@ -66,14 +67,13 @@ from jaxmarl_pe.stopping import StopRequest, TrainingStopped
 class RunnerState:
     """Everything one seed's run carries between env steps."""
 
-    learners: tuple  # GroupLearner per group, leaves [n_g, ...]
-    buffer: buffer.BufferState  # a tuple of BufferStates, one per replay stream, when a team holds an ensemble
+    learners: object  # the learner's whole state (`learner.init`): a replay learner's holds its replay
     env_state: object  # envs.State with leading [num_envs] axis
     obs: tuple  # per group [num_envs, n_g, obs_dim]
     key: jax.Array  # PRNG key
     t: jax.Array  # [] int32 transitions collected so far
     updates: jax.Array  # [] int32 update rounds done so far
-    policy_index: tuple = ()  # with ensembles: per group [num_envs] int32, the episode's sub-policy of its team
+    context: object = None  # the learner's `on_reset` context of the episodes in flight (None without the hook)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -85,8 +85,6 @@ class Train:
     env: object
     learner: Learner
     config: TrainConfig
-    draw_policy_index: Callable | None = None  # with ensembles: (key, n) -> per group [n] int32 sub-policy draws
-    streams: tuple = ()  # with ensembles: the replay streams, None (every transition) or (team, k) (D^(k))
 
 
 def agent_specs(env, config: TrainConfig) -> tuple[AgentSpec, ...]:
@@ -97,7 +95,7 @@ def agent_specs(env, config: TrainConfig) -> tuple[AgentSpec, ...]:
         algo = config.good if g.team == "good" else config.adversary
         ensemble = config.good_ensemble if g.team == "good" else config.adversary_ensemble
         specs += [
-            AgentSpec(group=gi, slot=k, obs_dim=g.obs_dim, chunks=chunks, algo=algo, ensemble=ensemble)
+            AgentSpec(group=gi, slot=k, obs_dim=g.obs_dim, chunks=chunks, algo=algo, ensemble=ensemble, team=g.team)
             for k in range(g.num)
         ]
     return tuple(specs)
@@ -123,65 +121,65 @@ def total_update_rounds(config: TrainConfig) -> int:
     return int(update_schedule(config, 0, config.num_iterations * config.iteration_steps).sum())
 
 
-ITEM_FIELDS = ("obs", "act", "rew", "next_obs", "terminated", "last", "policy_index")  # what a replay item may hold
+def with_context(learner, context) -> dict:
+    """The context keyword of `act` and `observe`: {"context": context} for a learner with `on_reset`, else {}."""
+    return {"context": context} if hasattr(learner, "on_reset") else {}
 
 
-def replay_streams(env, config: TrainConfig) -> tuple:
-    """The replay streams of a run with policy ensembles (Sec. 4.3), () without.
+def episode_context(learner, key, learners, n: int):
+    """The learner's `on_reset` context of n new episodes, from fold_in(key, 1) (a key of its own); None without."""
+    return learner.on_reset(jax.random.fold_in(key, 1), learners, n) if hasattr(learner, "on_reset") else None
 
-    A team with K > 1 sub-policies keeps one replay D^(k) per sub-policy, (team, k), each of buffer_size: the
-    transitions of the episodes its team played with sub-policy k (its agents share the index, so they share
-    these buffers). A single-policy team in the same run learns from every transition, stream None. Memory:
-    (number of streams) x one buffer.
-    """
-    teams = {g.team for g in env.groups}
-    sizes = {team: (config.good_ensemble if team == "good" else config.adversary_ensemble) for team in teams}
-    if all(k == 1 for k in sizes.values()):
-        return ()
-    whole = (None,) if any(k == 1 for k in sizes.values()) else ()
-    return whole + tuple(
-        (team, k) for team in ("good", "adversary") if team in teams and sizes[team] > 1 for k in range(sizes[team])
-    )
+
+def make_act_step(env, learner, num_envs: int) -> Callable:
+    """One vectorized env step of `learner` in `num_envs` envs of `env`: act_step(runner, episode_end) below."""
+    float_dtype = jax.dtypes.canonicalize_dtype(jnp.float64)  # float32 unless jax_enable_x64
+    reset_batch, step_batch = jax.vmap(env.reset_arrays), jax.vmap(env.step_env)
+
+    def act_step(runner: RunnerState, episode_end):
+        """Act in every env, step them, reset where the episode ends. -> (runner, item, stats, learn key)."""
+        key, k_act, k_env, k_learn = jax.random.split(runner.key, 4)
+        actions = learner.act(k_act, runner.learners, runner.obs, **with_context(learner, runner.context))
+        next_obs, env_state, rewards, metrics = step_batch(runner.env_state, actions)
+
+        # All envs run in lockstep and MPE has only the 25-step time limit, so the host knows when episodes
+        # end: a real `cond` on that (unbatched) flag resets only then, even under the seed vmap, where a
+        # per-env done would turn the reset into a select evaluated at every step. The next episodes'
+        # context (the learner's `on_reset`) is drawn there too.
+        def reset(s):
+            return reset_batch(jax.random.split(k_env, num_envs)) + (
+                episode_context(learner, k_env, runner.learners, num_envs),
+            )
+
+        obs, env_state, context = jax.lax.cond(episode_end, reset, lambda s: (next_obs, s, runner.context), env_state)
+        item = {
+            "obs": runner.obs,
+            "act": actions,
+            "rew": rewards,
+            "next_obs": next_obs,
+            "terminated": jnp.zeros((num_envs,), bool),  # MPE never terminates: truncation bootstraps
+            "last": jnp.full((num_envs,), episode_end),  # the step ended its episode (the time limit)
+        }
+        stats = {
+            "reward": jnp.concatenate([r.sum(0) for r in rewards]),
+            "metrics": jax.tree.map(lambda x: x.astype(float_dtype).mean(0), metrics),
+        }
+        runner = runner.replace(env_state=env_state, obs=obs, key=key, t=runner.t + num_envs, context=context)
+        return runner, item, stats, k_learn
+
+    return act_step
 
 
 def make_train(config: TrainConfig) -> Train:
     """Build the env and learner for `config` and return its jittable pure functions."""
     env = make(config.scenario, variant=config.variant, **config.env)
-    learner = make_learner(agent_specs(env, config), config.learner, total_rounds=total_update_rounds(config))
+    replay = ReplayConfig(buffer_size=config.buffer_size, batch_size=config.batch_size)
+    specs = agent_specs(env, config)
+    learner = make_learner(specs, config.learner, total_rounds=total_update_rounds(config), replay=replay)
     num_envs, steps = config.num_envs, config.iteration_steps
-    float_dtype = jax.dtypes.canonicalize_dtype(jnp.float64)  # float32 unless jax_enable_x64
-    reset_batch = jax.vmap(env.reset_arrays)
-    step_batch = jax.vmap(env.step_env)
-
-    item_spec = learner.item_spec(float_dtype)
-    if set(item_spec) - set(ITEM_FIELDS):
-        raise ValueError(
-            f"the learner's replay item asks for {sorted(set(item_spec) - set(ITEM_FIELDS))}; "
-            f"the trainer fills {ITEM_FIELDS}"
-        )
-    streams = replay_streams(env, config)
+    reset_batch, act_step = jax.vmap(env.reset_arrays), make_act_step(env, learner, num_envs)
     on_policy = learner.batch_episodes > 0  # no replay: whole batches of episodes, one update each
     batch_steps = learner.batch_episodes // num_envs * MAX_STEPS if on_policy else 0
-    team_sizes = {"good": config.good_ensemble, "adversary": config.adversary_ensemble}
-    if streams and (learner.reward_moments or learner.recent_window):
-        raise ValueError(
-            "policy ensembles keep one replay per sub-policy: the learner's reward moments or recent "
-            "window over one replay are not supported with them"
-        )
-
-    def draw_policy_index(key, n: int) -> tuple:
-        """Each team's sub-policy for n episodes, uniform in [0, K) and shared by its groups: per group [n] int32
-        (zeros for single-policy teams)."""
-        draws = {
-            team: jax.random.randint(jax.random.fold_in(key, t), (n,), 0, team_sizes[team], dtype=jnp.int32)
-            for t, team in enumerate(("good", "adversary"))
-        }
-        return tuple(draws[g.team] if team_sizes[g.team] > 1 else jnp.zeros((n,), jnp.int32) for g in env.groups)
-
-    def stream_of(group: int | None, k: int | None) -> int:
-        """The stream a group's sub-policy k learns from: its team's D^(k), or every transition."""
-        team = env.groups[group].team if group is not None else None
-        return streams.index((team, k)) if team is not None and team_sizes[team] > 1 else streams.index(None)
 
     def init_learners(key):
         """The learners of `init(key)` alone (their own program: see `place`)."""
@@ -192,109 +190,18 @@ def make_train(config: TrainConfig) -> Train:
         _, k_env, k_run = jax.random.split(key, 3)
         obs, env_state = reset_batch(jax.random.split(k_env, num_envs))
         learners = init_learners(key) if learners is None else learners
-        bufs, index = (() if on_policy else buffer.init(item_spec, config.buffer_size)), ()
-        if streams:  # the first episodes' sub-policies come from a key of their own (k_env's stream is kept)
-            bufs = tuple(buffer.init(item_spec, config.buffer_size) for _ in streams)
-            index = draw_policy_index(jax.random.fold_in(k_env, 1), num_envs)
-        return RunnerState(
-            learners=learners,
-            buffer=bufs,
-            env_state=env_state,
-            obs=obs,
-            key=k_run,
-            t=jnp.zeros((), jnp.int32),
-            updates=jnp.zeros((), jnp.int32),
-            policy_index=index,
-        )
-
-    def learn(key, learners, buf, n_updates, rounds_before):
-        extra = {}
-        if learner.reward_moments:
-            # The replay's reward statistics, behind a real cond on the (unbatched) round count: inside the
-            # loop XLA hoists the loop-invariant pass over the whole buffer and runs it at every env step.
-            zeros = jax.tree.map(lambda x: jnp.zeros(x.shape[1:], x.dtype), buf.data["rew"])
-            extra["rew_stats"] = jax.lax.cond(
-                n_updates > 0, lambda: buffer.moments(buf, lambda data: data["rew"]), lambda: (zeros, zeros)
-            )
-
-        def rounds(carry):
-            more = dict(extra)
-            if learner.recent_window:  # the newest transitions, the same for every round of this env step
-                more["recent"] = buffer.gather(buf, buffer.latest_indices(buf, learner.recent_window))
-
-            def one_round(i, carry):
-                learners, loss_sum = carry
-
-                def sample(k, policy=None):  # policy: (group, sub-policy) of an ensemble's own replay
-                    source = buf if not streams else buf[stream_of(*(policy or (None, None)))]
-                    return dict(buffer.sample(source, k, config.batch_size), **more)
-
-                learners, m = learner.update(jax.random.fold_in(key, i), learners, sample, rounds_before + i)
-                return learners, jax.tree.map(jnp.add, loss_sum, m)
-
-            return jax.lax.fori_loop(0, n_updates, one_round, carry)
-
-        zeros = learner.zero_metrics()
-        # Most env steps have no round due: a real cond on the (unbatched) count skips the loop's set-up and
-        # the copies of its carry at those steps (env-only iteration 0.51 -> 0.44 s, bit-identical results).
-        return jax.lax.cond(n_updates > 0, rounds, lambda c: c, (learners, zeros))
-
-    def act_step(runner: RunnerState, episode_end):
-        """Act in every env, step them, reset where the episode ends. -> (runner, item, stats, learn key)."""
-        key, k_act, k_env, k_learn = jax.random.split(runner.key, 4)
-        if streams:
-            actions = learner.act(k_act, runner.learners, runner.obs, policy_index=runner.policy_index)
-        else:
-            actions = learner.act(k_act, runner.learners, runner.obs)
-        next_obs, env_state, rewards, metrics = step_batch(runner.env_state, actions)
-
-        # All envs run in lockstep and MPE has only the 25-step time limit, so the host knows when episodes
-        # end: a real `cond` on that (unbatched) flag resets only then, even under the seed vmap, where a
-        # per-env done would turn the reset into a select evaluated at every step. The next episodes'
-        # sub-policies (ensembles) are drawn there too.
-        def reset(s):
-            return reset_batch(jax.random.split(k_env, num_envs)) + (
-                draw_policy_index(jax.random.fold_in(k_env, 1), num_envs) if streams else (),
-            )
-
-        obs, env_state, index = jax.lax.cond(
-            episode_end, reset, lambda s: (next_obs, s, runner.policy_index), env_state
-        )
-        known = {
-            "obs": runner.obs,
-            "act": actions,
-            "rew": rewards,
-            "next_obs": next_obs,
-            "terminated": jnp.zeros((num_envs,), bool),  # MPE never terminates: truncation bootstraps
-            "last": jnp.full((num_envs,), episode_end),  # the step ended its episode (the time limit)
-            "policy_index": runner.policy_index,
-        }  # the sub-policies that acted in this step's episodes
-        item = {name: known[name] for name in item_spec}  # the fields the learner asked for
-        stats = {
-            "reward": jnp.concatenate([r.sum(0) for r in rewards]),
-            "metrics": jax.tree.map(lambda x: x.astype(float_dtype).mean(0), metrics),
-        }
-        runner = runner.replace(env_state=env_state, obs=obs, key=key, t=runner.t + num_envs, policy_index=index)
-        return runner, item, stats, k_learn
+        zero = jnp.zeros((), jnp.int32)
+        context = episode_context(learner, k_env, learners, num_envs)
+        return RunnerState(learners, env_state, obs, k_run, zero, zero, context=context)
 
     def env_step(runner: RunnerState, xs):
-        """A replay learner's env step: act, store the transitions, run the update rounds that fall due."""
+        """A replay learner's env step: act, hand the transitions to the learner, run the rounds that fall due."""
         n_updates, episode_end = xs
-        policy_index = runner.policy_index  # the sub-policies that acted in this step
+        acted = runner.context  # the context of the episodes that acted in this step
         runner, item, stats, k_learn = act_step(runner, episode_end)
-        if streams:  # every transition into each stream it belongs to
-            buf = tuple(
-                buffer.add(b, item)
-                if s is None
-                else buffer.add(
-                    b, item, mask=policy_index[next(g for g, gr in enumerate(env.groups) if gr.team == s[0])] == s[1]
-                )
-                for b, s in zip(runner.buffer, streams)
-            )
-        else:
-            buf = buffer.add(runner.buffer, item)
-        learners, loss_sum = learn(k_learn, runner.learners, buf, n_updates, runner.updates)
-        runner = runner.replace(learners=learners, buffer=buf, updates=runner.updates + n_updates)
+        learners = learner.observe(runner.learners, item, **with_context(learner, acted))
+        learners, loss_sum = learner.update(k_learn, learners, runner.updates, n_updates)
+        runner = runner.replace(learners=learners, updates=runner.updates + n_updates)
         return runner, dict(stats, loss=loss_sum, num_updates=n_updates)
 
     def batch_step(runner: RunnerState, _):
@@ -344,17 +251,7 @@ def make_train(config: TrainConfig) -> Train:
         counts = np.stack([update_schedule(config, i * steps * num_envs, steps) for i in range(config.num_iterations)])
         return jax.lax.scan(iteration, init(key, learners), jnp.asarray(counts))
 
-    return Train(
-        init=init,
-        init_learners=init_learners,
-        iteration=iteration,
-        run=run,
-        env=env,
-        learner=learner,
-        config=config,
-        draw_policy_index=draw_policy_index if streams else None,
-        streams=streams,
-    )
+    return Train(init, init_learners, iteration, run, env, learner, config)
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -417,8 +314,20 @@ def check_finite(out) -> None:
         raise TrainingDiverged(f"non-finite {bad} in this iteration; stopping. The last complete checkpoint is kept.")
 
 
-def _checkpoint_state(runner, config: TrainConfig):
-    return runner if config.save_buffer else runner.replace(buffer=None)
+REPLAY = "learners.replay"  # where a replay learner's replay lies in a RunnerState (`Checkpointer.restore(skip=)`)
+
+
+def with_replay(runner, replay):
+    """`runner` with a replay learner's replay set to `replay` (None: left out); a learner without one as it is."""
+    if not isinstance(runner.learners, ReplayState):
+        return runner
+    return runner.replace(learners=runner.learners.replace(replay=replay))
+
+
+def checkpoint_state(runner, keep_replay: bool):
+    """What a checkpoint of `runner` holds: all of it, or without the learner's replay (`REPLAY` set to None)
+    unless `keep_replay` (a run's `save_buffer`). Also the restore target of such a checkpoint."""
+    return runner if keep_replay else with_replay(runner, None)
 
 
 def _abstract(leaf):
@@ -483,11 +392,11 @@ def train(config: TrainConfig, run_dir: pathlib.Path | None = None) -> pathlib.P
         if config.resume and ckpt.latest_step() is not None:
             # An abstract target (shapes, dtypes, shardings) and the fresh state dropped before the read, so the
             # restore holds one replay buffer, not the fresh one beside the restored one for the rest of the run.
-            target = jax.tree.map(_abstract, _checkpoint_state(runner, config))
-            kept = None if config.save_buffer else runner.buffer
+            target = jax.tree.map(_abstract, checkpoint_state(runner, config.save_buffer))
+            kept = None if config.save_buffer else getattr(runner.learners, "replay", None)
             del runner
             restored, meta = ckpt.restore(target)
-            runner = restored if config.save_buffer else restored.replace(buffer=kept)
+            runner = restored if config.save_buffer else with_replay(restored, kept)
             start = saved = int(meta["iteration"])
             if not config.save_buffer and not config.batch_episodes:  # on-policy learners keep no replay
                 warmup = start * steps * config.num_envs + config.warmup  # refill the empty buffer first
@@ -526,7 +435,7 @@ def train(config: TrainConfig, run_dir: pathlib.Path | None = None) -> pathlib.P
             # checkpoint_async: the arrays are copied, then written in the background while training goes on;
             # otherwise training waits for the write, and no second copy of the state (its replay) is made
             try:
-                ckpt.save(it, _checkpoint_state(runner, config), meta, wait=wait)
+                ckpt.save(it, checkpoint_state(runner, config.save_buffer), meta, wait=wait)
             except Exception as err:  # noqa: BLE001
                 raise write_failed(it, err) from err
             pending = None if wait else it

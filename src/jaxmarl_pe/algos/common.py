@@ -20,6 +20,7 @@ class AgentSpec:
     chunks: tuple[int, ...]  # categorical chunk sizes of the action vector, e.g. (5,) or (5, 10)
     algo: str  # the per-team algorithm name, e.g. "maddpg" or "ddpg"
     ensemble: int = 1  # K sub-policies (Sec. 4.3), the same K for every agent of its team; 1: a single policy
+    team: str = "good"  # its team, "good" or "adversary" (a team's ensemble draws one sub-policy per episode)
 
     @property
     def act_dim(self) -> int:

@@ -28,6 +28,7 @@ import optax
 from flax import struct
 
 from jaxmarl_pe.algos.common import AgentSpec, gradient_clip, polyak, put, take
+from jaxmarl_pe.algos.replay import Replay, ReplayConfig, ReplayLearner, agents_of, transition_spec
 from jaxmarl_pe.networks import MLP
 
 
@@ -115,14 +116,17 @@ def dqn_loss_fn(q_taken, target):
     return jnp.mean(jnp.square(q_taken - target))
 
 
-class DQN:
-    """Independent DQN for a set of agents, implementing `jaxmarl_pe.algos.learner.Learner`."""
+class DQN(ReplayLearner):
+    """Independent DQN for a set of agents, implementing `jaxmarl_pe.algos.learner.Learner` as a replay learner:
+    its state is a ReplayState of a DQNState and its replay (`jaxmarl_pe.algos.replay`)."""
 
-    reward_moments = False
-    recent_window = 0
-    batch_episodes = 0  # a replay learner
-
-    def __init__(self, specs: tuple[AgentSpec, ...], config: DQNConfig, total_rounds: int = 1):
+    def __init__(
+        self,
+        specs: tuple[AgentSpec, ...],
+        config: DQNConfig,
+        total_rounds: int = 1,
+        replay: ReplayConfig = ReplayConfig(),
+    ):
         for s in specs:
             if s.algo != "dqn":
                 raise ValueError(f"algorithm {s.algo!r} is not 'dqn'")
@@ -135,19 +139,17 @@ class DQN:
         self.nets = tuple(MLP(config.hidden, n) for n in self.num_actions)
         self.tx = optax.chain(gradient_clip(config.clip_mode, config.grad_clip), optax.adam(config.lr))
         self.decay_rounds = max(1, round(config.eps_decay * total_rounds))
+        self.replay = Replay(specs, self.item_spec, replay)
 
     def item_spec(self, float_dtype) -> dict:
         """obs, act, rew, next_obs (tuples over groups of [n_g, obs_dim], [n_g, act_dim], [n_g]) and terminated."""
-        obs = tuple(jax.ShapeDtypeStruct((len(gs), gs[0].obs_dim), float_dtype) for gs in self.group_specs)
-        act = tuple(jax.ShapeDtypeStruct((len(gs), gs[0].act_dim), float_dtype) for gs in self.group_specs)
-        rew = tuple(jax.ShapeDtypeStruct((len(gs),), float_dtype) for gs in self.group_specs)
-        return {"obs": obs, "act": act, "rew": rew, "next_obs": obs, "terminated": jax.ShapeDtypeStruct((), jnp.bool_)}
+        return transition_spec(self.group_specs, float_dtype)
 
     def zero_metrics(self) -> dict:
         """{q_loss, q, epsilon}: zeros [num_agents]."""
         return {k: jnp.zeros((len(self.specs),)) for k in ("q_loss", "q", "epsilon")}
 
-    def init(self, key) -> DQNState:
+    def init_agents(self, key) -> DQNState:
         """Fresh Q networks per group; targets start as copies."""
         groups = []
         for g, gs in enumerate(self.group_specs):
@@ -162,14 +164,14 @@ class DQN:
         return jax.vmap(self.nets[g].apply, in_axes=(0, -2), out_axes=-2)(params, obs_g)
 
     def epsilon(self, state: DQNState):
-        """The current epsilon: [] float."""
+        """The current epsilon: [] float. state: the learner's state or its DQNState alone."""
         c = self.config
-        return epsilon(state.rounds, c.eps_start, c.eps_end, self.decay_rounds)
+        return epsilon(agents_of(state).rounds, c.eps_start, c.eps_end, self.decay_rounds)
 
     def act(self, key, state: DQNState, obs: tuple, deterministic: bool | str = False) -> tuple:
         """Epsilon-greedy (greedy when `deterministic`) one-hot actions. obs: tuple of [..., n_g, obs_dim] ->
-        tuple of [..., n_g, act_dim]."""
-        out = []
+        tuple of [..., n_g, act_dim]. state: the learner's state (`init`) or its DQNState alone."""
+        state, out = agents_of(state), []
         for g, gs in enumerate(self.group_specs):
             k_explore, k_random = jax.random.split(jax.random.fold_in(key, g))
             greedy = jnp.argmax(self.q_values(g, state.groups[g].q, obs[g]), axis=-1)
@@ -206,8 +208,9 @@ class DQN:
         new = DQNGroup(q=params, target_q=polyak(me.target_q, params, cfg.tau), opt=opt)
         return new, {"q_loss": value, "q": jnp.mean(q)}
 
-    def update(self, key, state: DQNState, sample_batch: Callable, round_index=0) -> tuple[DQNState, dict]:
-        """One round: every agent one step on its own minibatch. Returns (state, {metric: [num_agents]})."""
+    def update_round(self, key, state: DQNState, sample_batch: Callable, round_index=0) -> tuple[DQNState, dict]:
+        """One round: every agent one step on its own minibatch (`sample_batch(key)`, leaves [B, ...]). Returns
+        (state, {metric: [num_agents]})."""
         del round_index
         groups, metrics = list(state.groups), []
         eps = self.epsilon(state)

@@ -1,32 +1,30 @@
 """The learner interface that `jaxmarl_pe.train` composes, and the registry of algorithm families.
 
-A learner owns the agents of a run and knows nothing of environments or buffers. The trainer hands it
-`AgentSpec`s (one per agent, in env.agents order; the per-team algorithm is `spec.algo`) and composes it through
-the `Learner` protocol only, so a new algorithm plugs in without a special case in `train.py`:
+A learner owns the agents of a run, and a replay learner its replay too; it knows nothing of environments. The
+trainer hands it `AgentSpec`s (one per agent, in env.agents order; the per-team algorithm is `spec.algo`, the team
+`spec.team`) and composes it through the `Learner` protocol only, so a new algorithm plugs in without a special
+case in `train.py` (the anchor is Stoix's OffPolicyLearnerState: the learner's state holds its buffer):
 
-* `init(key) -> state`, the learner's whole state (a pytree; for MADDPG a tuple of `GroupLearner`);
-* `act(key, state, obs, deterministic=False) -> actions`: obs a tuple over groups of [..., n_g, obs_dim_g],
-  actions a tuple of [..., n_g, act_dim_g] (what the env executes and the buffer stores);
-* `update(key, state, sample_batch, round_index) -> (state, metrics)`: one update round. `sample_batch(key)`
-  returns a minibatch of replay items, each leaf with a leading [B] axis; metrics is {name: [num_agents]};
-  with policy ensembles, `sample_batch(key, (group, k))` draws from the replay of that group's sub-policy k;
-* `item_spec(float_dtype) -> {field: pytree of jax.ShapeDtypeStruct}`: ONE env step's replay item, without
-  the batch axis. The trainer fills the fields it knows: obs, act, rew, next_obs (tuples over groups of
-  [n_g, obs_dim_g], [n_g, act_dim_g], [n_g]), terminated ([] bool) and policy_index (tuple over groups of
-  [] int32, the episode's sub-policy of each group's team);
-* policy ensembles (`AgentSpec.ensemble` = K > 1 for a team's agents): the trainer draws each team's sub-policy
-  per episode and env (shared by the team's groups), passes it to `act(..., policy_index=...)` (a tuple over
-  groups of [num_envs] int32), and keeps one replay per sub-policy (`train.replay_streams`);
-* `zero_metrics() -> {name: zeros [num_agents]}`, the metrics of a round that did not run;
-* `reward_moments: bool`: the minibatch also needs the replay's reward mean and std per agent
-  (`batch["rew_stats"]`, each a tuple over groups of [n_g]);
-* `recent_window: int`: when > 0, the minibatch also carries the `recent_window` newest replay items
-  (`batch["recent"]`, like an item with a leading [recent_window] axis), for steps on the latest samples;
-* `batch_episodes: int`: 0 for a replay learner (all of the above). An on-policy learner sets it > 0: the
-  trainer keeps no replay, collects that many whole episodes with the current policy, and calls
-  `update(key, state, batch, round_index)` once per batch with the batch itself in place of `sample_batch`:
-  the items of every step, time-major, leaves [T, num_envs, ...] with T = 25 * batch_episodes / num_envs.
-  Its items may ask for `last` ([] bool: the step ended its episode, the 25-step time limit).
+* `init(key) -> state`, the learner's whole state (a pytree; a replay learner's is an `algos.replay.ReplayState`
+  of its networks, e.g. MADDPG's tuple of `GroupLearner`, and its replay buffer(s));
+* `act(key, state, obs, deterministic=False[, context=...]) -> actions`: obs a tuple over groups of
+  [..., n_g, obs_dim_g], actions a tuple of [..., n_g, act_dim_g] (what the env executes);
+* `observe(state, item[, context]) -> state`: a replay learner adds one env step's items to its own replay.
+  item: {obs, act, rew, next_obs: tuples over groups of [num_envs, n_g, obs_dim_g], [num_envs, n_g, act_dim_g],
+  [num_envs, n_g]; terminated: [num_envs] bool (always False: MPE's time limit bootstraps); last: [num_envs] bool,
+  the step ended its episode}; the learner keeps the fields it needs;
+* `update(key, state, round_index, rounds) -> (state, metrics)`: the `rounds` update rounds ([] int32, 0 at most
+  env steps) due after one env step, round_index ([] int32) the rounds done before; the learner draws its own
+  minibatches (and anything else it learns from, such as its replay's reward moments or newest items) from its
+  replay. metrics: {name: [num_agents]}, summed over the rounds (zeros when none ran);
+* `on_reset(key, state, n) -> context`, OPTIONAL: what the learner draws when n episodes start (at init and at
+  every reset, one per env; e.g. an ensemble team's sub-policy per episode, Sec. 4.3). When a learner has it, the
+  trainer keeps the context of the episodes in flight and hands it back to `act(..., context=...)` and
+  `observe(state, item, context)`, and to nothing else;
+* `batch_episodes: int`: 0 for a replay learner (all of the above). An on-policy learner sets it > 0 and needs no
+  `observe`: the trainer collects that many whole episodes with the current policy and calls
+  `update(key, state, batch, round_index)` once per batch, with the batch in place of the round count: the items
+  of every step, time-major, leaves [T, num_envs, ...] with T = 25 * batch_episodes / num_envs.
 
 Families: `FAMILIES[name]` gives the config class that `algo=` fills, the learner class, and the per-team
 algorithm names (`good=`, `adversary=`) it implements. MADDPG's family implements "maddpg" and "ddpg", the
@@ -44,32 +42,26 @@ from jaxmarl_pe.algos.common import AgentSpec
 from jaxmarl_pe.algos.dqn import DQN, DQNConfig
 from jaxmarl_pe.algos.maddpg import MADDPG, MADDPGConfig
 from jaxmarl_pe.algos.onpolicy import PGConfig, PolicyGradient
+from jaxmarl_pe.algos.replay import ReplayConfig
 
 
 class Learner(Protocol):
-    """What the trainer composes (see the module docstring for shapes)."""
+    """What the trainer composes (see the module docstring for shapes; `on_reset` is optional)."""
 
     specs: tuple[AgentSpec, ...]
-    reward_moments: bool
-    recent_window: int
     batch_episodes: int
 
     def init(self, key) -> Any:
-        """The learner's state for one seed."""
+        """The learner's whole state for one seed (with its replay, for a replay learner)."""
 
-    def act(
-        self, key, state, obs: tuple, deterministic: bool | str = False, policy_index: tuple | None = None
-    ) -> tuple:
-        """Actions of every group from their observations (the trainer passes `policy_index` only with ensembles)."""
+    def act(self, key, state, obs: tuple, deterministic: bool | str = False) -> tuple:
+        """Actions of every group from their observations (and `context=`, when the learner has `on_reset`)."""
 
-    def update(self, key, state, sample_batch: Callable, round_index=0) -> tuple[Any, dict]:
-        """One update round: (new state, {metric: [num_agents]})."""
+    def observe(self, state, item: dict) -> Any:
+        """A replay learner's state with one env step's items in its replay (and `context`, with `on_reset`)."""
 
-    def item_spec(self, float_dtype) -> dict:
-        """One env step's replay item as jax.ShapeDtypeStructs, without the batch axis."""
-
-    def zero_metrics(self) -> dict:
-        """{metric: zeros [num_agents]}: `update`'s metrics when no round runs."""
+    def update(self, key, state, round_index, rounds) -> tuple[Any, dict]:
+        """The update rounds of one env step (an on-policy learner: one update on a batch): (state, metrics)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,7 +69,7 @@ class Family:
     """An algorithm family: its config class (filled by `algo=`), its learner class and its per-team names."""
 
     config: type
-    learner: Callable[..., Learner]  # (specs, config, total_rounds) -> Learner
+    learner: Callable[..., Learner]  # (specs, config, total_rounds=, replay=ReplayConfig) -> Learner
     algos: tuple[str, ...]
 
 
@@ -111,9 +103,12 @@ def family_of(algos) -> str:
     return names[0]
 
 
-def make_learner(specs: tuple[AgentSpec, ...], config, total_rounds: int = 1) -> Learner:
-    """The learner of the family that implements the specs' algorithms, built from its config `config`."""
+def make_learner(
+    specs: tuple[AgentSpec, ...], config, total_rounds: int = 1, replay: ReplayConfig = ReplayConfig()
+) -> Learner:
+    """The learner of the family that implements the specs' algorithms, built from its config `config`; replay:
+    the sizes of a replay learner's replay (an on-policy learner ignores them)."""
     family = FAMILIES[family_of(s.algo for s in specs)]
     if not isinstance(config, family.config):
         raise TypeError(f"a {type(config).__name__} was given to the {family.config.__name__} family")
-    return family.learner(specs, config, total_rounds=total_rounds)
+    return family.learner(specs, config, total_rounds=total_rounds, replay=replay)

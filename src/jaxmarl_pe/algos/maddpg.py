@@ -2,8 +2,9 @@
 
 Agents come in groups (consecutive agents with the same shapes, see `jaxmarl_pe.envs.Group`);
 every per-agent pytree is stored stacked over its group's agents ([n_g, ...] leaves). This module
-knows nothing of environments or buffers: the trainer hands it `AgentSpec`s and a `sample_batch`
-function. A batch is a dict of tuples over groups:
+knows nothing of environments: the trainer hands it `AgentSpec`s and one env step's items at a time, which it keeps
+in its own replay (`jaxmarl_pe.algos.replay`: its state is a ReplayState of its GroupLearners and its replay), and
+each update round draws its minibatches from there. A batch is a dict of tuples over groups:
     obs, next_obs: [B, n_g, obs_dim_g]; act: [B, n_g, act_dim_g]; rew: [B, n_g]; terminated: [B].
 
 Faithful defaults and the documented switches (`MADDPGConfig`):
@@ -34,9 +35,10 @@ largest reward, and the time limit bootstraps, so the bound never cuts a true va
 bootstrapped overestimates that value_drift.py measures (+89 per step implied against -0.34 realised).
 Policy ensembles (Sec. 4.3, `AgentSpec.ensemble` = K > 1, chosen per team by the trainer): each agent of the
 team holds K sub-policies (actor leaves [n_g, K, ...]) and one critic. Acting takes `policy_index`, the episode's
-sub-policy of every group (drawn by the trainer, shared by a team); replay items carry it, so that y takes every
-agent's next action from the target of the sub-policy that acted in that episode. Each round steps every
-sub-policy on a minibatch of its own replay D_i^(k) (`sample_batch(key, (group, k))`), the shared critic with it.
+sub-policy of every group (drawn per episode by `on_reset`, shared by a team, and handed back by the trainer as
+`act`'s and `observe`'s context); replay items carry it, so that y takes every agent's next action from the target
+of the sub-policy that acted in that episode. Each round steps every sub-policy on a minibatch of its own replay
+D_i^(k) (`sample_batch(key, (group, k))`), the shared critic with it.
 One knowing deviation: optax's Adam puts epsilon on the bias-corrected second moment, TF1's on the
 uncorrected one (a difference only while the moments are tiny).
 """
@@ -68,6 +70,7 @@ from jaxmarl_pe.algos.losses import (
     value_h_inv,
     widen_range,
 )
+from jaxmarl_pe.algos.replay import Replay, ReplayConfig, ReplayLearner, agents_of, transition_spec
 from jaxmarl_pe.networks import MLP, Ensemble
 
 # the names other modules and tests import from here (the shared pieces live in common and losses)
@@ -213,19 +216,24 @@ def _identity(x):
     return x
 
 
-class MADDPG:
-    """Learner for a set of agents, implementing `jaxmarl_pe.algos.learner.Learner`: `init(key)`,
-    `act(key, learners, obs)`, `update(key, learners, sample_batch)`, `item_spec`, `zero_metrics`.
+class MADDPG(ReplayLearner):
+    """Learner for a set of agents, implementing `jaxmarl_pe.algos.learner.Learner`: `init(key)`, `on_reset`,
+    `act(key, state, obs)`, `observe(state, item)` and `update(key, state, round_index, rounds)`; each round is
+    `update_round(key, learners, sample_batch)` on its GroupLearners.
 
     Every switch of `MADDPGConfig` is resolved here, when the learner is built, into the function it selects (the
     reward the critic learns, the value transform, the target bound, the target and other agents' actions, the
     action sampler); the traced update only calls them.
     """
 
-    batch_episodes = 0  # a replay learner
-
-    def __init__(self, specs: tuple[AgentSpec, ...], config: MADDPGConfig, total_rounds: int = 1):
-        """total_rounds: update rounds of the whole run (the horizon of `lr_decay="linear"`)."""
+    def __init__(
+        self,
+        specs: tuple[AgentSpec, ...],
+        config: MADDPGConfig,
+        total_rounds: int = 1,
+        replay: ReplayConfig = ReplayConfig(),
+    ):
+        """total_rounds: update rounds of the whole run (the horizon of `lr_decay="linear"`); replay: its sizes."""
         for s in specs:
             if s.algo not in ALGOS:
                 raise ValueError(f"algorithm {s.algo!r} is not one of {ALGOS}")
@@ -273,16 +281,17 @@ class MADDPG:
         )
         self.other_actions = {
             "replay": lambda key, learners, batch, index: batch["act"],
-            "current": lambda key, learners, batch, index: self.act(key, learners, batch["obs"], policy_index=index),
+            "current": lambda key, learners, batch, index: self.act(key, learners, batch["obs"], context=index),
             "argmax": lambda key, learners, batch, index: self.act(
-                key, learners, batch["obs"], deterministic=True, policy_index=index
+                key, learners, batch["obs"], deterministic=True, context=index
             ),
         }[cfg.actor_other_actions]
         self.delayed = cfg.policy_delay > 1
         self.per_agent_targets = cfg.target_update == "per_agent"
         self.sequential = cfg.update_order == "sequential"
+        self.replay = Replay(specs, self.item_spec, replay, self.reward_moments, self.recent_window)
 
-    # --- what the trainer composes (the Learner protocol) ---------------------------------------------
+    # --- what its replay hands each round (`jaxmarl_pe.algos.replay`) -----------------------------------
     @property
     def reward_moments(self) -> bool:
         """True when minibatches must carry the replay's reward statistics (`reward_norm="buffer"`)."""
@@ -303,10 +312,7 @@ class MADDPG:
     def item_spec(self, float_dtype) -> dict:
         """One env step's replay item: obs and next_obs, tuples over groups of [n_g, obs_dim_g]; act [n_g, act_dim_g];
         rew [n_g]; terminated [] bool. Leaves are jax.ShapeDtypeStructs of `float_dtype` (terminated: bool)."""
-        obs = tuple(jax.ShapeDtypeStruct((len(gs), gs[0].obs_dim), float_dtype) for gs in self.group_specs)
-        act = tuple(jax.ShapeDtypeStruct((len(gs), gs[0].act_dim), float_dtype) for gs in self.group_specs)
-        rew = tuple(jax.ShapeDtypeStruct((len(gs),), float_dtype) for gs in self.group_specs)
-        item = {"obs": obs, "act": act, "rew": rew, "next_obs": obs, "terminated": jax.ShapeDtypeStruct((), jnp.bool_)}
+        item = transition_spec(self.group_specs, float_dtype)
         if self.ensembles:  # every group's sub-policy index of the transition's episode (0 for single policies)
             item["policy_index"] = tuple(jax.ShapeDtypeStruct((), jnp.int32) for _ in self.group_specs)
         return item
@@ -316,8 +322,14 @@ class MADDPG:
         names = ("critic_loss", "actor_loss", "q") + (("approx_loss", "approx_kl") if self._any_infers() else ())
         return {k: jnp.zeros((len(self.specs),)) for k in names}
 
+    def on_reset(self, key, state, n: int) -> tuple | None:
+        """The context of n new episodes: with ensembles each group's sub-policy (per group [n] int32, a team's
+        draw shared by its groups); None without."""
+        del state
+        return self.replay.draw_policy_index(key, n)
+
     # --- construction --------------------------------------------------------------------------
-    def init(self, key) -> tuple[GroupLearner, ...]:
+    def init_agents(self, key) -> tuple[GroupLearner, ...]:
         """Fresh learners, one per group; targets initialised by `target_init`."""
         learners = []
         for g, gs in enumerate(self.group_specs):
@@ -400,7 +412,7 @@ class MADDPG:
         obs: tuple,
         deterministic: bool = False,
         which: str = "actor",
-        policy_index: tuple | None = None,
+        context: tuple | None = None,
     ) -> tuple:
         """Actions of every group. obs: tuple of [..., n_g, obs_dim] -> tuple of [..., n_g, act_dim].
 
@@ -408,9 +420,12 @@ class MADDPG:
         sigmoid (continuous); "softmax" for softmax(logits) per chunk, openai's `mode()` of its soft
         categorical (discrete only).
         which: "actor" or "target_actor", the networks that act.
-        policy_index: tuple over groups of [...] int (obs' leading axes), the sub-policy of each row for the
-        groups of ensemble teams (ignored for the others); required when an ensemble acts.
+        learners: the learner's state (`init`) or its GroupLearners alone (`init_agents`).
+        context: `on_reset`'s, the policy index: a tuple over groups of [...] int (obs' leading axes), the
+        sub-policy of each row for the groups of ensemble teams (ignored for the others); required when an
+        ensemble acts.
         """
+        learners, policy_index = agents_of(learners), context
         keys = jax.random.split(key, self.num_groups)
         out = []
         for g in range(self.num_groups):
@@ -432,7 +447,7 @@ class MADDPG:
             next_obs,
             deterministic=self.target_deterministic,
             which="target_actor",
-            policy_index=policy_index,
+            context=policy_index,
         )
 
     # --- learning ---------------------------------------------------------------------------------
@@ -529,7 +544,7 @@ class MADDPG:
         )
         return select(actor_step, new, learner) if self.delayed else new
 
-    def update(self, key, learners, sample_batch: Callable, round_index=0):
+    def update_round(self, key, learners, sample_batch: Callable, round_index=0):
         """One update round: every agent once, each on its own minibatch (openai samples per agent).
 
         sample_batch(key) -> batch (see module docstring); an ensemble agent's sub-policy k draws its own

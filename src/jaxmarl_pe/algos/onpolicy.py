@@ -206,13 +206,11 @@ class PolicyGradient:
     """REINFORCE, Actor-Critic, first-order TRPO, IPPO and MAPPO (one learner, `PGConfig`'s switches), implementing
     `jaxmarl_pe.algos.learner.Learner` as an on-policy learner (`batch_episodes` > 0)."""
 
-    reward_moments = False
-    recent_window = 0
     ALGOS = ("reinforce", "actor_critic", "trpo", "ippo", "mappo")
     CENTRAL = ("mappo",)  # the algorithms whose V sees every agent's observation (`ppo.central_obs`)
 
-    def __init__(self, specs: tuple[AgentSpec, ...], config: PGConfig, total_rounds: int = 1):
-        del total_rounds
+    def __init__(self, specs: tuple[AgentSpec, ...], config: PGConfig, total_rounds: int = 1, replay=None):
+        del total_rounds, replay  # no replay: each update takes the batch the trainer collected
         for s in specs:
             if s.algo not in self.ALGOS:
                 raise ValueError(f"algorithm {s.algo!r} is not one of {self.ALGOS}")
@@ -260,20 +258,6 @@ class PolicyGradient:
             else (lambda next_value, last: next_value)
         )
         self.run_epochs = self.minibatch_epochs if config.minibatches > 1 else self.full_batch_epochs
-
-    def item_spec(self, float_dtype) -> dict:
-        """obs, act, rew, next_obs (tuples over groups of [n_g, obs_dim], [n_g, act_dim], [n_g]) and last ([] bool:
-        the step ended its episode)."""
-        obs = tuple(jax.ShapeDtypeStruct((len(gs), gs[0].obs_dim), float_dtype) for gs in self.group_specs)
-        act = tuple(jax.ShapeDtypeStruct((len(gs), gs[0].act_dim), float_dtype) for gs in self.group_specs)
-        rew = tuple(jax.ShapeDtypeStruct((len(gs),), float_dtype) for gs in self.group_specs)
-        return {"obs": obs, "act": act, "rew": rew, "next_obs": obs, "last": jax.ShapeDtypeStruct((), jnp.bool_)}
-
-    def zero_metrics(self) -> dict:
-        """{pi_loss, v_loss, entropy, kl, beta}: zeros [num_agents]. pi_loss, v_loss and entropy are the first epoch's,
-        kl is KL(pi_old || pi_new) after the update, beta the penalty this update used (before its adaptation).
-        Agents that share parameters report their unit's values."""
-        return {k: jnp.zeros((len(self.specs),)) for k in ("pi_loss", "v_loss", "entropy", "kl", "beta")}
 
     def init(self, key) -> tuple[PGGroup, ...]:
         """Fresh policy and value networks per group (Glorot-uniform weights, zero biases): leaves [n_g, ...], or
@@ -414,8 +398,11 @@ class PolicyGradient:
         return me.replace(params=params, opt=opt, beta=self.adapt(me.beta, kl)), metrics
 
     def update(self, key, state, batch, round_index=0) -> tuple[tuple[PGGroup, ...], dict]:
-        """One update of every unit on the collected batch (dict of tuples over groups, leaves [T, E, ...], and
-        last [T, E]). Returns (state, {metric: [num_agents]}); the losses are the first epoch's."""
+        """One update of every unit on the collected batch: the trainer's items (obs, act, rew, next_obs: tuples over
+        groups, leaves [T, E, ...]; last [T, E] bool, the step ended its episode). Returns (state, {metric:
+        [num_agents]}): pi_loss, v_loss and entropy are the first epoch's, kl is KL(pi_old || pi_new) after the
+        update, beta the penalty this update used (before its adaptation); agents that share parameters report
+        their unit's values."""
         del round_index
         central = (ppo.central_obs(batch["obs"]), ppo.central_obs(batch["next_obs"])) if any(self.central) else None
         groups, metrics = list(state), []

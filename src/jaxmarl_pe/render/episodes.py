@@ -20,7 +20,7 @@ def play_run(run_dir, episodes: int = 4, seed: int = 12345, actions: str = "stoc
     `eval_keys(seed, num_seeds)[k]` and its `actions` mode."""
     config, tr, runner, _ = load_run(run_dir)
     inner = make_play(tr.env, ensemble_policy(tr, ACTIONS[actions]), episodes)  # ensembles: drawn as evaluate does
-    play = jax.jit(jax.vmap(lambda lg, key: inner((lg, draw_index(tr, key, episodes)), key)))
+    play = jax.jit(jax.vmap(lambda lg, key: inner((lg, draw_index(tr, key, episodes, lg)), key)))
     states, _, _ = jax.device_get(play(runner.learners, eval_keys(seed, config.num_seeds)))
     return config, tr.env, states
 
