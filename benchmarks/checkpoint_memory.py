@@ -55,7 +55,7 @@ code = main(sys.argv[1:])
 peak = peak_gib()
 config = config_from_argv(sys.argv[1:])
 state = jax.eval_shape(jax.vmap(make_train(config).init), seed_keys(config))
-leaves = [x.size * x.dtype.itemsize / 2 ** 30 for x in jax.tree.leaves(state.buffer)]
+leaves = [x.size * x.dtype.itemsize / 2 ** 30 for x in jax.tree.leaves(state.learners.replay)]
 print(json.dumps({"code": code, "peak_rss_gib": peak, "replay_gib": sum(leaves), "largest_leaf_gib": max(leaves)}))
 """
 )
@@ -69,7 +69,7 @@ runtime.apply_defaults()  # as `python -m jaxmarl_pe.evaluate`
 from jaxmarl_pe.evaluate import load_run
 _, _, runner, _ = load_run(sys.argv[1], buffer=sys.argv[2] == "buffer")
 peak = peak_gib()
-replay = sum(x.size * x.dtype.itemsize for x in jax.tree.leaves(runner.buffer)) / 2 ** 30
+replay = sum(x.size * x.dtype.itemsize for x in jax.tree.leaves(runner.learners.replay)) / 2 ** 30
 print(json.dumps({"code": 0, "peak_rss_gib": peak, "replay_gib": replay}))
 """
 )

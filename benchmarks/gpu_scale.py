@@ -102,9 +102,12 @@ def seeds_scale(
     steps = cfg.iteration_steps
     t0 = max(cfg.warmup, steps * cfg.num_envs)
     # past the warm-up: the fill level only changes which indices are sampled, not the cost
+    replay = runner.learners.replay
     runner = runner.replace(
         t=jnp.full_like(runner.t, t0),
-        buffer=runner.buffer.replace(size=jnp.full_like(runner.buffer.size, min(cfg.warmup, buffer_size))),
+        learners=runner.learners.replace(
+            replay=replay.replace(size=jnp.full_like(replay.size, min(cfg.warmup, buffer_size)))
+        ),
     )
     counts = jnp.asarray(update_schedule(cfg, t0, steps))
     it_fn = jax.jit(jax.vmap(tr.iteration, in_axes=(0, None)), donate_argnums=0)

@@ -26,7 +26,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from benchmarks import machine_info
-from jaxmarl_pe import buffer
 from jaxmarl_pe.config import compose
 from jaxmarl_pe.train import make_train, update_schedule
 
@@ -103,24 +102,19 @@ def profile(overrides: list[str], rounds: int = 100) -> dict:
     runner = tr.init(jax.random.key(0))
     steps = cfg.iteration_steps
     t0 = max(cfg.warmup, steps * cfg.num_envs)
-    runner = runner.replace(
-        t=jnp.asarray(t0, jnp.int32), buffer=runner.buffer.replace(size=jnp.asarray(cfg.warmup, jnp.int32))
-    )
+    replay = runner.learners.replay.replace(size=jnp.asarray(cfg.warmup, jnp.int32))
+    runner = runner.replace(t=jnp.asarray(t0, jnp.int32), learners=runner.learners.replace(replay=replay))
     counts = jnp.asarray(update_schedule(cfg, t0, steps))
     iteration = jax.jit(tr.iteration)
     full_s = _best(iteration, runner, counts)
     collect_s = _best(iteration, runner, jnp.zeros_like(counts))
 
-    def many_rounds(learners, buf, key):
-        def body(i, learners):
-            sample = lambda k: buffer.sample(buf, k, cfg.batch_size)  # noqa: E731
-            return tr.learner.update(jax.random.fold_in(key, i), learners, sample, i)[0]
-
-        return jax.lax.fori_loop(0, rounds, body, learners)
+    def many_rounds(learners, key):  # `rounds` rounds on the learner's own replay, as one env step with them due
+        return tr.learner.update(key, learners, 0, rounds)[0]
 
     update = jax.jit(many_rounds)
-    round_s = _best(update, runner.learners, runner.buffer, jax.random.key(1)) / rounds
-    up_tot, _, up_wall = trace(update, runner.learners, runner.buffer, jax.random.key(2))
+    round_s = _best(update, runner.learners, jax.random.key(1)) / rounds
+    up_tot, _, up_wall = trace(update, runner.learners, jax.random.key(2))
     col_tot, col_cnt, col_wall = trace(iteration, runner, jnp.zeros_like(counts))
     ops_per_step = sum(n for k, n in col_cnt.items() if not re.search(SKIP, k)) / steps
     return {

@@ -34,7 +34,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxmarl_pe import buffer
 from jaxmarl_pe.config import compose
 from jaxmarl_pe.train import make_train, seed_keys, update_schedule
 
@@ -67,12 +66,11 @@ def compile_update_round(tr, compiler_options: dict | None = None):
     changes which indices are sampled, not the cost. compiler_options: XLA options for this compile only."""
     key = jax.random.key(0)
     runner = jax.eval_shape(tr.init, key)
-    cfg = tr.config
 
-    def one_round(learners, buf, key):
-        return tr.learner.update(key, learners, lambda k: buffer.sample(buf, k, cfg.batch_size))[0]
+    def one_round(learners, key):  # the learner draws its minibatches from the replay in its state
+        return tr.learner.update(key, learners, 0, 1)[0]
 
-    lowered = jax.jit(one_round).lower(runner.learners, runner.buffer, key)
+    lowered = jax.jit(one_round).lower(runner.learners, key)
     return lowered, lowered.compile(compiler_options) if compiler_options else lowered.compile()
 
 
@@ -283,22 +281,18 @@ def dot_time(spec: dict, repeats: int = 5, target_s: float = 0.02) -> dict:
 
 
 def round_time(tr, rounds: int = 10, repeats: int = 3) -> float:
-    """Seconds of one update round alone: a jitted fori_loop of `rounds` rounds on the initial buffer."""
+    """Seconds of one update round alone: `rounds` rounds of one learner update (its fori_loop), initial buffer."""
     runner = tr.init(jax.random.key(0))
-    cfg = tr.config
 
-    def loop(learners, buf, key):
-        def body(i, ls):
-            return tr.learner.update(jax.random.fold_in(key, i), ls, lambda k: buffer.sample(buf, k, cfg.batch_size))[0]
+    def loop(learners, key):  # `rounds` rounds in the learner's own loop, as one env step with them due
+        return tr.learner.update(key, learners, 0, rounds)[0]
 
-        return jax.lax.fori_loop(0, rounds, body, learners)
-
-    compiled = jax.jit(loop).lower(runner.learners, runner.buffer, jax.random.key(1)).compile()
-    jax.block_until_ready(compiled(runner.learners, runner.buffer, jax.random.key(1)))
+    compiled = jax.jit(loop).lower(runner.learners, jax.random.key(1)).compile()
+    jax.block_until_ready(compiled(runner.learners, jax.random.key(1)))
     best = np.inf
     for r in range(repeats):
         tic = time.perf_counter()
-        jax.block_until_ready(compiled(runner.learners, runner.buffer, jax.random.key(2 + r)))
+        jax.block_until_ready(compiled(runner.learners, jax.random.key(2 + r)))
         best = min(best, time.perf_counter() - tic)
     return best / rounds
 
@@ -363,8 +357,10 @@ def measure(
     # jump past the warm-up: fill the counters as if warm-up had happened (the buffer fill level only
     # changes which indices are sampled, not the cost)
     t0 = max(cfg.warmup, steps * num_envs)
+    replay = runner.learners.replay
     runner = runner.replace(
-        t=jnp.full_like(runner.t, t0), buffer=runner.buffer.replace(size=jnp.full_like(runner.buffer.size, cfg.warmup))
+        t=jnp.full_like(runner.t, t0),
+        learners=runner.learners.replace(replay=replay.replace(size=jnp.full_like(replay.size, cfg.warmup))),
     )
     counts = jnp.asarray(update_schedule(cfg, t0, steps))
     tic = time.perf_counter()

@@ -271,7 +271,7 @@ def replay_leaves_gib(name: str) -> tuple[float, ...]:
 
     cfg = compose(RUNS[name].command()[3:])
     state = jax.eval_shape(jax.vmap(make_train(cfg).init), seed_keys(cfg))
-    return tuple(x.size * x.dtype.itemsize / 2**30 for x in jax.tree.leaves(state.buffer))
+    return tuple(x.size * x.dtype.itemsize / 2**30 for x in jax.tree.leaves(state.learners.replay))
 
 
 def replay_gib(name: str) -> float:

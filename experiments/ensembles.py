@@ -144,18 +144,18 @@ def load_record(setting: str) -> dict | None:
 
 def _replay(args: list) -> dict:
     """The replay of the training command `args`: {"streams", "capacity", "bytes_per_seed", "seeds"}, where
-    bytes_per_seed is the number of streams (`train.replay_streams`) x `buffer.memory_bytes` of one."""
+    bytes_per_seed is the number of streams (the learner's `replay.streams`) x `buffer.memory_bytes` of one."""
     import jax
     import jax.numpy as jnp
 
     from jaxmarl_pe import buffer
     from jaxmarl_pe.config import compose
-    from jaxmarl_pe.train import make_train, replay_streams
+    from jaxmarl_pe.train import make_train
 
     cfg = compose(args)
     tr = make_train(cfg)
     item = tr.learner.item_spec(jax.dtypes.canonicalize_dtype(jnp.float64))
-    streams = max(1, len(replay_streams(tr.env, cfg)))
+    streams = max(1, len(tr.learner.replay.streams))
     return {
         "streams": streams,
         "capacity": cfg.buffer_size,

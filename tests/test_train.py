@@ -49,7 +49,7 @@ def _sweep(tr, keys):
 def _run(overrides, seeds):
     tr = make_train(compose(SMALL + overrides))
     runner, out = _sweep(tr, jax.vmap(jax.random.key)(jnp.asarray(seeds)))
-    return jax.device_get(runner.learners), jax.device_get(out)
+    return jax.device_get(runner.learners.agents), jax.device_get(out)  # the networks
 
 
 def test_iteration_is_one_scan_and_never_retraces():
@@ -90,7 +90,7 @@ def test_seeds_are_deterministic_independent_and_equal_alone():
     tr = make_train(compose(SMALL))
     key = jax.random.key(6)
     runner, _ = jax.jit(tr.run)(key, _learners(tr, key))
-    alone = jax.device_get(runner.learners)
+    alone = jax.device_get(runner.learners.agents)
     for x, y in zip(jax.tree.leaves(pick(together, 1)), jax.tree.leaves(alone)):
         np.testing.assert_allclose(x, y, rtol=0, atol=1e-5)
 
@@ -128,7 +128,7 @@ def test_ddpg_and_maddpg_per_team_critic_sizes():
     cfg = compose(["scenario=simple_tag", "good=ddpg", "adversary=maddpg"])
     tr = make_train(cfg)
     assert tr.learner.critic_dims == (3 * 16 + 14 + 4 * 5, 14 + 5)
-    learners = jax.eval_shape(tr.learner.init, jax.random.key(0))
+    learners = jax.eval_shape(tr.learner.init, jax.random.key(0)).agents
     kernel = lambda lg: jax.tree.leaves(lg.critic)[1]  # noqa: E731  first Dense kernel, [n_g, in, hidden]
     assert kernel(learners[0]).shape == (3, 82, 128) and kernel(learners[1]).shape == (1, 19, 128)
 

@@ -339,7 +339,7 @@ def from_dict(raw: dict) -> TrainConfig:
         learner = learner_cls(**learner_raw)
     except ValueError as err:
         raise ValueError(f"algo.{err}") from None
-    if max(raw["good_ensemble"], raw["adversary_ensemble"]) > 1:  # one replay per sub-policy (train.replay_streams)
+    if max(raw["good_ensemble"], raw["adversary_ensemble"]) > 1:  # one replay per sub-policy (algos.replay.streams)
         if getattr(learner, "infer_policies", False):
             raise ValueError(
                 "algo.infer_policies=true is not supported with policy ensembles (good_ensemble / "
