@@ -140,7 +140,7 @@ def test_a_short_run_with_inferred_policies():
 
 def test_ddpg_teams_keep_no_fits_and_continuous_actions_are_refused():
     tr = make_train(compose(["scenario=simple_tag", "good=ddpg", "adversary=maddpg", "algo.infer_policies=true"]))
-    learners = jax.eval_shape(tr.learner.init, jax.random.key(0))
+    learners = jax.eval_shape(tr.learner.init_agents, jax.random.key(0))
     assert learners[0].approx is not None and learners[1].approx is None  # predators MADDPG, prey DDPG
     assert [x.shape[:2] for x in jax.tree.leaves(learners[0].approx)][:1] == [(3, 3)]
     with pytest.raises(ValueError, match="action_mode='discrete'"):
