@@ -33,13 +33,13 @@ def write_untrained_run(path: pathlib.Path, overrides: list[str]) -> pathlib.Pat
     from jaxmarl_pe.checkpoint import Checkpointer
     from jaxmarl_pe.cli import config_from_argv
     from jaxmarl_pe.rundir import write_json_atomic
-    from jaxmarl_pe.train import make_train, seed_keys
+    from jaxmarl_pe.train import checkpoint_state, make_train, seed_keys
 
     config = config_from_argv(
         overrides + ["save_buffer=false", "buffer_size=64", "progress=false", "tensorboard=false", f"run_dir={path}"]
     )
     tr = make_train(config)
-    shapes = jax.eval_shape(jax.vmap(tr.init), seed_keys(config)).replace(buffer=None)
+    shapes = checkpoint_state(jax.eval_shape(jax.vmap(tr.init), seed_keys(config)), keep_replay=False)
     rng = np.random.default_rng(0)
     runner = jax.tree.map(lambda leaf: _random_leaf(rng, leaf), shapes)
     path.mkdir(parents=True)
