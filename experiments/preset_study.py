@@ -145,6 +145,11 @@ CANDIDATES = {
         TUNED + TWIN + ["algo.policy_delay=2"] + BOUND,
         "tuned + MATD3 (twin critics, actor/target updates every 2nd round) + the reward-range bound on y",
     ),
+    "tuned_matd3_lr1e-2": (
+        TUNED + TWIN + ["algo.policy_delay=2", "algo.lr=0.01"],
+        "tuned_matd3 at openai's Adam lr 1e-2: does tuned's lr 5e-3 cost navigation, and does the delay's halved "
+        "actor steps want the larger step on Table 1",
+    ),
     "tuned_twin_bound_decay": (
         TUNED + TWIN + BOUND + ["algo.lr_decay=linear"],
         "tuned + twin critics + the reward-range bound + Adam's lr decayed linearly to 0.1x at the last round",
