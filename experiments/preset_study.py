@@ -125,8 +125,9 @@ CASES = {
         (("good", "avg_dist", -1),),
     ),
 }
-# name -> (overrides, what it is). Every candidate starts from `tuned` (the Table 1 preset: lr 5e-3, h(Q), reward
-# x10), the only configuration that reaches the paper's Table 1, and adds levers against its value overestimate.
+# name -> (overrides, what it is). Every candidate but the ablation `matd3` starts from `tuned` (the Table 1 preset:
+# lr 5e-3, h(Q), reward x10), the only configuration that reaches the paper's Table 1, and adds levers against its
+# value overestimate.
 CANDIDATES = {
     "untrained": (
         ["warmup=1000000000", "buffer_size=25000"],
@@ -149,6 +150,11 @@ CANDIDATES = {
         TUNED + TWIN + ["algo.policy_delay=2", "algo.lr=0.01"],
         "tuned_matd3 at openai's Adam lr 1e-2: does tuned's lr 5e-3 cost navigation, and does the delay's halved "
         "actor steps want the larger step on Table 1",
+    ),
+    "matd3": (
+        TWIN + ["algo.policy_delay=2"],
+        "openai's recipe + MATD3 (twin critics, actor/target updates every 2nd round), without tuned's lr 5e-3, "
+        "h(Q) and reward x10: does tuned's value transform cost navigation",
     ),
     "tuned_twin_bound_decay": (
         TUNED + TWIN + BOUND + ["algo.lr_decay=linear"],
