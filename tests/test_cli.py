@@ -24,9 +24,10 @@ from jaxmarl_pe import make
 from jaxmarl_pe.algos import learner as learner_mod
 from jaxmarl_pe.algos.dqn import DQNConfig
 from jaxmarl_pe.algos.maddpg import MADDPGConfig
-from jaxmarl_pe.config import CONF_DIR, RANGES, TrainConfig, compose, config_keys, from_dict, help_text
+from jaxmarl_pe.config import RANGES, TrainConfig, compose, from_dict
 from jaxmarl_pe.envs import SCENARIOS
 from jaxmarl_pe.envs.registry import scenario_arguments
+from jaxmarl_pe.usage import config_keys, help_text
 
 TINY = TINY_RUN
 
@@ -154,7 +155,7 @@ def test_help_lists_every_key_with_its_default_and_meaning(capsys):
     assert text == help_text(cli_mod.RUNTIME_HELP) + "\n"
     keys = config_keys()
     for doc in keys:
-        assert doc.meaning, f"{doc.key} has no comment in {CONF_DIR} (its meaning in --help)"
+        assert doc.meaning, f"{doc.key} has no help (its meaning in --help)"
         assert f"{doc.key}={doc.default}" in text
     listed = {d.key for d in keys}
     # the help covers the whole config: every field of TrainConfig and MADDPGConfig is a key of conf/

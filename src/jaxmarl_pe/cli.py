@@ -1,4 +1,6 @@
-"""The training command line: overrides, the jax.distributed keys, and every check made before a run starts.
+"""The command lines' shared pieces: their exit statuses (`ExitStatus`), their `key=value` word parsing
+(`parse_pairs`), and the training command line: overrides, the jax.distributed keys, and every check made before
+a run starts.
 
 `python -m jaxmarl_pe.train key=value ...` (see `jaxmarl_pe.train.main`): `config_from_argv` turns the overrides
 into a TrainConfig (`resume=<dir>` reloads that run's saved config first), `split_runtime` takes out the
@@ -13,12 +15,66 @@ directory's name exactly as written (`split_paths`). `null`, the default that `-
 from __future__ import annotations
 
 import dataclasses
+import enum
 import json
 import pathlib
+from collections.abc import Collection
 
-from jaxmarl_pe.config import PATH_KEYS, TrainConfig, compose, from_dict, split_paths  # noqa: F401 (PATH_KEYS: re-exported)
+from jaxmarl_pe.config import PATH_KEYS, TrainConfig, compose, from_dict
 from jaxmarl_pe.placement import device_count
 from jaxmarl_pe.rundir import run_directory
+
+
+class ExitStatus(enum.IntEnum):
+    """The exit status of every command line (`python -m jaxmarl_pe.train`, `.evaluate`, `.export`, `.prune`,
+    `.render`); `EXIT_MEANINGS` says what each means. Only training diverges, stops or writes checkpoints, so
+    the other commands end with OK or BAD_INPUT. A status of 1 is Python's own: an unexpected error (a traceback)."""
+
+    OK = 0
+    BAD_INPUT = 2
+    DIVERGED = 3
+    STOPPED = 4
+    WRITE_FAILED = 5
+
+
+EXIT_MEANINGS = {
+    ExitStatus.OK: "done (`--help`, and `--check` of a valid command, print and exit 0)",
+    ExitStatus.BAD_INPUT: "bad input: one line naming the bad value and what is valid, before anything is "
+    "compiled or written (a bad key, value or run directory)",
+    ExitStatus.DIVERGED: "training diverged (a NaN or inf loss); the last good checkpoint is kept",
+    ExitStatus.STOPPED: "stopped by SIGTERM or SIGINT at a checkpoint, after the iteration in flight; "
+    "resume=<dir> continues it",
+    ExitStatus.WRITE_FAILED: "a checkpoint could not be written (a full disk, say); resume=<dir> continues "
+    "from the newest complete one",
+}
+
+
+def parse_pairs(argv: list[str], keys: Collection[str]) -> tuple[list[tuple[str, str]], list[str]]:
+    """Split command-line words into ([(key, value)] of the `key=value` words whose key is one of `keys`, in
+    order), [every other word, in order]). The value is the text after the first `=`, exactly as written (it may
+    be empty, or hold `=`); repeated keys are all kept (`dict(pairs)`: the last wins). The one `key=value` parser
+    of every command line: each caller reports its own leftover words and values."""
+    pairs, rest = [], []
+    for word in argv:
+        key, sep, value = word.partition("=")
+        if sep and key in keys:
+            pairs.append((key, value))
+        else:
+            rest.append(word)
+    return pairs, rest
+
+
+def split_paths(argv: list[str]) -> tuple[list[str], dict[str, str | None]]:
+    """Separate the directory keys (PATH_KEYS) from the other overrides: (overrides, {key: name}).
+
+    A name is the text after `=` exactly as written (`run_dir=123` is the directory "123"; the last of repeated
+    keys wins); `null` gives None (no directory, the default). ValueError for an empty name.
+    """
+    pairs, rest = parse_pairs(argv, PATH_KEYS)
+    for key, value in pairs:
+        if not value:
+            raise ValueError(f"{key}= needs a directory name; valid: {key}=<dir> (any name, e.g. {key}=runs/mine)")
+    return rest, {key: None if value == "null" else value for key, value in pairs}
 
 
 def parse_value(text: str):
@@ -43,11 +99,10 @@ def config_from_argv(argv: list[str]) -> TrainConfig:
         raw.setdefault("render", True)  # runs saved before the end-of-run evaluation and GIF existed
         raw.setdefault("eval_episodes", 1000)
         saved_buffer = raw["save_buffer"]
-        for arg in argv:
-            key, _, value = arg.partition("=")
-            if key not in raw:
-                raise ValueError(f"unknown override {key!r} with resume; valid: {sorted(raw)}")
-            raw[key] = parse_value(value)
+        pairs, unknown = parse_pairs(argv, raw)
+        if unknown:
+            raise ValueError(f"unknown override {unknown[0].partition('=')[0]!r} with resume; valid: {sorted(raw)}")
+        raw.update({key: parse_value(value) for key, value in pairs})
         raw.update(paths)
         if raw["save_buffer"] != saved_buffer:
             raise ValueError(
@@ -69,13 +124,8 @@ RUNTIME_HELP = {
 def split_runtime(argv: list[str]) -> tuple[list[str], dict]:
     """Separate the jax.distributed keys (`coordinator=host:port num_processes=N process_id=i`) from the
     config overrides. Returns (overrides, {key: value}); raises ValueError for a bad or missing value."""
-    rest, runtime = [], {}
-    for arg in argv:
-        key, _, value = arg.partition("=")
-        if key in RUNTIME_KEYS:
-            runtime[key] = value
-        else:
-            rest.append(arg)
+    pairs, rest = parse_pairs(argv, RUNTIME_KEYS)
+    runtime = dict(pairs)
     if runtime:
         missing = [k for k in RUNTIME_KEYS if k not in runtime]
         if missing:

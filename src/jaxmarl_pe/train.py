@@ -54,12 +54,13 @@ from flax import struct
 from jaxmarl_pe import buffer, runtime, summary
 from jaxmarl_pe.algos.common import AgentSpec
 from jaxmarl_pe.algos.learner import Learner, make_learner
-from jaxmarl_pe.cli import RUNTIME_HELP, check, claim_run_dir, split_runtime
-from jaxmarl_pe.config import TrainConfig, help_text
+from jaxmarl_pe.cli import RUNTIME_HELP, ExitStatus, check, claim_run_dir, split_runtime
+from jaxmarl_pe.config import TrainConfig
 from jaxmarl_pe.envs import MAX_STEPS, make
 from jaxmarl_pe.placement import device_count, place
 from jaxmarl_pe.rundir import run_directory, write_json_atomic
 from jaxmarl_pe.stopping import StopRequest, TrainingStopped
+from jaxmarl_pe.usage import help_text
 
 
 @struct.dataclass
@@ -360,7 +361,7 @@ def make_train(config: TrainConfig) -> Train:
 # ---------------------------------------------------------------------------------------------------
 # Host side: run directory, logging, checkpoints.
 # ---------------------------------------------------------------------------------------------------
-STOPPED = 4  # the exit status of a run stopped by a signal at a checkpoint (jaxmarl_pe.stopping)
+STOPPED = ExitStatus.STOPPED  # a run stopped by a signal at a checkpoint (jaxmarl_pe.stopping)
 
 
 class TrainingDiverged(RuntimeError):
@@ -368,7 +369,7 @@ class TrainingDiverged(RuntimeError):
 
 
 KEEP_CHECKPOINTS = 2  # the newest complete checkpoints a run keeps (a save writes one more before it drops one)
-WRITE_FAILED = 5  # the exit status of a run whose checkpoint could not be written (a full disk, say)
+WRITE_FAILED = ExitStatus.WRITE_FAILED  # a run whose checkpoint could not be written (a full disk, say)
 
 
 class CheckpointWriteFailed(RuntimeError):
@@ -589,34 +590,28 @@ def train(config: TrainConfig, run_dir: pathlib.Path | None = None) -> pathlib.P
     return run_dir
 
 
-def check_summary_keys(config: TrainConfig) -> None:
-    """ValueError (one line) unless the end-of-run summary's `eval_episodes` is an integer >= 0."""
-    n = config.eval_episodes
-    if isinstance(n, bool) or not isinstance(n, int) or n < 0:
-        raise ValueError(f"config eval_episodes={n!r} must be an integer in [0, inf) (0: no final evaluation)")
-
-
 def main(argv: list[str] | None = None) -> int:
-    """CLI entry point; returns the exit status (0 done, 2 bad config or run directory, 3 diverged, 4 = STOPPED:
-    SIGTERM or SIGINT ended the run at a checkpoint, after the iteration in flight; `resume=<dir>` continues it;
-    5 = WRITE_FAILED: a checkpoint could not be written, and `resume=<dir>` continues from the newest complete one).
+    """CLI entry point; returns the exit status, a `cli.ExitStatus`: OK done, BAD_INPUT a bad config or run
+    directory, DIVERGED, STOPPED (SIGTERM or SIGINT ended the run at a checkpoint, after the iteration in
+    flight; `resume=<dir>` continues it), WRITE_FAILED (a checkpoint could not be written; `resume=<dir>`
+    continues from the newest complete one).
 
-    `--help` prints every key (0); `--check` runs `check` and prints the resolved config and directory (0 or 2).
+    `--help` prints every key (OK); `--check` runs `check` and prints the resolved config and directory (OK or
+    BAD_INPUT).
     """
     argv = sys.argv[1:] if argv is None else argv
     if "--help" in argv or "-h" in argv:
         print(help_text(RUNTIME_HELP))
-        return 0
+        return ExitStatus.OK
     dry = "--check" in argv
     argv = [a for a in argv if a != "--check"]
     try:
         config = check(argv)
-        check_summary_keys(config)
         _, runtime = split_runtime(argv)
         run_dir = claim_run_dir(config, runtime)
         if dry:
             print(json.dumps({"config": config.to_dict(), "run_dir": str(run_dir)}, indent=2, default=list))
-            return 0
+            return ExitStatus.OK
         if runtime:
             jax.distributed.initialize(
                 coordinator_address=runtime["coordinator"],
@@ -626,25 +621,25 @@ def main(argv: list[str] | None = None) -> int:
         device_count(config)
     except ValueError as err:
         print("error: " + " ".join(str(err).split()), file=sys.stderr)
-        return 2
+        return ExitStatus.BAD_INPUT
     try:
         run_dir = train(config, run_dir)
     except TrainingDiverged as err:
         print("error: " + " ".join(str(err).split()), file=sys.stderr)
-        return 3
+        return ExitStatus.DIVERGED
     except TrainingStopped as err:
         print(str(err), file=sys.stderr)
-        return STOPPED
+        return ExitStatus.STOPPED
     except CheckpointWriteFailed as err:
         print("error: " + " ".join(str(err).split()), file=sys.stderr)
-        return WRITE_FAILED
+        return ExitStatus.WRITE_FAILED
     if jax.process_count() > 1:  # each process holds its shard of the seeds: evaluate the run afterwards
         if jax.process_index() == 0:
             print(f"run directory: {run_dir}\n  evaluate:    python -m jaxmarl_pe.evaluate run={run_dir}")
-        return 0
+        return ExitStatus.OK
     # The end-of-run summary, after the checkpoints are written: a failure in it is one line, and the run exits 0.
     print("\n".join(summary.finish(run_dir, config)), flush=True)
-    return 0
+    return ExitStatus.OK
 
 
 if __name__ == "__main__":

@@ -9,6 +9,8 @@ import jax
 import jax.numpy as jnp
 import optax
 
+from jaxmarl_pe.fields import count, field
+
 
 @dataclasses.dataclass(frozen=True)
 class AgentSpec:
@@ -28,6 +30,12 @@ class AgentSpec:
 
 
 CLIP_MODES = ("per_tensor", "global")
+
+
+def hidden_field():
+    """Every family's `hidden` field, the command line's `scenario.hidden`: the MLP widths of each of its
+    networks (default two layers of 64), each an integer >= 1."""
+    return field((64, 64), help="MLP widths of every network: a width (2 layers) or a list of widths", range=count())
 
 
 def clip_per_tensor(max_norm: float) -> optax.GradientTransformation:

@@ -27,7 +27,8 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from jaxmarl_pe.algos.common import AgentSpec, gradient_clip, polyak, put, take
+from jaxmarl_pe.algos.common import CLIP_MODES, AgentSpec, gradient_clip, hidden_field, polyak, put, take
+from jaxmarl_pe.fields import POSITIVE, RATE, UNIT, field, validate
 from jaxmarl_pe.networks import MLP
 
 
@@ -35,31 +36,25 @@ from jaxmarl_pe.networks import MLP
 class DQNConfig:
     """Independent DQN's hyperparameters (see the module docstring)."""
 
-    hidden: tuple[int, ...] = (64, 64)  # MLP widths of the Q network
-    lr: float = 1e-2  # Adam learning rate
-    gamma: float = 0.95  # discount
-    tau: float = 0.01  # Polyak rate of the target network, after each step
-    grad_clip: float = 0.5  # gradient norm bound
-    clip_mode: str = "per_tensor"  # "per_tensor" (as openai's MADDPG) | "global"
-    eps_start: float = 1.0  # epsilon before the first update round
-    eps_end: float = 0.05  # epsilon after the decay
-    eps_decay: float = 0.5  # fraction of the run's update rounds over which epsilon falls linearly
-    double_q: bool = False  # y from the target network at the online network's argmax (van Hasselt et al. 2016)
-
-    CHOICES = {"clip_mode": ("per_tensor", "global")}
+    hidden: tuple[int, ...] = hidden_field()
+    lr: float = field(1e-2, help="Adam learning rate of the Q networks", range=POSITIVE)
+    gamma: float = field(0.95, help="discount", range=UNIT)
+    tau: float = field(0.01, help="Polyak rate of the target networks (after each step)", range=RATE)
+    grad_clip: float = field(0.5, help="gradient norm bound (see clip_mode)", range=POSITIVE)
+    clip_mode: str = field("per_tensor", help="per_tensor (as openai's MADDPG) | global", choices=CLIP_MODES)
+    eps_start: float = field(1.0, help="epsilon-greedy: epsilon before the first update round", range=UNIT)
+    eps_end: float = field(0.05, help="epsilon after the decay (at most eps_start)", range=UNIT)
+    eps_decay: float = field(
+        0.5, help="fraction of the run's update rounds over which epsilon falls linearly", range=RATE
+    )
+    double_q: bool = field(
+        False, help="y from the target network at the online network's argmax (double DQN, van Hasselt et al. 2016)"
+    )
 
     def __post_init__(self):
-        for name, valid in self.CHOICES.items():
-            if getattr(self, name) not in valid:
-                raise ValueError(f"{name}={getattr(self, name)!r} is not one of {valid}")
-        if not self.lr > 0 or not self.grad_clip > 0:
-            raise ValueError(f"lr={self.lr!r} and grad_clip={self.grad_clip!r} must be > 0")
-        if not 0 <= self.eps_end <= self.eps_start <= 1:
-            raise ValueError(f"eps_end={self.eps_end!r} <= eps_start={self.eps_start!r} must lie in [0, 1]")
-        if not 0 < self.eps_decay <= 1:
-            raise ValueError(f"eps_decay={self.eps_decay!r} must be in (0, 1]")
-        if not 0 <= self.gamma <= 1 or not 0 < self.tau <= 1:
-            raise ValueError(f"gamma={self.gamma!r} must be in [0, 1] and tau={self.tau!r} in (0, 1]")
+        validate(self)
+        if self.eps_end > self.eps_start:
+            raise ValueError(f"eps_end={self.eps_end!r} must be at most eps_start={self.eps_start!r}")
 
 
 @struct.dataclass

@@ -53,7 +53,17 @@ from flax import struct
 
 from jaxmarl_pe import distributions
 from jaxmarl_pe.algos import infer
-from jaxmarl_pe.algos.common import CLIP_MODES, AgentSpec, clip_per_tensor, gradient_clip, polyak, put, select, take
+from jaxmarl_pe.algos.common import (
+    CLIP_MODES,
+    AgentSpec,
+    clip_per_tensor,
+    gradient_clip,
+    hidden_field,
+    polyak,
+    put,
+    select,
+    take,
+)
 from jaxmarl_pe.algos.losses import (
     REWARD_NORMS,
     VALUE_EPS,
@@ -68,6 +78,7 @@ from jaxmarl_pe.algos.losses import (
     value_h_inv,
     widen_range,
 )
+from jaxmarl_pe.fields import NON_NEGATIVE, POSITIVE, RATE, UNIT, count, field, validate
 from jaxmarl_pe.networks import MLP, Ensemble
 
 # the names other modules and tests import from here (the shared pieces live in common and losses)
@@ -101,72 +112,93 @@ ALGOS = ("maddpg", "ddpg")
 class MADDPGConfig:
     """Learner hyperparameters; defaults are openai/maddpg's (`experiments/train.py`, `trainer/maddpg.py`)."""
 
-    hidden: tuple[int, ...] = (64, 64)  # MLP widths of actor and critic
-    lr: float = 1e-2  # Adam learning rate, actor and critic
-    gamma: float = 0.95  # discount
-    tau: float = 0.01  # Polyak rate of the target networks
-    grad_clip: float = 0.5  # gradient norm bound
-    clip_mode: str = "per_tensor"  # "per_tensor" (openai) | "global"
-    logit_reg: float = 1e-3  # weight of mean(logits^2) in the actor loss
-    actor_other_actions: str = "replay"  # "replay" (openai) | "current" (sampled) | "argmax" (maddpg-pytorch)
-    update_order: str = "sequential"  # "sequential" (openai) | "simultaneous"
-    hard_gumbel: bool = False  # straight-through Gumbel-softmax: one-hot executed, stored and in the actor loss
-    action_mode: str = "discrete"  # "discrete" (Gumbel-softmax) | "continuous" (sigmoid + Gaussian noise)
-    explore_std: float = 0.1  # Gaussian exploration std of the continuous mode
-    target_init: str = "independent"  # "independent" (openai: own random init) | "copy" (of the online nets)
-    target_actions: str = "sample"  # a'_j in y: "sample" (openai: Gumbel sample of target actor j) | "argmax"
-    target_update: str = "per_agent"  # Polyak "per_agent" right after its step (openai) | "after_round"
-    reward_scale: float = 1.0  # the critic learns reward_scale * r (after any normalisation)
-    reward_norm: str = "none"  # "none" | "batch" (minibatch z-score) | "buffer" (z-score over the replay)
-    q_reg: float = 0.0  # critic loss + q_reg * mean(Q^2) (openai: commented out; pre-release trainer: 1e-3)
-    num_critics: int = 1  # 2: MATD3's twin critics, y from the minimum of the two target critics
-    policy_delay: int = 1  # actor and target updates every policy_delay rounds (MATD3: 2)
-    gumbel_temp: float = 1.0  # Gumbel-softmax temperature (openai: 1)
-    lr_decay: str = "constant"  # "constant" (openai) | "linear" from lr to lr * lr_end_frac over the run
-    lr_end_frac: float = 0.1  # final learning rate of lr_decay="linear", as a fraction of lr
-    value_transform: str = "none"  # "none" | "sqrt": the critic learns h(Q), h(x) = sign(x)(sqrt(|x|+1)-1)+1e-3 x
-    infer_policies: bool = False  # Sec. 4.2: each MADDPG agent fits the others' policies; y uses those fits' targets
-    infer_entropy: float = 1e-3  # lambda of the fits' entropy bonus (paper: 1e-3)
-    infer_window: int = 100  # each fit step uses the infer_window newest transitions (pre-release code: 100)
-    target_bound: str = "none"  # "none" | "reward_range": y clipped to the seen reward range / (1 - gamma)
-
-    CHOICES = {
-        "clip_mode": CLIP_MODES,
-        "actor_other_actions": ("replay", "current", "argmax"),
-        "update_order": ("sequential", "simultaneous"),
-        "action_mode": ("discrete", "continuous"),
-        "target_init": ("independent", "copy"),
-        "target_actions": ("sample", "argmax"),
-        "target_update": ("per_agent", "after_round"),
-        "reward_norm": REWARD_NORMS,
-        "lr_decay": ("constant", "linear"),
-        "value_transform": ("none", "sqrt"),
-        "target_bound": ("none", "reward_range"),
-    }
+    hidden: tuple[int, ...] = hidden_field()
+    lr: float = field(1e-2, help="Adam learning rate of actors and critics", range=POSITIVE)
+    gamma: float = field(0.95, help="discount", range=UNIT)
+    tau: float = field(0.01, help="Polyak rate of the target networks", range=RATE)
+    grad_clip: float = field(0.5, help="gradient norm bound (see clip_mode)", range=POSITIVE)
+    clip_mode: str = field(
+        "per_tensor", help="per_tensor (openai: TF clip_by_norm per variable) | global", choices=CLIP_MODES
+    )
+    logit_reg: float = field(1e-3, help="weight of mean(logits^2) in the actor loss", range=NON_NEGATIVE)
+    actor_other_actions: str = field(
+        "replay",
+        help="the other agents' actions in the actor loss: replay (openai) | current (sampled: EPyMARL, "
+        "maddpg-pytorch) | argmax",
+        choices=("replay", "current", "argmax"),
+    )
+    update_order: str = field(
+        "sequential", help="sequential (openai) | simultaneous", choices=("sequential", "simultaneous")
+    )
+    hard_gumbel: bool = field(
+        False, help="straight-through Gumbel-softmax: one-hot executed, stored and in the actor loss"
+    )
+    action_mode: str = field(
+        "discrete",
+        help="discrete (Gumbel-softmax) | continuous (sigmoid + Gaussian noise)",
+        choices=("discrete", "continuous"),
+    )
+    explore_std: float = field(0.1, help="Gaussian exploration std of action_mode=continuous", range=NON_NEGATIVE)
+    target_init: str = field(
+        "independent",
+        help="independent (openai: the targets' own random init) | copy (of the online networks)",
+        choices=("independent", "copy"),
+    )
+    target_actions: str = field(
+        "sample",
+        help="a'_j in y: sample (openai: a Gumbel sample of target actor j) | argmax",
+        choices=("sample", "argmax"),
+    )
+    target_update: str = field(
+        "per_agent",
+        help="Polyak update per_agent (openai: right after each agent's step) | after_round",
+        choices=("per_agent", "after_round"),
+    )
+    reward_scale: float = field(
+        1.0, help="the critic learns reward_scale * r (after any normalisation)", range=POSITIVE
+    )
+    reward_norm: str = field(
+        "none", help="none | batch (minibatch z-score) | buffer (z-score over the replay)", choices=REWARD_NORMS
+    )
+    q_reg: float = field(
+        0.0,
+        help="critic loss + q_reg * mean(Q^2) (openai: commented out; pre-release trainer: 1e-3)",
+        range=NON_NEGATIVE,
+    )
+    num_critics: int = field(1, help="2: MATD3's twin critics, y from the smaller target critic", range=count(1, 2))
+    policy_delay: int = field(1, help="actor and target updates every policy_delay rounds (MATD3: 2)", range=count())
+    gumbel_temp: float = field(1.0, help="Gumbel-softmax temperature (openai: 1)", range=POSITIVE)
+    lr_decay: str = field(
+        "constant",
+        help="constant (openai) | linear (from lr to lr * lr_end_frac at the last round)",
+        choices=("constant", "linear"),
+    )
+    lr_end_frac: float = field(0.1, help="final lr of lr_decay=linear, as a fraction of lr", range=RATE)
+    value_transform: str = field(
+        "none",
+        help="none | sqrt: the critic learns h(Q), h(x) = sign(x)(sqrt(|x|+1)-1)+1e-3 x (Pohlen et al. 2018)",
+        choices=("none", "sqrt"),
+    )
+    infer_policies: bool = field(
+        False, help="Sec. 4.2: each MADDPG agent fits the others' policies and its target y uses the fits"
+    )
+    infer_entropy: float = field(
+        1e-3, help="lambda, the weight of the fits' entropy bonus (paper: 1e-3)", range=NON_NEGATIVE
+    )
+    infer_window: int = field(
+        100, help="each fit step uses this many newest transitions (the pre-release code: 100)", range=count()
+    )
+    target_bound: str = field(
+        "none",
+        help="none | reward_range: y clipped to [min(0, r_lo), max(0, r_hi)] / (1 - gamma), the learnt rewards' "
+        "range so far",
+        choices=("none", "reward_range"),
+    )
 
     def __post_init__(self):
-        for name, valid in self.CHOICES.items():
-            if getattr(self, name) not in valid:
-                raise ValueError(f"{name}={getattr(self, name)!r} is not one of {valid}")
-        for name in ("num_critics", "policy_delay", "infer_window"):
-            value = getattr(self, name)
-            if (
-                isinstance(value, bool)
-                or not isinstance(value, int)
-                or value < 1
-                or (name == "num_critics" and value > 2)
-            ):
-                allowed = [1, 2] if name == "num_critics" else "[1, ...)"
-                raise ValueError(f"{name}={value!r} must be an int in {allowed}")
-        for name in ("lr", "gumbel_temp", "reward_scale", "lr_end_frac"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name}={getattr(self, name)!r} must be > 0")
-        if not self.infer_entropy >= 0:
-            raise ValueError(f"infer_entropy={self.infer_entropy!r} must be >= 0")
+        validate(self)
         if self.infer_policies and self.action_mode == "continuous":
             raise ValueError("infer_policies=True fits categorical policies; it needs action_mode='discrete'")
-        if not 0 <= self.gamma <= 1 or not 0 < self.tau <= 1:
-            raise ValueError(f"gamma={self.gamma!r} must be in [0, 1] and tau={self.tau!r} in (0, 1]")
 
 
 @struct.dataclass

@@ -60,7 +60,8 @@ from flax import struct
 
 from jaxmarl_pe import distributions
 from jaxmarl_pe.algos import ppo
-from jaxmarl_pe.algos.common import AgentSpec, gradient_clip, put, take
+from jaxmarl_pe.algos.common import CLIP_MODES, AgentSpec, gradient_clip, hidden_field, put, take
+from jaxmarl_pe.fields import NON_NEGATIVE, POSITIVE, UNIT, Range, count, field, validate
 from jaxmarl_pe.networks import MLP
 
 BETA_BOUNDS = (1e-4, 1e4)  # the adaptive KL penalty's range (keeps it finite over long runs)
@@ -70,53 +71,57 @@ BETA_BOUNDS = (1e-4, 1e4)  # the adaptive KL penalty's range (keeps it finite ov
 class PGConfig:
     """The on-policy baselines' hyperparameters (see the module docstring; the presets set each method's)."""
 
-    hidden: tuple[int, ...] = (64, 64)  # MLP widths of the policy and the value network
-    lr: float = 1e-2  # Adam learning rate, policy and value
-    gamma: float = 0.95  # discount
-    grad_clip: float = 0.5  # gradient norm bound
-    clip_mode: str = "per_tensor"  # "per_tensor" (as openai's MADDPG) | "global"
-    batch_episodes: int = 1024  # whole episodes collected with one policy before each update
-    advantage: str = "gae"  # "returns" (Monte-Carlo reward-to-go) | "gae" (GAE(lambda) with the learned value)
-    baseline: str = "value"  # with advantage="returns": "none" | "value" (G_t - V(o_t))
-    gae_lambda: float = 0.0  # GAE's lambda: 0 one-step TD (actor-critic), 1 the bootstrapped return
-    normalize_advantage: bool = False  # z-score the batch's advantages
-    entropy_coef: float = 0.0  # weight of the policy entropy bonus
-    objective: str = "vanilla"  # "vanilla" (-mean(log pi A)) | "kl_penalty" (first-order TRPO) | "clipped" (PPO)
-    epochs: int = 1  # passes over the batch per update
-    kl_target: float = 0.01  # kl_penalty: the KL the adaptive beta aims at
-    kl_beta: float = 1.0  # kl_penalty: the initial beta
-    clip_eps: float = 0.2  # clipped: the ratio's bound eps, clip(r, 1 - eps, 1 + eps)
-    value_clip: float = 0.0  # > 0: V's clipped loss, its change from the pre-update V bounded by this; 0: plain
-    minibatches: int = 1  # Adam steps per epoch, each on a random 1/minibatches of the batch (1: the whole batch)
-    share_params: bool = False  # one policy and one V per group, learned from all its agents' samples
-    value_norm: bool = False  # V fits targets z-scored by running moments (MAPPO's ValueNorm)
-    time_limit: str = "bootstrap"  # "bootstrap": V of the next observation at the 25th step | "terminal": 0
-
-    CHOICES = {
-        "clip_mode": ("per_tensor", "global"),
-        "advantage": ("returns", "gae"),
-        "baseline": ("none", "value"),
-        "objective": ("vanilla", "kl_penalty", "clipped"),
-        "time_limit": ("bootstrap", "terminal"),
-    }
+    hidden: tuple[int, ...] = hidden_field()
+    lr: float = field(1e-2, help="Adam learning rate of the policy and the value network", range=POSITIVE)
+    gamma: float = field(0.95, help="discount", range=UNIT)
+    grad_clip: float = field(0.5, help="gradient norm bound (see clip_mode)", range=POSITIVE)
+    clip_mode: str = field("per_tensor", help="per_tensor (as openai's MADDPG) | global", choices=CLIP_MODES)
+    batch_episodes: int = field(1024, help="whole episodes collected with one policy before each update", range=count())
+    advantage: str = field(
+        "gae",
+        help="returns (the Monte-Carlo reward-to-go G_t) | gae (GAE(lambda) with the learned V, bootstrapped at "
+        "the time limit)",
+        choices=("returns", "gae"),
+    )
+    baseline: str = field(
+        "value", help="advantage=returns only: none | value (G_t - V(o_t), V fitted to G_t)", choices=("none", "value")
+    )
+    gae_lambda: float = field(
+        0.0, help="GAE's lambda: 0 the one-step TD advantage (actor-critic), 1 the bootstrapped return", range=UNIT
+    )
+    normalize_advantage: bool = field(False, help="z-score the batch's advantages")
+    entropy_coef: float = field(0.0, help="weight of the policy entropy bonus", range=NON_NEGATIVE)
+    objective: str = field(
+        "vanilla",
+        help="vanilla (-mean(log pi(a|o) A)) | kl_penalty (first-order TRPO: -mean(ratio A) + beta KL, beta "
+        "adapted to kl_target) | clipped (PPO)",
+        choices=("vanilla", "kl_penalty", "clipped"),
+    )
+    epochs: int = field(1, help="passes over the batch per update", range=count())
+    kl_target: float = field(0.01, help="kl_penalty only: the KL the adaptive beta aims at", range=POSITIVE)
+    kl_beta: float = field(1.0, help="kl_penalty only: the initial beta", range=Range(float, *BETA_BOUNDS))
+    clip_eps: float = field(
+        0.2, help="objective=clipped: the ratio's bound eps, clip(r, 1 - eps, 1 + eps)", range=POSITIVE
+    )
+    value_clip: float = field(
+        0.0,
+        help="> 0: V's change from its pre-update value clipped in its loss (PPO's clipped value loss); 0: plain "
+        "squared error",
+        range=NON_NEGATIVE,
+    )
+    minibatches: int = field(
+        1, help="Adam steps per epoch, each on a random 1/minibatches of the batch (1: the whole batch)", range=count()
+    )
+    share_params: bool = field(False, help="one policy and one V per group, learned from all its agents' samples")
+    value_norm: bool = field(False, help="V fits targets z-scored by running moments (MAPPO's ValueNorm)")
+    time_limit: str = field(
+        "bootstrap",
+        help="bootstrap: V of the next observation at the 25th step | terminal: no bootstrap (an episode end)",
+        choices=("bootstrap", "terminal"),
+    )
 
     def __post_init__(self):
-        for name, valid in self.CHOICES.items():
-            if getattr(self, name) not in valid:
-                raise ValueError(f"{name}={getattr(self, name)!r} is not one of {valid}")
-        if not self.lr > 0 or not self.grad_clip > 0:
-            raise ValueError(f"lr={self.lr!r} and grad_clip={self.grad_clip!r} must be > 0")
-        if not 0 <= self.gamma <= 1 or not 0 <= self.gae_lambda <= 1:
-            raise ValueError(f"gamma={self.gamma!r} and gae_lambda={self.gae_lambda!r} must be in [0, 1]")
-        if self.batch_episodes < 1 or self.epochs < 1 or self.minibatches < 1:
-            raise ValueError(
-                f"batch_episodes={self.batch_episodes!r}, epochs={self.epochs!r} and "
-                f"minibatches={self.minibatches!r} must be >= 1"
-            )
-        if not self.clip_eps > 0 or not self.value_clip >= 0:
-            raise ValueError(f"clip_eps={self.clip_eps!r} must be > 0 and value_clip={self.value_clip!r} >= 0")
-        if not self.kl_target > 0 or not BETA_BOUNDS[0] <= self.kl_beta <= BETA_BOUNDS[1]:
-            raise ValueError(f"kl_target={self.kl_target!r} must be > 0 and kl_beta={self.kl_beta!r} in {BETA_BOUNDS}")
+        validate(self)
 
 
 @struct.dataclass
