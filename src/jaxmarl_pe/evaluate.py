@@ -30,6 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxmarl_pe import runtime
+from jaxmarl_pe.cli import ExitStatus, parse_pairs
 from jaxmarl_pe.envs import MAX_STEPS, scenario_spec
 
 ACTIONS = {"stochastic": False, "deterministic": True, "softmax": "softmax"}  # name -> MADDPG.act(deterministic=)
@@ -395,11 +396,10 @@ def parse_options(argv: list[str]) -> dict:
         "out": None,
         "adversary_run": None,
     }
-    for arg in argv:
-        key, sep, value = arg.partition("=")
-        if not sep or key not in opts:
-            raise ValueError(f"bad argument {arg!r}; valid: {[f'{k}=...' for k in opts]}")
-        opts[key] = value
+    pairs, bad = parse_pairs(argv, opts)
+    if bad:
+        raise ValueError(f"bad argument {bad[0]!r}; valid: {[f'{k}=...' for k in opts]}")
+    opts.update(pairs)
     if opts["run"] is None:
         raise ValueError("run=<run directory> is required")
     if opts["out"] is None:  # cross-play (adversary_run=) never overwrites the run's own eval.json
@@ -432,7 +432,7 @@ def check(argv: list[str]) -> dict:
 
 
 def main(argv=None) -> int:
-    """CLI entry point; returns the exit status (2 on bad arguments)."""
+    """CLI entry point; returns the exit status (`cli.ExitStatus`: BAD_INPUT on bad arguments, else OK)."""
     argv = sys.argv[1:] if argv is None else argv
     try:
         opts = parse_options(argv)
@@ -445,9 +445,9 @@ def main(argv=None) -> int:
             tmp.replace(pathlib.Path(opts["run"]) / opts["out"])
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
-        return 2
+        return ExitStatus.BAD_INPUT
     print(json.dumps({"mean": result["mean"], "actions": result["actions"], "episodes": result["episodes"]}, indent=2))
-    return 0
+    return ExitStatus.OK
 
 
 if __name__ == "__main__":

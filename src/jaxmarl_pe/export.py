@@ -33,6 +33,7 @@ import tempfile
 import numpy as np
 
 from jaxmarl_pe import runtime
+from jaxmarl_pe.cli import ExitStatus, parse_pairs
 
 FORMATS = {"npz": ".npz", "safetensors": ".safetensors"}
 FORMAT_VERSION = 1
@@ -268,23 +269,22 @@ def export(run_dir, fmt: str = "npz", out=None) -> pathlib.Path:
 def parse_options(argv: list[str]) -> dict:
     """CLI `key=value` words -> {"run", "format", "out"} (defaults filled in); ValueError on any other word."""
     opts = {"run": None, "format": "npz", "out": None}
-    words = [arg.partition("=") for arg in argv]
-    bad = [key + sep + value for key, sep, value in words if not sep or key not in opts]
+    pairs, bad = parse_pairs(argv, opts)
     if bad:
         raise ValueError(f"bad argument {bad[0]!r}; valid: {[f'{k}=...' for k in opts]}")
-    return dict(opts, **{key: value for key, _, value in words})
+    return dict(opts, **dict(pairs))
 
 
 def main(argv=None) -> int:
-    """CLI entry point; returns the exit status (2 on bad arguments)."""
+    """CLI entry point; returns the exit status (`cli.ExitStatus`: BAD_INPUT on bad arguments, else OK)."""
     try:
         run_dir, fmt, out = check_arguments(parse_options(sys.argv[1:] if argv is None else argv))
         path = export(run_dir, fmt, out)
     except ValueError as err:
         print(f"error: {err}", file=sys.stderr)
-        return 2
+        return ExitStatus.BAD_INPUT
     print(f"wrote {path} and {path.with_suffix('.json')}")
-    return 0
+    return ExitStatus.OK
 
 
 if __name__ == "__main__":

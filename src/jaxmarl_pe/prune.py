@@ -23,6 +23,7 @@ import sys
 import jax
 import numpy as np
 
+from jaxmarl_pe.cli import ExitStatus, parse_pairs
 from jaxmarl_pe.rundir import folder_bytes, write_json_atomic
 
 NEW, OLD = "checkpoints.prune-new", "checkpoints.prune-old"
@@ -99,26 +100,27 @@ def drop_replay(run_dir) -> int:
 
 
 def main(argv=None) -> int:
-    """CLI entry point; returns the exit status (2 on a bad argument or a run that cannot be pruned)."""
+    """CLI entry point; returns the exit status (`cli.ExitStatus`: BAD_INPUT on a bad argument or a run that
+    cannot be pruned, else OK)."""
     argv = sys.argv[1:] if argv is None else argv
-    words = [a.partition("=") for a in argv]
-    bad = [k + s + v for k, s, v in words if k != "run" or not s or not v]
-    if bad or not words:
+    pairs, others = parse_pairs(argv, ("run",))
+    bad = [word for word in argv if word in others or word == "run="]  # ... or an empty directory name
+    if bad or not pairs:
         print(
             f"error: bad argument {bad[0]!r}; valid: run=<run directory> (one or more)"
             if bad
             else "error: no run given; valid: run=<run directory> (one or more)",
             file=sys.stderr,
         )
-        return 2
-    for _, _, run in words:
+        return ExitStatus.BAD_INPUT
+    for _, run in pairs:
         try:
             freed = drop_replay(run)
         except ValueError as err:
             print(f"error: {err}", file=sys.stderr)
-            return 2
+            return ExitStatus.BAD_INPUT
         print(f"{run}: {'no replay to drop' if freed == 0 else f'dropped its replay, {freed / 2**30:.2f} GiB freed'}")
-    return 0
+    return ExitStatus.OK
 
 
 if __name__ == "__main__":

@@ -21,6 +21,7 @@ from __future__ import annotations
 import pathlib
 import sys
 
+from jaxmarl_pe.cli import ExitStatus, parse_pairs
 from jaxmarl_pe.envs import MAX_STEPS, SCENARIOS, VARIANTS
 from jaxmarl_pe.evaluate import ACTIONS
 from jaxmarl_pe.render.episodes import render_run, render_scenario
@@ -65,15 +66,13 @@ def _out_path(text):
 def parse_args(argv) -> dict:
     """key=value arguments -> checked options {run | scenario, episodes, seed, out (Path), size, ...};
     UsageError (one line naming the bad value and the valid choices) for anything wrong. Reads no run."""
-    pairs = {}
-    for arg in argv:
-        key, sep, value = arg.partition("=")
-        if not sep or key not in set(RUN_KEYS) | set(SCENARIO_KEYS):
-            raise UsageError(
-                f"bad argument {arg!r}; valid keys: run=<dir> {list(RUN_KEYS[1:])} or scenario=<name> "
-                f"{list(SCENARIO_KEYS[1:])}"
-            )
-        pairs[key] = value
+    pairs, bad = parse_pairs(argv, set(RUN_KEYS) | set(SCENARIO_KEYS))
+    if bad:
+        raise UsageError(
+            f"bad argument {bad[0]!r}; valid keys: run=<dir> {list(RUN_KEYS[1:])} or scenario=<name> "
+            f"{list(SCENARIO_KEYS[1:])}"
+        )
+    pairs = dict(pairs)
     if ("run" in pairs) == ("scenario" in pairs):
         raise UsageError(
             f"give exactly one of run=<run directory> and scenario=<name>; valid scenarios: {sorted(SCENARIOS)}"
@@ -116,7 +115,8 @@ def check(argv) -> dict:
 
 
 def main(argv=None) -> int:
-    """CLI entry point; returns the exit status (2 on bad arguments, before anything is built)."""
+    """CLI entry point; returns the exit status (`cli.ExitStatus`: BAD_INPUT on bad arguments, before anything is
+    built, else OK)."""
     argv = sys.argv[1:] if argv is None else argv
     try:
         opts = parse_args(argv)
@@ -136,8 +136,8 @@ def main(argv=None) -> int:
             ]
     except ValueError as err:  # UsageError, or load_run's "not a run" / "no checkpoint"
         print(f"error: {err}", file=sys.stderr)
-        return 2
+        return ExitStatus.BAD_INPUT
     frames = opts["episodes"] * (MAX_STEPS + 1)
     for path in paths:
         print(f"wrote {path} ({frames} frames, {opts['size']}x{opts['size']}, {path.stat().st_size} bytes)")
-    return 0
+    return ExitStatus.OK
