@@ -15,6 +15,7 @@ import jaxmarl_pe.train as train_mod
 from conftest import DEFAULT_COMPILE, TINY_RUN
 from jaxmarl_pe import placement
 from jaxmarl_pe.checkpoint import Checkpointer
+from jaxmarl_pe.cli import ExitStatus
 from jaxmarl_pe.config import compose, from_dict
 from jaxmarl_pe.logger import read_metrics
 from jaxmarl_pe.train import make_train, update_schedule
@@ -290,7 +291,7 @@ def test_nan_loss_stops_and_keeps_last_good_checkpoint(tmp_path, monkeypatch, ca
     monkeypatch.setattr(train_mod, "make_train", poisoned)
     run_dir = tmp_path / "nan"
     code = train_mod.main(SMALL + ["episodes=100", "checkpoint_every=20", f"run_dir={run_dir}"])
-    assert code == 3
+    assert code == ExitStatus.DIVERGED == 3
     assert "non-finite" in capsys.readouterr().err
     assert Checkpointer(run_dir / "checkpoints").latest_step() == 2
     assert json.loads((run_dir / "config.json").read_text())["episodes"] == 100

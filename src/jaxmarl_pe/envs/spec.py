@@ -27,7 +27,7 @@ LETTERS = "ABCDEFGHIJ"  # message index -> the letter a picture writes (dim_c <=
 @dataclasses.dataclass(frozen=True)
 class ArgRange:
     """Valid values of one numeric scenario argument: `kind` int or float, finite, within [low, high]
-    (`low_open` / `high_open` exclude an end). Plain data: `config.Range` is built from these fields."""
+    (`low_open` / `high_open` exclude an end). Plain data: `fields.Range` is built from these fields."""
 
     kind: type
     low: float
