@@ -34,7 +34,7 @@ TINY = TINY_RUN
 
 def _fails_cleanly(argv, capsys, needle=""):
     """main(argv) exits 2 with exactly one line on stderr (containing `needle`) and no traceback."""
-    assert train_mod.main(argv) == 2
+    assert train_mod.main(argv) == cli_mod.ExitStatus.BAD_INPUT == 2
     err = capsys.readouterr().err
     assert len(err.splitlines()) == 1 and err.startswith("error:") and "Traceback" not in err, err
     assert needle in err, err

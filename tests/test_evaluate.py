@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from jaxmarl_pe import evaluate
+from jaxmarl_pe.cli import ExitStatus
 from jaxmarl_pe.train import main as train_main
 
 
@@ -97,7 +98,7 @@ def test_evaluate_writes_per_seed_and_mean(run_dir, actions, capsys):
     ],
 )
 def test_evaluate_errors(args, needle, capsys, run_dir):
-    assert evaluate.main([a.replace("RUN", str(run_dir)) for a in args]) == 2
+    assert evaluate.main([a.replace("RUN", str(run_dir)) for a in args]) == ExitStatus.BAD_INPUT == 2
     assert needle in capsys.readouterr().err
 
 

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from jaxmarl_pe import export
+from jaxmarl_pe.cli import ExitStatus
 
 SRC = pathlib.Path(__file__).resolve().parents[1] / "src"
 
@@ -134,7 +135,7 @@ def test_default_out_is_inside_the_run(run_dir):
 def test_bad_arguments_are_one_line_and_write_nothing(args, needle, run_dir, tmp_path, capsys):
     before = sorted(run_dir.rglob("*"))
     argv = [a.replace("RUN", str(run_dir)).replace("OUT", str(tmp_path)) for a in args]
-    assert export.main(argv) == 2
+    assert export.main(argv) == ExitStatus.BAD_INPUT == 2
     err = capsys.readouterr().err
     assert needle in err and err.count("\n") == 1 and err.startswith("error: ")
     assert sorted(run_dir.rglob("*")) == before and list(tmp_path.iterdir()) == []

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import pathlib
+import re
 
 import pytest
 
@@ -92,6 +93,14 @@ def test_the_exit_statuses_are_one_enum_listed_by_help_and_the_docs():
     for status in ExitStatus:
         assert f"{int(status)} {status.name}" in text
         assert f"| {int(status)} | `{status.name}` |" in docs
+
+
+def test_the_train_module_docstring_lists_every_exit_status():
+    import jaxmarl_pe.train as train_mod
+
+    listed = train_mod.__doc__.split("Exit statuses (`cli.ExitStatus`):")[1].split(".")[0]
+    assert re.findall(r"\b(\d) ", listed) == [str(int(status)) for status in ExitStatus]
+    assert train_mod.STOPPED is ExitStatus.STOPPED and train_mod.WRITE_FAILED is ExitStatus.WRITE_FAILED
 
 
 def test_parse_pairs_keeps_values_as_written_and_the_other_words_in_order():

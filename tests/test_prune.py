@@ -9,6 +9,7 @@ import shutil
 import pytest
 
 from jaxmarl_pe import evaluate, prune
+from jaxmarl_pe.cli import ExitStatus
 from jaxmarl_pe.train import main as train_main
 
 TINY = [
@@ -76,7 +77,7 @@ def test_an_unfinished_run_keeps_its_replay(trained, tmp_path, capsys):
     ],
 )
 def test_bad_arguments_are_one_line_and_exit_2(argv, needle, capsys):
-    assert prune.main(argv) == 2
+    assert prune.main(argv) == ExitStatus.BAD_INPUT == 2
     err = capsys.readouterr().err
     assert needle in err and err.count("\n") == 1
 

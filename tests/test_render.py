@@ -10,6 +10,7 @@ import pytest
 from PIL import Image
 
 import jaxmarl_pe
+from jaxmarl_pe.cli import ExitStatus
 from jaxmarl_pe.envs import MAX_STEPS, SCENARIOS, State
 from jaxmarl_pe.render import cli, entity_colours, frame, message_lines, to_pixels, write_gif
 from jaxmarl_pe.render.draw import AGENT_ALPHA, FRAME_MS, HOLD_MS
@@ -188,7 +189,7 @@ def test_cli_bad_input_is_one_line_and_exit_2(args, needle, tmp_path, monkeypatc
     run.mkdir()
     (run / "config.json").write_text("{}")  # parse_args only looks for it
     monkeypatch.chdir(tmp_path)
-    assert cli.main([a.replace("RUN", str(run)) for a in args]) == 2
+    assert cli.main([a.replace("RUN", str(run)) for a in args]) == ExitStatus.BAD_INPUT == 2
     captured = capsys.readouterr()
     assert captured.out == "" and needle in captured.err and captured.err.count("\n") == 1
     assert sorted(p.name for p in tmp_path.rglob("*")) == ["config.json", "run"]  # nothing written

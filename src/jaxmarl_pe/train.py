@@ -25,8 +25,10 @@ requests: SIGTERM or SIGINT ends the run after the iteration in flight, at a che
 (`jaxmarl_pe.stopping`), so `resume=<dir>` loses nothing.
 
 CLI: `python -m jaxmarl_pe.train scenario=simple_tag num_seeds=3 good=maddpg adversary=ddpg ...`;
-`--help` lists every key with its default and meaning (from the comments of conf/), `--check` validates the
-overrides and the run directory and exits without compiling or writing anything (`jaxmarl_pe.cli`).
+`--help` lists every key with its default (from conf/), meaning and valid values (from its typed field,
+`jaxmarl_pe.usage`), `--check` validates the overrides and the run directory and exits without compiling or
+writing anything (`jaxmarl_pe.cli`). Exit statuses (`cli.ExitStatus`): 0 done, 2 bad input (a bad key, value or run
+directory), 3 diverged, 4 stopped by a signal at a checkpoint, 5 a checkpoint could not be written.
 A finished run ends with `jaxmarl_pe.summary`: the final evaluation beside the paper's value, a GIF, where the files
 are and the commands that go further (`eval_episodes=0` and `render=false` skip its evaluation and GIF).
 The seed axis goes over devices by `jaxmarl_pe.placement`. Run directories follow `jaxmarl_pe.rundir`: a fresh
