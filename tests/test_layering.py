@@ -172,7 +172,14 @@ def test_algorithms_know_no_env_or_driver_and_only_replay_the_buffer():
 # Each algorithm family and the modules it owns; `algos.common` and `algos.replay` are what they share, `algos.learner`
 # the registry.
 FAMILIES = {
-    "maddpg": ("jaxmarl_pe.algos.maddpg", "jaxmarl_pe.algos.losses", "jaxmarl_pe.algos.infer"),
+    "maddpg": (
+        "jaxmarl_pe.algos.maddpg",
+        "jaxmarl_pe.algos.maddpg_config",
+        "jaxmarl_pe.algos.maddpg_switches",
+        "jaxmarl_pe.algos.maddpg_update",
+        "jaxmarl_pe.algos.losses",
+        "jaxmarl_pe.algos.infer",
+    ),
     "dqn": ("jaxmarl_pe.algos.dqn",),
     "onpolicy": ("jaxmarl_pe.algos.onpolicy", "jaxmarl_pe.algos.ppo"),
 }

@@ -41,11 +41,13 @@ of the sub-policy that acted in that episode. Each round steps every sub-policy 
 D_i^(k) (`sample_batch(key, (group, k))`), the shared critic with it.
 One knowing deviation: optax's Adam puts epsilon on the bias-corrected second moment, TF1's on the
 uncorrected one (a difference only while the moments are tiny).
+The family's other modules: `maddpg_config` (`MADDPGConfig`, `ALGOS`), `maddpg_switches` (what each switch selects
+when the learner is built), `maddpg_update` (the update round), `losses` and `infer`; this module re-exports the
+names others import from it (`__all__`).
 """
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Callable
 
 import jax
@@ -54,20 +56,15 @@ import optax
 from flax import struct
 
 from jaxmarl_pe import distributions
-from jaxmarl_pe.algos import infer
+from jaxmarl_pe.algos import infer, maddpg_switches, maddpg_update
 from jaxmarl_pe.algos.common import (
-    CLIP_MODES,
     AgentSpec,
     clip_per_tensor,
-    gradient_clip,
-    hidden_field,
     polyak,
     put,
-    select,
     take,
 )
 from jaxmarl_pe.algos.losses import (
-    REWARD_NORMS,
     VALUE_EPS,
     actor_loss_fn,
     approx_loss_fn,
@@ -80,9 +77,9 @@ from jaxmarl_pe.algos.losses import (
     value_h_inv,
     widen_range,
 )
+from jaxmarl_pe.algos.maddpg_config import ALGOS, MADDPGConfig
 from jaxmarl_pe.algos.replay import Replay, ReplayConfig, ReplayLearner, agents_of, transition_spec
-from jaxmarl_pe.fields import NON_NEGATIVE, POSITIVE, RATE, UNIT, count, field, validate
-from jaxmarl_pe.networks import MLP, Ensemble
+from jaxmarl_pe.networks import MLP
 
 # the names other modules and tests import from here (the shared pieces live in common and losses)
 __all__ = [
@@ -107,101 +104,6 @@ __all__ = [
     "approx_loss_fn",
     "normalize_rewards",
 ]
-
-ALGOS = ("maddpg", "ddpg")
-
-
-@dataclasses.dataclass(frozen=True)
-class MADDPGConfig:
-    """Learner hyperparameters; defaults are openai/maddpg's (`experiments/train.py`, `trainer/maddpg.py`)."""
-
-    hidden: tuple[int, ...] = hidden_field()
-    lr: float = field(1e-2, help="Adam learning rate of actors and critics", range=POSITIVE)
-    gamma: float = field(0.95, help="discount", range=UNIT)
-    tau: float = field(0.01, help="Polyak rate of the target networks", range=RATE)
-    grad_clip: float = field(0.5, help="gradient norm bound (see clip_mode)", range=POSITIVE)
-    clip_mode: str = field(
-        "per_tensor", help="per_tensor (openai: TF clip_by_norm per variable) | global", choices=CLIP_MODES
-    )
-    logit_reg: float = field(1e-3, help="weight of mean(logits^2) in the actor loss", range=NON_NEGATIVE)
-    actor_other_actions: str = field(
-        "replay",
-        help="the other agents' actions in the actor loss: replay (openai) | current (sampled: EPyMARL, "
-        "maddpg-pytorch) | argmax",
-        choices=("replay", "current", "argmax"),
-    )
-    update_order: str = field(
-        "sequential", help="sequential (openai) | simultaneous", choices=("sequential", "simultaneous")
-    )
-    hard_gumbel: bool = field(
-        False, help="straight-through Gumbel-softmax: one-hot executed, stored and in the actor loss"
-    )
-    action_mode: str = field(
-        "discrete",
-        help="discrete (Gumbel-softmax) | continuous (sigmoid + Gaussian noise)",
-        choices=("discrete", "continuous"),
-    )
-    explore_std: float = field(0.1, help="Gaussian exploration std of action_mode=continuous", range=NON_NEGATIVE)
-    target_init: str = field(
-        "independent",
-        help="independent (openai: the targets' own random init) | copy (of the online networks)",
-        choices=("independent", "copy"),
-    )
-    target_actions: str = field(
-        "sample",
-        help="a'_j in y: sample (openai: a Gumbel sample of target actor j) | argmax",
-        choices=("sample", "argmax"),
-    )
-    target_update: str = field(
-        "per_agent",
-        help="Polyak update per_agent (openai: right after each agent's step) | after_round",
-        choices=("per_agent", "after_round"),
-    )
-    reward_scale: float = field(
-        1.0, help="the critic learns reward_scale * r (after any normalisation)", range=POSITIVE
-    )
-    reward_norm: str = field(
-        "none", help="none | batch (minibatch z-score) | buffer (z-score over the replay)", choices=REWARD_NORMS
-    )
-    q_reg: float = field(
-        0.0,
-        help="critic loss + q_reg * mean(Q^2) (openai: commented out; pre-release trainer: 1e-3)",
-        range=NON_NEGATIVE,
-    )
-    num_critics: int = field(1, help="2: MATD3's twin critics, y from the smaller target critic", range=count(1, 2))
-    policy_delay: int = field(1, help="actor and target updates every policy_delay rounds (MATD3: 2)", range=count())
-    gumbel_temp: float = field(1.0, help="Gumbel-softmax temperature (openai: 1)", range=POSITIVE)
-    lr_decay: str = field(
-        "constant",
-        help="constant (openai) | linear (from lr to lr * lr_end_frac at the last round)",
-        choices=("constant", "linear"),
-    )
-    lr_end_frac: float = field(0.1, help="final lr of lr_decay=linear, as a fraction of lr", range=RATE)
-    value_transform: str = field(
-        "none",
-        help="none | sqrt: the critic learns h(Q), h(x) = sign(x)(sqrt(|x|+1)-1)+1e-3 x (Pohlen et al. 2018)",
-        choices=("none", "sqrt"),
-    )
-    infer_policies: bool = field(
-        False, help="Sec. 4.2: each MADDPG agent fits the others' policies and its target y uses the fits"
-    )
-    infer_entropy: float = field(
-        1e-3, help="lambda, the weight of the fits' entropy bonus (paper: 1e-3)", range=NON_NEGATIVE
-    )
-    infer_window: int = field(
-        100, help="each fit step uses this many newest transitions (the pre-release code: 100)", range=count()
-    )
-    target_bound: str = field(
-        "none",
-        help="none | reward_range: y clipped to [min(0, r_lo), max(0, r_hi)] / (1 - gamma), the learnt rewards' "
-        "range so far",
-        choices=("none", "reward_range"),
-    )
-
-    def __post_init__(self):
-        validate(self)
-        if self.infer_policies and self.action_mode == "continuous":
-            raise ValueError("infer_policies=True fits categorical policies; it needs action_mode='discrete'")
 
 
 @struct.dataclass
@@ -244,18 +146,14 @@ def critic_input(spec: AgentSpec, obs: tuple, act: tuple):
     return jnp.concatenate(flat(obs) + flat(act), -1)
 
 
-def _identity(x):
-    return x
-
-
 class MADDPG(ReplayLearner):
     """Learner for a set of agents, implementing `jaxmarl_pe.algos.learner.Learner`: `init(key)`, `on_reset`,
     `act(key, state, obs)`, `observe(state, item)` and `update(key, state, round_index, rounds)`; each round is
     `update_round(key, learners, sample_batch)` on its GroupLearners.
 
-    Every switch of `MADDPGConfig` is resolved here, when the learner is built, into the function it selects (the
-    reward the critic learns, the value transform, the target bound, the target and other agents' actions, the
-    action sampler); the traced update only calls them.
+    Every switch of `MADDPGConfig` is resolved here, when the learner is built (`maddpg_switches`), into the
+    function it selects (the reward the critic learns, the value transform, the target bound, the target and other
+    agents' actions, the action sampler); the traced update (`maddpg_update`) only calls them.
     """
 
     def __init__(
@@ -279,45 +177,22 @@ class MADDPG(ReplayLearner):
         if self.ensembles and cfg.reward_norm == "buffer":
             raise ValueError("reward_norm='buffer' with policy ensembles is not supported (whose replay's moments?)")
         self.actors = tuple(MLP(cfg.hidden, gs[0].act_dim) for gs in self.group_specs)
-        self.critics = tuple(
-            (MLP(cfg.hidden, 1) if cfg.num_critics == 1 else Ensemble(cfg.hidden, cfg.num_critics))
-            for _ in self.group_specs
-        )
+        self.critics = tuple(maddpg_switches.critic(cfg) for _ in self.group_specs)
         joint = sum(s.obs_dim + s.act_dim for s in specs)
         self.critic_dims = tuple(
             (gs[0].obs_dim + gs[0].act_dim) if gs[0].algo == "ddpg" else joint for gs in self.group_specs
         )
-        clip = gradient_clip(cfg.clip_mode, cfg.grad_clip)
-
-        def lr(steps):
-            if cfg.lr_decay == "constant":
-                return cfg.lr
-            return optax.linear_schedule(cfg.lr, cfg.lr * cfg.lr_end_frac, max(1, steps))
-
-        self.critic_tx = optax.chain(clip, optax.adam(lr(total_rounds)))
-        self.actor_tx = optax.chain(clip, optax.adam(lr(total_rounds // cfg.policy_delay)))
-        # --- the switches, resolved into functions -------------------------------------------------------------
+        self.critic_tx, self.actor_tx = maddpg_switches.optimizers(cfg, total_rounds)
+        # --- the switches, resolved into functions (`maddpg_switches`) -------------------------------------------
         self.learnt_reward = reward_transform(cfg.reward_norm, cfg.reward_scale)  # (r [B], stats) -> [B]
         # value_transform: the critics hold h(Q); y_h = h(bound(r + gamma h^-1(min_k Q'_h,k)))
-        self.value_out, self.value_in = (
-            (value_h_inv, value_h) if cfg.value_transform == "sqrt" else (_identity, _identity)
-        )
+        self.value_out, self.value_in = maddpg_switches.value_transform(cfg)
         self.bounded = cfg.target_bound == "reward_range"
         self.continuous = cfg.action_mode == "continuous"
         self.target_deterministic = self.continuous or cfg.target_actions == "argmax"
         # a' of the policy fits (Sec. 4.2): (key, logits, chunks) -> actions
-        self.fit_target_pick = (
-            (lambda key, logits, chunks: distributions.mode(logits, chunks))
-            if cfg.target_actions == "argmax"
-            else self._gumbel
-        )
-        self.other_actions = {
-            "replay": lambda key, learners, batch, index: batch["act"],
-            "current": lambda key, learners, batch, index: self.act(key, learners, batch["obs"], context=index),
-            "argmax": lambda key, learners, batch, index: self.act(
-                key, learners, batch["obs"], deterministic=True, context=index
-            ),
-        }[cfg.actor_other_actions]
+        self.fit_target_pick = maddpg_switches.fit_target_pick(self)
+        self.other_actions = maddpg_switches.other_actions(self)  # (key, learners, batch, index) -> actions
         self.delayed = cfg.policy_delay > 1
         self.per_agent_targets = cfg.target_update == "per_agent"
         self.sequential = cfg.update_order == "sequential"
@@ -493,123 +368,20 @@ class MADDPG(ReplayLearner):
 
     def critic_target(self, spec: AgentSpec, me: GroupLearner, batch, next_act):
         """y of agent `spec` for a minibatch, in the critics' units: [B]; and `me` with its reward range widened
-        (`target_bound`). next_act: tuple of [B, n_g, act_dim], the next actions y is taken at."""
-        q_next = self.q_values(spec, me.target_critic, batch["next_obs"], next_act)
-        stats = tuple(x[spec.group][spec.slot] for x in batch["rew_stats"]) if self.reward_moments else None
-        reward = self.learnt_reward(batch["rew"][spec.group][:, spec.slot], stats)
-        not_done = 1.0 - batch["terminated"].astype(reward.dtype)
-        y = td_target(reward, not_done, self.value_out(q_next), self.config.gamma)
-        if self.bounded:  # the range first takes in this minibatch's rewards
-            me = me.replace(reward_range=widen_range(me.reward_range, reward))
-            y = bound_target(y, me.reward_range, self.config.gamma)
-        return self.value_in(y), me
+        (`maddpg_update.critic_target`)."""
+        return maddpg_update.critic_target(self, spec, me, batch, next_act)
 
     def update_agent(self, key, spec: AgentSpec, learners, batch, actor_step=True, sub: int | None = None):
-        """One critic step, one actor step and the target updates of agent `spec` (openai order).
-
-        actor_step: [] bool, False skips the actor and target updates (policy_delay).
-        sub: for an ensemble agent, the sub-policy k stepped (on a minibatch of its own replay D_i^(k)); the
-        agent's one critic takes this step too. batch["policy_index"] (tuple over groups of [B]) then names
-        every group's sub-policy of each transition's episode, for the next actions of y.
-        Returns (the agent's new GroupLearner slice, metrics dict of scalars).
-        """
-        cfg = self.config
-        k_next, k_act, k_other = jax.random.split(key, 3)
-        whole = take(learners[spec.group], spec.slot)
-        me = (
-            whole
-            if sub is None
-            else whole.replace(
-                actor=take(whole.actor, sub),
-                target_actor=take(whole.target_actor, sub),
-                actor_opt=take(whole.actor_opt, sub),
-            )
-        )
-        policy_index = batch.get("policy_index")
-        if self._infers(spec):  # Sec. 4.2: one fit step on the newest transitions, then y from the fits' targets
-            me, fit_metrics = infer.fit_policies(self, spec, me, learners, batch)
-            next_act = infer.fitted_target_actions(self, jax.random.fold_in(key, 7), spec, me, batch["next_obs"])
-        else:
-            fit_metrics = {"approx_loss": jnp.zeros(()), "approx_kl": jnp.zeros(())} if self._any_infers() else {}
-            next_act = self.target_actions(k_next, learners, batch["next_obs"], policy_index)
-        target, me = self.critic_target(spec, me, batch, next_act)
-
-        def critic_loss(params):
-            q = self.q_values(spec, params, batch["obs"], batch["act"])
-            return critic_loss_fn(q, target, cfg.q_reg), q
-
-        (c_loss, q), c_grad = jax.value_and_grad(critic_loss, has_aux=True)(me.critic)
-        c_upd, critic_opt = self.critic_tx.update(c_grad, me.critic_opt, me.critic)
-        critic = optax.apply_updates(me.critic, c_upd)
-        others = self.other_actions(k_other, learners, batch, policy_index)
-
-        def actor_loss(params):
-            obs_g = batch["obs"][spec.group][:, spec.slot]
-            logits = self.actors[spec.group].apply(params, obs_g)
-            mine = distributions.squashed(logits) if self.continuous else self._gumbel(k_act, logits, spec.chunks)
-            acts = list(others)
-            acts[spec.group] = acts[spec.group].at[:, spec.slot].set(mine)
-            return actor_loss_fn(self.q_value(spec, critic, batch["obs"], tuple(acts)), logits, cfg.logit_reg)
-
-        a_loss, a_grad = jax.value_and_grad(actor_loss)(me.actor)
-        a_upd, actor_opt = self.actor_tx.update(a_grad, me.actor_opt, me.actor)
-        actor = optax.apply_updates(me.actor, a_upd)
-        if self.delayed:
-            actor, actor_opt = select(actor_step, (actor, actor_opt), (me.actor, me.actor_opt))
-        new = me.replace(actor=actor, critic=critic, actor_opt=actor_opt, critic_opt=critic_opt)
-        if self.per_agent_targets:
-            new = self.soft_update(new, actor_step)
-        if sub is not None:  # the stepped sub-policy back into the agent's ensemble
-            new = new.replace(
-                actor=put(whole.actor, sub, new.actor),
-                target_actor=put(whole.target_actor, sub, new.target_actor),
-                actor_opt=put(whole.actor_opt, sub, new.actor_opt),
-            )
-        return new, {"critic_loss": c_loss, "actor_loss": a_loss, "q": jnp.mean(q[:, 0]), **fit_metrics}
+        """One critic step, one actor step and the target updates of agent `spec` (`maddpg_update.update_agent`).
+        Returns (the agent's new GroupLearner slice, metrics dict of scalars)."""
+        return maddpg_update.update_agent(self, key, spec, learners, batch, actor_step, sub)
 
     def soft_update(self, learner: GroupLearner, actor_step=True) -> GroupLearner:
         """Polyak-average the targets of one agent (or a stacked group, sub-policies and all) towards its online
-        networks."""
-        new = learner.replace(
-            target_actor=polyak(learner.target_actor, learner.actor, self.config.tau),
-            target_critic=polyak(learner.target_critic, learner.critic, self.config.tau),
-        )
-        return select(actor_step, new, learner) if self.delayed else new
+        networks (`maddpg_update.soft_update`)."""
+        return maddpg_update.soft_update(self, learner, actor_step)
 
     def update_round(self, key, learners, sample_batch: Callable, round_index=0):
-        """One update round: every agent once, each on its own minibatch (openai samples per agent).
-
-        sample_batch(key) -> batch (see module docstring); an ensemble agent's sub-policy k draws its own
-        minibatches from its replay, sample_batch(key, (group, k)). round_index: [] int, the rounds done
-        before this one (for policy_delay). Returns (learners, metrics) with metrics dict of
-        [num_agents] arrays in env.agents order (an ensemble agent's: the mean over its sub-policies' steps).
-        Sec. 4.3: each round steps every sub-policy k of an ensemble agent once, in order k = 0..K-1, each step
-        a critic step of the agent's shared critic and an actor step of sub-policy k, on a minibatch of D_i^(k).
-        """
-        snapshot = learners
-        actor_step = (round_index % self.config.policy_delay) == 0
-        metrics = []
-        for i, spec in enumerate(self.specs):
-            k_batch, k_upd = jax.random.split(jax.random.fold_in(key, i))
-            subs = [None] if spec.ensemble == 1 else list(range(spec.ensemble))
-            steps = []
-            for sub in subs:
-                if sub is None:
-                    batch = sample_batch(k_batch)
-                else:
-                    batch = sample_batch(jax.random.fold_in(k_batch, sub), (spec.group, sub))
-                source = learners if self.sequential else snapshot
-                k = k_upd if sub is None else jax.random.fold_in(k_upd, sub)
-                if sub is not None and not self.sequential:
-                    # the agent's own earlier sub-policy steps still carry over (its critic is shared)
-                    source = tuple(
-                        put(lg, spec.slot, take(learners[spec.group], spec.slot)) if g == spec.group else lg
-                        for g, lg in enumerate(snapshot)
-                    )
-                new, m = self.update_agent(k, spec, source, batch, actor_step, sub=sub)
-                learners = tuple(put(lg, spec.slot, new) if g == spec.group else lg for g, lg in enumerate(learners))
-                steps.append(m)
-            metrics.append({name: sum(m[name] for m in steps) / len(steps) for name in steps[0]})
-        if not self.per_agent_targets:
-            learners = tuple(self.soft_update(lg, actor_step) for lg in learners)
-        return learners, {k: jnp.stack([m[k] for m in metrics]) for k in metrics[0]}
+        """One update round: every agent once, each on its own minibatch (`maddpg_update.update_round`).
+        Returns (learners, metrics) with metrics dict of [num_agents] arrays in env.agents order."""
+        return maddpg_update.update_round(self, key, learners, sample_batch, round_index)

@@ -1,0 +1,107 @@
+"""The hyperparameters of MADDPG and DDPG (`jaxmarl_pe.algos.maddpg`): `MADDPGConfig`, whose fields are the
+faithful defaults and the documented switches that the learner's module docstring lists, and `ALGOS`, the per-team
+algorithm names the learner implements. Each field states its meaning and valid values (`jaxmarl_pe.fields`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from jaxmarl_pe.algos.common import CLIP_MODES, hidden_field
+from jaxmarl_pe.algos.losses import REWARD_NORMS
+from jaxmarl_pe.fields import NON_NEGATIVE, POSITIVE, RATE, UNIT, count, field, validate
+
+ALGOS = ("maddpg", "ddpg")
+
+
+@dataclasses.dataclass(frozen=True)
+class MADDPGConfig:
+    """Learner hyperparameters; defaults are openai/maddpg's (`experiments/train.py`, `trainer/maddpg.py`)."""
+
+    hidden: tuple[int, ...] = hidden_field()
+    lr: float = field(1e-2, help="Adam learning rate of actors and critics", range=POSITIVE)
+    gamma: float = field(0.95, help="discount", range=UNIT)
+    tau: float = field(0.01, help="Polyak rate of the target networks", range=RATE)
+    grad_clip: float = field(0.5, help="gradient norm bound (see clip_mode)", range=POSITIVE)
+    clip_mode: str = field(
+        "per_tensor", help="per_tensor (openai: TF clip_by_norm per variable) | global", choices=CLIP_MODES
+    )
+    logit_reg: float = field(1e-3, help="weight of mean(logits^2) in the actor loss", range=NON_NEGATIVE)
+    actor_other_actions: str = field(
+        "replay",
+        help="the other agents' actions in the actor loss: replay (openai) | current (sampled: EPyMARL, "
+        "maddpg-pytorch) | argmax",
+        choices=("replay", "current", "argmax"),
+    )
+    update_order: str = field(
+        "sequential", help="sequential (openai) | simultaneous", choices=("sequential", "simultaneous")
+    )
+    hard_gumbel: bool = field(
+        False, help="straight-through Gumbel-softmax: one-hot executed, stored and in the actor loss"
+    )
+    action_mode: str = field(
+        "discrete",
+        help="discrete (Gumbel-softmax) | continuous (sigmoid + Gaussian noise)",
+        choices=("discrete", "continuous"),
+    )
+    explore_std: float = field(0.1, help="Gaussian exploration std of action_mode=continuous", range=NON_NEGATIVE)
+    target_init: str = field(
+        "independent",
+        help="independent (openai: the targets' own random init) | copy (of the online networks)",
+        choices=("independent", "copy"),
+    )
+    target_actions: str = field(
+        "sample",
+        help="a'_j in y: sample (openai: a Gumbel sample of target actor j) | argmax",
+        choices=("sample", "argmax"),
+    )
+    target_update: str = field(
+        "per_agent",
+        help="Polyak update per_agent (openai: right after each agent's step) | after_round",
+        choices=("per_agent", "after_round"),
+    )
+    reward_scale: float = field(
+        1.0, help="the critic learns reward_scale * r (after any normalisation)", range=POSITIVE
+    )
+    reward_norm: str = field(
+        "none", help="none | batch (minibatch z-score) | buffer (z-score over the replay)", choices=REWARD_NORMS
+    )
+    q_reg: float = field(
+        0.0,
+        help="critic loss + q_reg * mean(Q^2) (openai: commented out; pre-release trainer: 1e-3)",
+        range=NON_NEGATIVE,
+    )
+    num_critics: int = field(1, help="2: MATD3's twin critics, y from the smaller target critic", range=count(1, 2))
+    policy_delay: int = field(1, help="actor and target updates every policy_delay rounds (MATD3: 2)", range=count())
+    gumbel_temp: float = field(1.0, help="Gumbel-softmax temperature (openai: 1)", range=POSITIVE)
+    lr_decay: str = field(
+        "constant",
+        help="constant (openai) | linear (from lr to lr * lr_end_frac at the last round)",
+        choices=("constant", "linear"),
+    )
+    lr_end_frac: float = field(0.1, help="final lr of lr_decay=linear, as a fraction of lr", range=RATE)
+    value_transform: str = field(
+        "none",
+        help="none | sqrt: the critic learns h(Q), h(x) = sign(x)(sqrt(|x|+1)-1)+1e-3 x (Pohlen et al. 2018)",
+        choices=("none", "sqrt"),
+    )
+    infer_policies: bool = field(
+        False, help="Sec. 4.2: each MADDPG agent fits the others' policies and its target y uses the fits"
+    )
+    infer_entropy: float = field(
+        1e-3, help="lambda, the weight of the fits' entropy bonus (paper: 1e-3)", range=NON_NEGATIVE
+    )
+    infer_window: int = field(
+        100, help="each fit step uses this many newest transitions (the pre-release code: 100)", range=count()
+    )
+    target_bound: str = field(
+        "none",
+        help="none | reward_range: y clipped to [min(0, r_lo), max(0, r_hi)] / (1 - gamma), the learnt rewards' "
+        "range so far",
+        choices=("none", "reward_range"),
+    )
+
+    def __post_init__(self):
+        validate(self)
+        if self.infer_policies and self.action_mode == "continuous":
+            raise ValueError("infer_policies=True fits categorical policies; it needs action_mode='discrete'")
