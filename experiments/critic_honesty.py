@@ -93,13 +93,15 @@ def make_rollout(tr, episodes: int, steps: int):
 
 def critic_outputs(tr, learners, obs: tuple, act: tuple):
     """Every agent's online critics at (obs, act), in their own units: [A, B, K]. obs, act: tuples over groups of
-    [B, n_g, dim]; learners: one seed's."""
+    [B, n_g, dim]; learners: one seed's learner state (its replay, if any, unused) or its networks alone."""
     import jax
     import jax.numpy as jnp
 
-    out = []
+    from jaxmarl_pe.algos.replay import agents_of
+
+    agents, out = agents_of(learners), []
     for s in tr.learner.specs:
-        params = jax.tree.map(lambda x: x[s.slot], learners[s.group].critic)
+        params = jax.tree.map(lambda x: x[s.slot], agents[s.group].critic)
         out.append(tr.learner.q_values(s, params, obs, act))
     return jnp.stack(out)
 

@@ -98,5 +98,5 @@ def test_rollout_runs_on_past_the_time_limit_without_a_reset():
     q = ch.critic_outputs(tr, learners, *flat)
     assert q.shape == (2, 2 * episodes, tr.learner.config.num_critics)
     spec = tr.learner.specs[1]
-    params = jax.tree.map(lambda x: x[spec.slot], learners[spec.group].critic)
+    params = jax.tree.map(lambda x: x[spec.slot], learners.agents[spec.group].critic)
     np.testing.assert_allclose(q[1], tr.learner.q_values(spec, params, *flat), rtol=1e-6)

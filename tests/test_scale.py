@@ -95,7 +95,8 @@ FORCED = textwrap.dedent("""
         steps = cfg.iteration_steps
         for it in range(cfg.num_iterations):
             runner, _ = p.iteration(runner, update_schedule(cfg, it * steps * cfg.num_envs, steps))
-        out[count] = [np.asarray(x).tolist() for x in jax.tree.leaves(jax.device_get(runner.learners))]
+        # the networks; the replay, now in the learner state, holds trajectories where the rounding grows (6e-5 here)
+        out[count] = [np.asarray(x).tolist() for x in jax.tree.leaves(jax.device_get(runner.learners.agents))]
     json.dump(out, sys.stdout)
 """)
 
