@@ -26,7 +26,7 @@ from jaxmarl_pe.algos.dqn import DQNConfig
 from jaxmarl_pe.algos.maddpg import MADDPGConfig
 from jaxmarl_pe.config import RANGES, TrainConfig, compose, from_dict
 from jaxmarl_pe.envs import SCENARIOS
-from jaxmarl_pe.envs.registry import scenario_arguments
+from jaxmarl_pe.envs.registry import scenario_arguments, scenario_spec
 from jaxmarl_pe.usage import config_keys, help_text
 
 TINY = TINY_RUN
@@ -166,6 +166,10 @@ def test_help_lists_every_key_with_its_default_and_meaning(capsys):
         for field in dataclasses.fields(family.config):
             assert (f"algo.{field.name}" if field.name != "hidden" else "scenario.hidden") in listed, field.name
     assert {"scenario", "algo", "scenario.env.N", "scenario.env.num_forests"} <= listed
+    # a scenario argument's meaning is its ArgRange's help (or its spec's options entry), not a conf comment
+    forests = scenario_spec("simple_world_comm").ranges["num_forests"].help
+    assert forests and forests in text
+    assert scenario_spec("simple_tag").options["shaped"] in text
     for runtime in cli_mod.RUNTIME_KEYS:
         assert runtime in text
 

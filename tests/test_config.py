@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+import yaml
 
 from jaxmarl_pe.config import compose
 from jaxmarl_pe.train import main
@@ -111,6 +112,25 @@ def test_scenario_ranges_come_from_the_scenarios_and_agree_by_name():
     assert {k for k in RANGES if k.startswith("scenario.env.")} == set(seen)
     assert str(RANGES["scenario.env.local_ratio"]) == "a number in [0, 1]"
     assert str(RANGES["scenario.env.num_obstacles"]) == "an integer in [0, inf)"
+
+
+def test_every_scenario_argument_has_one_meaning_from_its_spec():
+    """The meanings --help shows: every argument in a scenario's `ranges` or `options`, and every key of its conf
+    file's `env`, has a non-empty help; a name two scenarios share has one meaning."""
+    from jaxmarl_pe.config import CONF_DIR
+    from jaxmarl_pe.envs import SCENARIOS, scenario_arguments, scenario_spec
+
+    seen = {}
+    for name in SCENARIOS:
+        spec = scenario_spec(name)
+        assert not set(spec.ranges) & set(spec.options), name  # one declaration per argument
+        assert set(spec.options) <= set(scenario_arguments(name)), name
+        for arg in [*spec.ranges, *spec.options]:
+            meaning = spec.help(arg)
+            assert meaning.strip(), f"{name}: {arg} has no help"
+            assert seen.setdefault(arg, meaning) == meaning, f"{name} means {arg} as {meaning!r}, another {seen[arg]!r}"
+        conf = yaml.safe_load((CONF_DIR / "scenario" / f"{name}.yaml").read_text())
+        assert all(spec.help(arg) for arg in conf["env"]), name
 
 
 @pytest.mark.parametrize("name", ["123", "inf", "true", "1e3", "x=y"])

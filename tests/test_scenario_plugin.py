@@ -54,7 +54,10 @@ class Beacon(MPEEnv):
             "final_nearest": "mean final distance of the nearest agent",
         },
         style=Style(_colours, notes=lambda env, state: ["beacon"]),
-        ranges={"n_agents": ArgRange(int, 1, 4), "speed": ArgRange(float, 0.0, low_open=True)},
+        ranges={
+            "n_agents": ArgRange(int, 1, 4, help="agents"),
+            "speed": ArgRange(float, 0.0, low_open=True, help="the agents' acceleration"),
+        },
     )
 
     def __init__(self, variant: str = "paper", n_agents: int = 2, speed: float = 5.0, continuous_actions: bool = False):

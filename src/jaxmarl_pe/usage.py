@@ -4,39 +4,21 @@ A key's meaning and valid values come from its typed field (`jaxmarl_pe.fields`)
 `config.TrainConfig`, the learner keys from each family's config class, `scenario.hidden` from their `hidden`
 field; its default is the composed conf file's value (`conf/train.yaml`, `conf/algo/<preset>.yaml`; the presets
 set their own). The scenario arguments `scenario.env.*` are each scenario's `__init__` arguments, not fields:
-their meanings are the comments of `conf/scenario/<name>.yaml` and their ranges the scenario module's
-(`config.scenario_ranges`). The exit statuses are `cli.ExitStatus`.
+their meanings and ranges are what its module's `spec` declares (`envs.spec.Spec.help`, the `ArgRange`s that
+`config.scenario_ranges` converts), their defaults `conf/scenario/<name>.yaml`'s. The exit statuses are
+`cli.ExitStatus`.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import pathlib
-import re
 
 from jaxmarl_pe import fields
 from jaxmarl_pe.algos.learner import FAMILIES
 from jaxmarl_pe.cli import EXIT_MEANINGS
 from jaxmarl_pe.config import CONF_DIR, RANGES, TrainConfig
-
-_LINE = re.compile(r"^(?P<indent>\s*)(?P<key>[A-Za-z_]\w*)\s*:(?P<value>[^#]*?)\s*(?:#\s*(?P<doc>.*))?$")
-
-
-def yaml_comments(path: pathlib.Path) -> dict[str, str]:
-    """{dotted key: comment} of one conf file, from lines `key: value  # comment` (a scenario file's argument
-    meanings). Nested mappings give dotted keys (`env.N`); keys without a comment map to ""."""
-    out, stack = {}, []  # stack: (indent, key) of the open mappings
-    for line in path.read_text().splitlines():
-        match = _LINE.match(line)
-        if not match:
-            continue
-        indent = len(match["indent"])
-        while stack and stack[-1][0] >= indent:
-            stack.pop()
-        out[".".join([k for _, k in stack] + [match["key"]])] = (match["doc"] or "").strip()
-        if not match["value"].strip():
-            stack.append((indent, match["key"]))
-    return out
+from jaxmarl_pe.envs.registry import scenario_spec
 
 
 def _header(path: pathlib.Path) -> str:
@@ -96,7 +78,8 @@ def _field_doc(cls, name: str, key: str, default, section: str) -> KeyDoc:
 def config_keys() -> list[KeyDoc]:
     """Every key of conf/: the groups, the run keys (TrainConfig's fields, with train.yaml's defaults), the
     learner keys of algo/maddpg.yaml (the presets set a subset), those only the other families have
-    (`OTHER_FAMILY_KEYS`) and each scenario file's keys (`scenario.hidden`, `scenario.env.<argument>`)."""
+    (`OTHER_FAMILY_KEYS`) and each scenario file's keys (`scenario.hidden`, `scenario.env.<argument>`, whose
+    meaning is its scenario's `spec.help(argument)`)."""
     train = _yaml(CONF_DIR / "train.yaml")
     keys = []
     for group, name in (("scenario", "scenario"), ("algo", "learner")):
@@ -112,13 +95,14 @@ def config_keys() -> list[KeyDoc]:
                 seen.add(key)
                 keys.append(_field_doc(FAMILIES[preset].config, key, f"algo.{key}", value, section))
     for path in sorted((CONF_DIR / "scenario").glob("*.yaml")):
-        scen_docs = yaml_comments(path)
+        spec = scenario_spec(path.stem)
         for key, value in _flatten(_yaml(path)).items():
             if key == "hidden":
                 keys.append(_field_doc(FAMILIES["maddpg"].config, "hidden", "scenario.hidden", value, path.stem))
             elif key != "name" and not (key == "env" and value == {}):
                 valid = str(RANGES.get(f"scenario.{key}", ""))
-                keys.append(KeyDoc(f"scenario.{key}", _text(value), scen_docs.get(key, ""), path.stem, valid))
+                meaning = spec.help(key.removeprefix("env."))
+                keys.append(KeyDoc(f"scenario.{key}", _text(value), meaning, path.stem, valid))
     return keys
 
 

@@ -6,7 +6,9 @@ A scenario class sets `spec = Spec(...)`; the drivers read it through `envs.regi
 * `render.policies` calls `scripted(env, state)`, the targets and messages of its scripted policy;
 * `render.draw` reads `style`: the entities' colours and two flags, no drawing calls (envs import no matplotlib
   or pillow; the entities' sizes are the env's own `env.size`);
-* `config` turns `ranges`, the valid values of its numeric arguments (`ArgRange`), into its `Range`s.
+* `config` turns `ranges`, the valid values of its numeric arguments (`ArgRange`), into its `Range`s, and
+  `usage` (`--help`) lists each argument's meaning, `Spec.help(arg)`: the `ArgRange`'s `help`, or for a
+  non-numeric argument (a switch or a choice) its entry of `options`.
 The empty `Spec()` (the base class's) declares nothing: evaluation then reports the raw episode means only,
 and rendering refuses the scenario. The last section holds the pieces two scenarios share (scenarios do not
 import each other).
@@ -26,29 +28,32 @@ LETTERS = "ABCDEFGHIJ"  # message index -> the letter a picture writes (dim_c <=
 
 @dataclasses.dataclass(frozen=True)
 class ArgRange:
-    """Valid values of one numeric scenario argument: `kind` int or float, finite, within [low, high]
-    (`low_open` / `high_open` exclude an end). Plain data: `fields.Range` is built from these fields."""
+    """One numeric scenario argument: its valid values, `kind` int or float, finite, within [low, high]
+    (`low_open` / `high_open` exclude an end), and `help`, its meaning (what `--help` shows). Plain data:
+    `fields.Range` is built from the range fields. A name two scenarios share has one range and one help
+    (tests/test_config.py)."""
 
     kind: type
     low: float
     high: float = math.inf
     low_open: bool = False
     high_open: bool = False
+    help: str = ""
 
 
-def count(low: int = 1) -> ArgRange:
-    """An integer argument >= low (a team or landmark count)."""
-    return ArgRange(int, low)
+def count(help: str, low: int = 1) -> ArgRange:
+    """An integer argument >= low (a team or landmark count) meaning `help`."""
+    return ArgRange(int, low, help=help)
 
 
-def positive() -> ArgRange:
-    """A float argument > 0 (a speed or an acceleration)."""
-    return ArgRange(float, 0.0, low_open=True)
+def positive(help: str) -> ArgRange:
+    """A float argument > 0 (a speed or an acceleration) meaning `help`."""
+    return ArgRange(float, 0.0, low_open=True, help=help)
 
 
-def fraction() -> ArgRange:
-    """A float argument in [0, 1] (a mixing weight)."""
-    return ArgRange(float, 0.0, 1.0)
+def fraction(help: str) -> ArgRange:
+    """A float argument in [0, 1] (a mixing weight) meaning `help`."""
+    return ArgRange(float, 0.0, 1.0, help=help)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,7 +80,9 @@ class Spec:
     definitions: {metric: its definition}, one per headline metric (`name@<r>` for a family of thresholds).
     scripted(env, state) -> (targets [num_agents, 2] positions to head for, messages [num_agents] int32), for
     one env's State, traced (jnp); ignored for agents that do not move or do not speak.
-    style: a `Style`. ranges: {argument: ArgRange} of the scenario's numeric `__init__` arguments.
+    style: a `Style`. ranges: {argument: ArgRange} of the scenario's numeric `__init__` arguments (their valid
+    values and meanings). options: {argument: its meaning} of its other configurable `__init__` arguments
+    (switches and choices; the constructor checks their values).
     """
 
     summary: Callable | None = None
@@ -83,9 +90,31 @@ class Spec:
     scripted: Callable | None = None
     style: Style | None = None
     ranges: Mapping[str, ArgRange] = dataclasses.field(default_factory=dict)
+    options: Mapping[str, str] = dataclasses.field(default_factory=dict)
+
+    def help(self, arg: str) -> str:
+        """The meaning of argument `arg`: its `ArgRange`'s help, else its `options` entry ("" when neither)."""
+        return self.ranges[arg].help if arg in self.ranges else self.options.get(arg, "")
 
 
 # --- pieces shared by two scenarios -------------------------------------------------------------
+# the arguments two scenarios share, each with one range and one meaning (tests/test_config.py)
+SHARED_RANGES = {
+    "N": count("good agents, and as many landmarks"),
+    "local_ratio": fraction(
+        "mpe2 variant only (paper ignores it): r_i = (1 - local_ratio) x shared term + local_ratio x own term"
+    ),
+    "num_good": count("good agents (the prey the adversaries chase)"),
+    "num_adversaries": count("adversaries (the predators; simple_world_comm's leader is one of them)"),
+    "num_obstacles": count("obstacles: immovable landmarks of size 0.2 that the agents collide with", 0),
+}
+
+
+def shared_ranges(*names: str) -> dict[str, ArgRange]:
+    """{name: ArgRange} of the shared arguments `names` (`SHARED_RANGES`)."""
+    return {name: SHARED_RANGES[name] for name in names}
+
+
 def grey(v: float) -> np.ndarray:
     """The RGB grey [3] of level v."""
     return np.array([v, v, v])

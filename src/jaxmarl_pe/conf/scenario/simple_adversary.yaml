@@ -1,5 +1,5 @@
 name: simple_adversary
 hidden: 64          # MLP width of actors and critics: a width (2 layers) or a list of widths
-env: 
-  N: 2              # good agents (and landmarks)
-  adversary_term: true  # the good agents' + d_adv reward term (openai's); false: -min_i d_i only (a lever)
+env:  # defaults of its __init__ arguments; their meanings: the module's spec (--help)
+  N: 2
+  adversary_term: true

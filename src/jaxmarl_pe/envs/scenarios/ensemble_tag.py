@@ -35,7 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxmarl_pe.envs.base import Group, MPEEnv, State, bound_penalty, others_index, uniform
-from jaxmarl_pe.envs.spec import Spec, Style, count, grey
+from jaxmarl_pe.envs.spec import Spec, Style, count, grey, shared_ranges
 
 PREY_SIZE, PREDATOR_SIZE, OBSTACLE_SIZE = 0.05, 0.075, 0.2
 PREY_ACCEL, PREDATOR_ACCEL = 6.0, 3.0
@@ -97,7 +97,11 @@ class EnsembleTag(MPEEnv):
         definitions=DEFINITIONS,
         scripted=scripted,
         style=Style(colours),
-        ranges={"num_prey": count(), "num_predators": count(), "num_obstacles": count(0)},
+        ranges=shared_ranges("num_obstacles")
+        | {
+            "num_prey": count("prey: the adversary team (2017 naming, and the paper's Table 6), accel 6, no speed cap"),
+            "num_predators": count("predators: the good team, accel 3, no speed cap"),
+        },
     )
 
     def __init__(

@@ -25,7 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxmarl_pe.envs.base import Group, MPEEnv, State, others_index, uniform
-from jaxmarl_pe.envs.spec import Spec, Style, count, grey
+from jaxmarl_pe.envs.spec import Spec, Style, grey, shared_ranges
 
 SUCCESS_RADIUS = 0.23  # agent + landmark radii, 0.15 + 0.08
 DECEPTION_THRESHOLDS = (0.1, 0.15, 0.23, 0.3, 0.4, 0.5)  # success radii of the `...@<r>` metrics
@@ -83,7 +83,15 @@ def colours(env, state) -> np.ndarray:
 class SimpleAdversary(MPEEnv):
     name = "simple_adversary"
     spec = Spec(
-        summary=summary, definitions=DEFINITIONS, scripted=scripted, style=Style(colours), ranges={"N": count()}
+        summary=summary,
+        definitions=DEFINITIONS,
+        scripted=scripted,
+        style=Style(colours),
+        ranges=shared_ranges("N"),
+        options={
+            "adversary_term": "the good agents' + d_adv reward term (openai's); false: -min_i d_i only "
+            "(a lever, not openai's)"
+        },
     )
 
     def __init__(

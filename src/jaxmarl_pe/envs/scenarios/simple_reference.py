@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxmarl_pe.envs.base import Group, MPEEnv, State, uniform
-from jaxmarl_pe.envs.spec import Spec, Style, fraction
+from jaxmarl_pe.envs.spec import Spec, Style, shared_ranges
 
 NUM_AGENTS = 2
 NUM_LANDMARKS = 3
@@ -54,7 +54,7 @@ class SimpleReference(MPEEnv):
         definitions={"final_dist": "mean over both agents of d(agent 1-i, goal_b(i)) at the episode's last step"},
         scripted=scripted,
         style=Style(colours),
-        ranges={"local_ratio": fraction()},
+        ranges=shared_ranges("local_ratio"),
     )
 
     def __init__(self, variant: str = "paper", local_ratio: float = 0.5, continuous_actions: bool = False):

@@ -86,7 +86,17 @@ def colours(env, state) -> np.ndarray:
 
 class SimpleSpeakerListener(MPEEnv):
     name = "simple_speaker_listener"
-    spec = Spec(summary=summary, definitions=DEFINITIONS, scripted=scripted, style=Style(colours, swatch=True))
+    spec = Spec(
+        summary=summary,
+        definitions=DEFINITIONS,
+        scripted=scripted,
+        style=Style(colours, swatch=True),
+        options={
+            "shared_reward": "null: the variant's (paper: both get the shared sum -2d^2; mpe2: -d^2 each); "
+            "false: the 2017 reward, -d^2 each; true: the shared sum",
+            "distance_reward": "squared (-d^2, every reference's) | linear (-d: another task, a probe only)",
+        },
+    )
 
     def __init__(
         self,

@@ -20,7 +20,7 @@ import numpy as np
 
 from jaxmarl_pe.envs import physics
 from jaxmarl_pe.envs.base import Group, MPEEnv, State, others_index, uniform, unrolled
-from jaxmarl_pe.envs.spec import Spec, Style, count, fraction, grey
+from jaxmarl_pe.envs.spec import Spec, Style, grey, shared_ranges
 
 DEFINITIONS = {
     "avg_dist": "per-step sum over landmarks of the nearest agent's distance, averaged over the episode",
@@ -64,7 +64,7 @@ class SimpleSpread(MPEEnv):
         definitions=DEFINITIONS,
         scripted=scripted,
         style=Style(colours),
-        ranges={"N": count(), "local_ratio": fraction()},
+        ranges=shared_ranges("N", "local_ratio"),
     )
 
     def __init__(self, variant: str = "paper", N: int = 3, local_ratio: float = 0.5, continuous_actions: bool = False):

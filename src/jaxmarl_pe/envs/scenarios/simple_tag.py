@@ -41,7 +41,16 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxmarl_pe.envs.base import Group, MPEEnv, State, bound_penalty, others_index, uniform
-from jaxmarl_pe.envs.spec import TOUCH_DEFINITIONS, Spec, Style, count, grey, positive, pursue_flee, touch_summary
+from jaxmarl_pe.envs.spec import (
+    TOUCH_DEFINITIONS,
+    Spec,
+    Style,
+    grey,
+    positive,
+    pursue_flee,
+    shared_ranges,
+    touch_summary,
+)
 
 ADVERSARY_SIZE = 0.075
 GOOD_SIZE = 0.05
@@ -79,14 +88,19 @@ class SimpleTag(MPEEnv):
         definitions=TOUCH_DEFINITIONS,
         scripted=pursue_flee,
         style=Style(colours),
-        ranges={
-            "num_good": count(),
-            "num_adversaries": count(),
-            "num_obstacles": count(0),
-            "good_max_speed": positive(),
-            "good_accel": positive(),
-            "adversary_max_speed": positive(),
-            "adversary_accel": positive(),
+        ranges=shared_ranges("num_good", "num_adversaries", "num_obstacles")
+        | {
+            "good_max_speed": positive(
+                "the prey's speed cap (1.3: the paper's PP1; 2.0, its PP2, is reached only with good_accel >= 5: the "
+                "push tops out at 0.4 x accel)"
+            ),
+            "good_accel": positive("the prey's acceleration (openai's; the study's accel5 lever sets 5)"),
+            "adversary_max_speed": positive("the predators' speed cap (openai's)"),
+            "adversary_accel": positive("the predators' acceleration (openai's)"),
+        },
+        options={
+            "shaped": "openai's `shape` flag (off as released): each prey also gets +0.1 x its distances to the "
+            "predators summed, the predators -0.1 x the sum of each one's distance to its nearest prey"
         },
     )
 

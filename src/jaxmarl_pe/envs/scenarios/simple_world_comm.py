@@ -41,7 +41,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxmarl_pe.envs.base import Group, MPEEnv, State, bound_penalty, others_index, uniform
-from jaxmarl_pe.envs.spec import TOUCH_DEFINITIONS, Spec, Style, count, grey, pursue_flee, touch_summary
+from jaxmarl_pe.envs.spec import TOUCH_DEFINITIONS, Spec, Style, count, grey, pursue_flee, shared_ranges, touch_summary
 
 ADVERSARY_SIZE = 0.075
 GOOD_SIZE = 0.045
@@ -89,12 +89,12 @@ class SimpleWorldComm(MPEEnv):
         definitions=TOUCH_DEFINITIONS,
         scripted=pursue_flee,
         style=Style(colours),
-        ranges={
-            "num_good": count(),
-            "num_adversaries": count(),
-            "num_obstacles": count(0),
-            "num_food": count(),
-            "num_forests": count(0),
+        ranges=shared_ranges("num_good", "num_adversaries", "num_obstacles")
+        | {
+            "num_food": count("food landmarks (a good agent on one is rewarded)"),
+            "num_forests": count(
+                "forests: landmarks that hide the agents in them from those outside (the leader sees all)", 0
+            ),
         },
     )
 
