@@ -156,6 +156,7 @@ def test_the_shared_helpers_import_nothing_heavy(module, third_party):
 def test_algorithms_know_no_env_or_driver_and_only_replay_the_buffer():
     banned = [
         "jaxmarl_pe.envs",
+        "jaxmarl_pe.fused",
         "jaxmarl_pe.train",
         "jaxmarl_pe.checkpoint",
         "jaxmarl_pe.logger",
@@ -208,6 +209,7 @@ def test_no_algorithm_imports_another_and_common_imports_none():
         ("jaxmarl_pe.checkpoint", ("jaxmarl_pe.train", "jaxmarl_pe.evaluate", "jaxmarl_pe.prune")),
         ("jaxmarl_pe.logger", ("jaxmarl_pe.train", "jaxmarl_pe.evaluate")),
         ("jaxmarl_pe.train", ("jaxmarl_pe.evaluate",)),
+        ("jaxmarl_pe.fused", ("jaxmarl_pe.train", "jaxmarl_pe.evaluate")),
     ],
 )
 def test_only_the_drivers_import(target, importers):

@@ -1,9 +1,9 @@
-"""The learner interface that `jaxmarl_pe.train` composes, and the registry of algorithm families.
+"""The learner interface that `jaxmarl_pe.fused` composes, and the registry of algorithm families.
 
 A learner owns the agents of a run, and a replay learner its replay too; it knows nothing of environments. The
 trainer hands it `AgentSpec`s (one per agent, in env.agents order; the per-team algorithm is `spec.algo`, the team
 `spec.team`) and composes it through the `Learner` protocol only, so a new algorithm plugs in without a special
-case in `train.py` (the anchor is Stoix's OffPolicyLearnerState: the learner's state holds its buffer):
+case in `fused.py` (the anchor is Stoix's OffPolicyLearnerState: the learner's state holds its buffer):
 
 * `init(key) -> state`, the learner's whole state (a pytree; a replay learner's is an `algos.replay.ReplayState`
   of its networks, e.g. MADDPG's tuple of `GroupLearner`, and its replay buffer(s));
