@@ -352,6 +352,7 @@ def test_target_bound_override_and_bad_value():
     [
         ("tuned_twin_bound", {"num_critics": 2, "target_bound": "reward_range"}),
         ("tuned_matd3", {"num_critics": 2, "policy_delay": 2}),
+        ("tuned_matd3_bound", {"num_critics": 2, "policy_delay": 2, "target_bound": "reward_range"}),
     ],
 )
 def test_candidate_presets_are_tuned_plus_their_switches(preset, switches):
