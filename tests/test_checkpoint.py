@@ -470,3 +470,47 @@ def test_every_file_of_a_step_is_fsynced(tmp_path, monkeypatch, wait):
         assert str(tmp_path) in done
         assert {str(step_dir), str(tmp_path), str(step_dir / "commit_success.txt")} <= set(synced[-3:] + synced)
         assert synced[-1] == str(tmp_path) and synced[-2] == str(step_dir)  # the rename, after it happened
+
+
+def test_a_checkpoint_of_the_earlier_runner_layout_restores_through_legacy_path(tmp_path):
+    """Before 101c333 a RunnerState held `learners` (the networks) and `buffer` side by side; today the learner's
+    state holds both (`ReplayState(agents, replay)`). `train.legacy_path` maps the old paths, so old runs load."""
+    from flax import struct
+
+    from jaxmarl_pe.algos.replay import ReplayState
+    from jaxmarl_pe.fused import RunnerState
+    from jaxmarl_pe.train import REPLAY, legacy_path
+
+    @struct.dataclass
+    class Old:  # the earlier RunnerState's fields, in their order
+        learners: tuple
+        buffer: dict
+        env_state: jax.Array
+        obs: tuple
+        key: jax.Array
+        t: jax.Array
+        updates: jax.Array
+        policy_index: tuple = ()
+
+    nets = (jnp.arange(6.0).reshape(2, 3), jnp.ones((2,), jnp.int32))
+    replay = {"data": jnp.arange(8.0), "size": jnp.asarray(3, jnp.int32)}
+    rest = dict(env_state=jnp.zeros((4,)), obs=(jnp.full((2, 2), 0.5),), key=jax.random.key(3))
+    counts = dict(t=jnp.asarray(7, jnp.int32), updates=jnp.asarray(2, jnp.int32))
+    with Checkpointer(tmp_path / "ck") as ck:
+        ck.save(1, Old(learners=nets, buffer=replay, **rest, **counts), {"iteration": 1})
+    new = RunnerState(learners=ReplayState(agents=nets, replay=replay), **rest, **counts, context=())
+    target = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), new)
+    with Checkpointer(tmp_path / "ck") as ck:
+        with pytest.raises(ValueError, match="in the checkpoint only"):  # without the mapping: a clear mismatch
+            ck.restore(target)
+        got, meta = ck.restore(target, legacy=legacy_path)
+        policy, _ = ck.restore(
+            target.replace(learners=target.learners.replace(replay=None)), skip=(REPLAY,), legacy=legacy_path
+        )
+    assert meta["iteration"] == 1
+    unkey = lambda x: jax.random.key_data(x) if jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key) else x  # noqa: E731
+    for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(new)):
+        assert np.array_equal(np.asarray(unkey(a)), np.asarray(unkey(b)))
+    assert policy.learners.replay is None and np.array_equal(policy.learners.agents[0], nets[0])
+    assert legacy_path(".learners.agents[0]") == ".learners.agents.agents[0]"  # the mapping is only tried on a mismatch
+    assert legacy_path(".env_state") == ".env_state" and legacy_path(".buffer.data") == ".learners.replay.data"

@@ -90,6 +90,7 @@ import pathlib
 import shutil
 import sys
 import weakref
+from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
@@ -216,6 +217,12 @@ def _describe_target(target) -> list[tuple[str, tuple[int, ...], str]]:
         (jax.tree_util.keystr(path), tuple(np.shape(leaf)), str(getattr(leaf, "dtype", type(leaf).__name__)))
         for path, leaf in jax.tree_util.tree_flatten_with_path(target)[0]
     ]
+
+
+def _matches(leaves: list[dict], target_leaves: list[tuple], skip: tuple[str, ...]) -> bool:
+    """Whether the saved leaf descriptions, less those under `skip`, are the target's (path, shape, dtype)."""
+    kept = [d for d in leaves if not any(_under(d["path"], f) for f in skip)]
+    return [(d["path"], tuple(d["shape"]), d["dtype"]) for d in kept] == target_leaves
 
 
 def _check_target(saved: list[dict], target_leaves: list[tuple], where: str) -> None:
@@ -443,7 +450,9 @@ class Checkpointer:
         self._manager.reload()
         return sorted(self._manager.all_steps())
 
-    def restore(self, target, step: int | None = None, *, skip: tuple[str, ...] = ()) -> tuple[object, dict]:
+    def restore(
+        self, target, step: int | None = None, *, skip: tuple[str, ...] = (), legacy: Callable | None = None
+    ) -> tuple[object, dict]:
         """Read step `step` (None: the latest) back as (state, metadata).
 
         The arrays are read a batch at a time (at most RESTORE_BATCH_BYTES per orbax call, a larger leaf alone):
@@ -451,6 +460,9 @@ class Checkpointer:
         skip: fields or dict keys of the saved state, top-level or dotted paths (`"learners.replay"`, say), not to
         read: their leaves are neither read nor allocated, and `target` holds none of them (the field set to None).
         A partial read, so a policy can be loaded without the replay that fills most of a checkpoint.
+        legacy: optional `path -> path` for a checkpoint of an earlier layout of the same state: when the saved
+        leaves do not match `target` as written, their paths are mapped by it (before `skip`) and compared again;
+        the leaves keep their order, so only a renaming of the same leaves in the same order can load this way.
 
         target: a pytree with the saved structure, global shapes and dtypes (the freshly initialised state
         or its `jax.eval_shape`). Its treedef is used for the result; each jax leaf comes back with the
@@ -475,10 +487,15 @@ class Checkpointer:
             raise ValueError(
                 f"checkpoint {where} has format version {version!r}; this code reads version {FORMAT_VERSION}"
             )
-        kept = [i for i, desc in enumerate(info["leaves"]) if not any(_under(desc["path"], f) for f in skip)]
-        saved = [info["leaves"][i] for i in kept]
+        leaves = info["leaves"]
+        described = _describe_target(target)
+        if legacy is not None and not _matches(leaves, described, skip):
+            mapped = [dict(desc, path=legacy(desc["path"])) for desc in leaves]
+            leaves = mapped if _matches(mapped, described, skip) else leaves  # else the error names the saved paths
+        kept = [i for i, desc in enumerate(leaves) if not any(_under(desc["path"], f) for f in skip)]
+        saved = [leaves[i] for i in kept]
         target_leaves, treedef = jax.tree.flatten(target)
-        _check_target(saved, _describe_target(target), str(where))
+        _check_target(saved, described, str(where))
 
         # What was written for each leaf (key data for typed keys, the array itself otherwise) and the
         # sharding to read it with (None: whole, to host).

@@ -233,7 +233,7 @@ def load_run(run_dir, buffer: bool = False):
     """
     from jaxmarl_pe.checkpoint import Checkpointer
     from jaxmarl_pe.config import from_dict
-    from jaxmarl_pe.train import REPLAY, checkpoint_state, make_train, seed_keys
+    from jaxmarl_pe.train import REPLAY, checkpoint_state, legacy_path, make_train, seed_keys
 
     run_dir = pathlib.Path(run_dir)
     cfg_path = run_dir / "config.json"
@@ -246,7 +246,8 @@ def load_run(run_dir, buffer: bool = False):
         if ckpt.latest_step() is None:
             raise ValueError(f"run={str(run_dir)!r} has no checkpoint")
         target = checkpoint_state(jax.eval_shape(jax.vmap(tr.init), seed_keys(config)), config.save_buffer and buffer)
-        runner, meta = ckpt.restore(target, skip=() if buffer else (REPLAY,))  # none saved: nothing to skip
+        # none saved: nothing to skip; a run of an earlier layout loads through legacy_path
+        runner, meta = ckpt.restore(target, skip=() if buffer else (REPLAY,), legacy=legacy_path)
     finally:
         ckpt.close()
     return config, tr, runner, meta

@@ -111,6 +111,17 @@ def check_finite(out) -> None:
 REPLAY = "learners.replay"  # where a replay learner's replay lies in a RunnerState (`Checkpointer.restore(skip=)`)
 
 
+def legacy_path(path: str) -> str:
+    """A leaf path of a RunnerState saved before the learners held their replay (101c333) in today's layout:
+    `.learners<rest>` -> `.learners.agents<rest>`, `.buffer<rest>` -> `.learners.replay<rest>`, `.policy_index`
+    -> `.context`; other paths as they are. `Checkpointer.restore(legacy=)` uses it when the saved paths do not
+    match, so the runs of earlier versions still evaluate and resume."""
+    for old, new in ((".learners", ".learners.agents"), (".buffer", ".learners.replay"), (".policy_index", ".context")):
+        if path == old or path.startswith((old + ".", old + "[")):
+            return new + path[len(old) :]
+    return path
+
+
 def with_replay(runner, replay):
     """`runner` with a replay learner's replay set to `replay` (None: left out); a learner without one as it is."""
     if not isinstance(runner.learners, ReplayState):
@@ -189,7 +200,7 @@ def train(config: TrainConfig, run_dir: pathlib.Path | None = None) -> pathlib.P
             target = jax.tree.map(_abstract, checkpoint_state(runner, config.save_buffer))
             kept = None if config.save_buffer else getattr(runner.learners, "replay", None)
             del runner
-            restored, meta = ckpt.restore(target)
+            restored, meta = ckpt.restore(target, legacy=legacy_path)
             runner = restored if config.save_buffer else with_replay(restored, kept)
             start = saved = int(meta["iteration"])
             if not config.save_buffer and not config.batch_episodes:  # on-policy learners keep no replay
