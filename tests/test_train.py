@@ -156,9 +156,10 @@ def test_resume_is_bit_identical(tmp_path, learner, monkeypatch):
     real, targets = Checkpointer.restore, []
     real_save, waits = Checkpointer.save, []
 
-    def restore(self, target, step=None):
-        targets.append(jax.tree.leaves(target))
-        return real(self, target, step)
+    def restore(self, target, step=None, **kwargs):
+        if not kwargs.get("skip"):  # the resume's read (the end summary's policy loads skip the replay)
+            targets.append(jax.tree.leaves(target))
+        return real(self, target, step, **kwargs)
 
     def save(self, step, state, metadata, *, wait=True):
         waits.append(wait)
