@@ -219,15 +219,24 @@ def _describe_target(target) -> list[tuple[str, tuple[int, ...], str]]:
     ]
 
 
+def _unskipped(leaves: list[dict], skip: tuple[str, ...]) -> list[int]:
+    """Indices of the saved leaf descriptions that lie under none of the `skip` fields."""
+    return [i for i, desc in enumerate(leaves) if not any(_under(desc["path"], f) for f in skip)]
+
+
+def _as_described(saved: list[dict]) -> list[tuple]:
+    """Saved leaf descriptions as `_describe_target`'s (path, shape, dtype) tuples."""
+    return [(leaf["path"], tuple(leaf["shape"]), leaf["dtype"]) for leaf in saved]
+
+
 def _matches(leaves: list[dict], target_leaves: list[tuple], skip: tuple[str, ...]) -> bool:
     """Whether the saved leaf descriptions, less those under `skip`, are the target's (path, shape, dtype)."""
-    kept = [d for d in leaves if not any(_under(d["path"], f) for f in skip)]
-    return [(d["path"], tuple(d["shape"]), d["dtype"]) for d in kept] == target_leaves
+    return _as_described([leaves[i] for i in _unskipped(leaves, skip)]) == target_leaves
 
 
 def _check_target(saved: list[dict], target_leaves: list[tuple], where: str) -> None:
     """Raise ValueError listing the leaves where the target and the checkpoint differ."""
-    saved_leaves = [(leaf["path"], tuple(leaf["shape"]), leaf["dtype"]) for leaf in saved]
+    saved_leaves = _as_described(saved)
     if saved_leaves == target_leaves:
         return
     saved_set, target_set = set(saved_leaves), set(target_leaves)
@@ -492,7 +501,7 @@ class Checkpointer:
         if legacy is not None and not _matches(leaves, described, skip):
             mapped = [dict(desc, path=legacy(desc["path"])) for desc in leaves]
             leaves = mapped if _matches(mapped, described, skip) else leaves  # else the error names the saved paths
-        kept = [i for i, desc in enumerate(leaves) if not any(_under(desc["path"], f) for f in skip)]
+        kept = _unskipped(leaves, skip)
         saved = [leaves[i] for i in kept]
         target_leaves, treedef = jax.tree.flatten(target)
         _check_target(saved, described, str(where))
