@@ -6,10 +6,11 @@ the candidate presets (each a set of documented learner switches), and a report 
     python -m experiments.preset_study report                                 # experiments/results/preset_study.*
 
 A run is `<case>+<candidate>`. Each is one `python -m jaxmarl_pe.train` process that trains its seeds vmapped in one
-program (training seeds 0..S-1), then `python -m jaxmarl_pe.evaluate` with stochastic and with deterministic actions
-over 1000 episodes per seed (evaluation seed 12345, a different key stream from training's). The screening cases
-use the paper's protocol (60,000 episodes; Table 1: 25,000) on fewer seeds than the confirmation (5 for deception,
-where the committed 10-seed records give seeds 0-4 of the faithful and `tuned` rows to compare like for like).
+program (training seeds 0..S-1; `t1_s10`: 10..19), then `python -m jaxmarl_pe.evaluate` with stochastic and with
+deterministic actions over 1000 episodes per seed (evaluation seed 12345, a different key stream from training's).
+The screening cases use the paper's protocol (60,000 episodes; Table 1: 25,000) on fewer seeds than the confirmation
+(5 for deception, where the committed 10-seed records give seeds 0-4 of the faithful and `tuned` rows to compare like
+for like).
 Why not a shorter budget: `tuned` still holds on deception N = 2 DDPG v DDPG at 20,000 episodes (67.6% against the
 faithful 68.8%, maddpg_reference.md Sec. 9) and collapses by 60,000, so a 20,000-episode screen cannot show the
 collapse a preset must avoid; the value drift (experiments/value_drift.py) shows it from 40,000 on.
@@ -33,7 +34,7 @@ from jaxmarl_pe.atomic import write_text_atomic
 RESULTS = runner.RESULTS
 EVAL_EPISODES, EVAL_SEED = 1000, 12345
 EVAL_ACTIONS = ("stochastic", "deterministic")
-BASE = ["seed=0", "devices=1", "progress=false", "tensorboard=false", "checkpoint_async=false"]
+BASE = ["devices=1", "progress=false", "tensorboard=false", "checkpoint_async=false"]
 TUNED = ["algo=tuned"]
 TWIN = ["algo.num_critics=2"]
 BOUND = ["algo.target_bound=reward_range"]
@@ -50,6 +51,7 @@ class Case:
     paper: dict  # the paper's values of those metrics
     reference: str | None  # the appendix record (experiments/results/appendix_runs/<name>.json) of the same cell
     teams: tuple = ()  # (team, metric, +1 if higher is better else -1): each team's own score, for collapse
+    seed: int = 0  # the first training seed: the case trains seeds seed..seed+seeds-1
 
 
 CASES = {
@@ -125,6 +127,8 @@ CASES = {
         (("good", "avg_dist", -1),),
     ),
 }
+# Table 1 again on ten fresh training seeds (10-19): how often a candidate's seed stops on the plateau
+CASES["t1_s10"] = dataclasses.replace(CASES["t1"], seed=10)
 # name -> (overrides, what it is). Every candidate but the ablation `matd3` starts from `tuned` (the Table 1 preset:
 # lr 5e-3, h(Q), reward x10), the only configuration that reaches the paper's Table 1, and adds levers against its
 # value overestimate.
@@ -184,7 +188,7 @@ def train_args(name: str) -> list:
     episodes = 1000 if cand == "untrained" else case.episodes
     every = min(10000, episodes // 2)
     return (
-        [f"num_seeds={case.seeds}", f"episodes={episodes}"]
+        [f"num_seeds={case.seeds}", f"episodes={episodes}", f"seed={case.seed}"]
         + BASE
         + [f"checkpoint_every={every}", f"log_every={min(1000, every)}"]
         + list(case.overrides)
@@ -308,13 +312,15 @@ def report(command: str) -> dict:
         out["cases"][cname] = {
             "overrides": list(case.overrides),
             "seeds": case.seeds,
+            "first_seed": case.seed,
             "episodes": case.episodes,
             "paper": case.paper,
             "rows": rows,
             "references": refs,
         }
         lines += [
-            f"## `{cname}`: {' '.join(case.overrides)}; {case.seeds} seeds, {case.episodes:,} episodes",
+            f"## `{cname}`: {' '.join(case.overrides)}; {case.seeds} seeds ({case.seed}-{case.seed + case.seeds - 1}), "
+            f"{case.episodes:,} episodes",
             "",
             "| row | " + " | ".join(case.metrics) + " | critic at the end: realised / implied per step "
             "| seeds collapsed |",

@@ -48,3 +48,10 @@ def test_every_run_has_a_command_and_the_floor_trains_nothing():
     bound = ps.train_args("t1+tuned_twin_bound")
     assert bound[-3:] == ["algo=tuned", "algo.num_critics=2", "algo.target_bound=reward_range"]
     assert "episodes=25000" in bound and "num_seeds=10" in bound
+
+
+def test_a_case_trains_its_own_seeds_once():
+    fresh, base = ps.train_args("t1_s10+tuned_matd3_bound"), ps.train_args("t1+tuned_matd3_bound")
+    assert [a for a in fresh if a.startswith("seed=")] == ["seed=10"]
+    assert [a for a in base if a.startswith("seed=")] == ["seed=0"]
+    assert [a for a in fresh if not a.startswith("seed=")] == [a for a in base if not a.startswith("seed=")]
