@@ -271,7 +271,7 @@ def main(argv=None) -> int:
     p.add_argument("--eval-seed", type=int, default=12345)
     p.add_argument("--results", default=str(runner.RESULTS))
     args = p.parse_args(argv)
-    from jaxmarl_pe.rundir import write_json_atomic
+    from jaxmarl_pe.atomic import write_json_atomic, write_text_atomic
 
     out_dir = pathlib.Path(args.results)
     path = out_dir / "critic_honesty.json"
@@ -297,7 +297,7 @@ def main(argv=None) -> int:
             print(f"{n}: {entry['error']}", file=sys.stderr, flush=True)
     out_dir.mkdir(parents=True, exist_ok=True)
     write_json_atomic(path, results)
-    (out_dir / "critic_honesty.md").write_text(markdown(results))
+    write_text_atomic(out_dir / "critic_honesty.md", markdown(results))
     print(f"wrote {out_dir}/critic_honesty.{{json,md}}")
     return 0
 

@@ -150,6 +150,11 @@ CANDIDATES = {
         TUNED + TWIN + ["algo.policy_delay=2"] + BOUND,
         "tuned + MATD3 (twin critics, actor/target updates every 2nd round) + the reward-range bound on y",
     ),
+    "tuned_matd3_bound_lreg": (
+        TUNED + TWIN + ["algo.policy_delay=2"] + BOUND + ["algo.logit_reg=0.01"],
+        "tuned_matd3_bound with openai's actor penalty mean(logits^2) at 1e-2 instead of 1e-3: keeps the speaker's "
+        "messages soft, so that two goals sharing a message (Table 1's stuck seeds, speaker_messages.md) stay apart",
+    ),
     "tuned_matd3_lr1e-2": (
         TUNED + TWIN + ["algo.policy_delay=2", "algo.lr=0.01"],
         "tuned_matd3 at openai's Adam lr 1e-2: does tuned's lr 5e-3 cost navigation, and does the delay's halved "

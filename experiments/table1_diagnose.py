@@ -51,7 +51,7 @@ def rollout(tr, deterministic):
         def body(carry, k):
             obs, state = carry
             acts = learner.act(k, learners, obs, deterministic=deterministic)
-            probs = jax.nn.softmax(learner.logits(1, learners[1].actor, obs[1])[:, 0])
+            probs = jax.nn.softmax(learner.logits(1, learners.agents[1].actor, obs[1])[:, 0])
             obs, state, _, m = jax.vmap(env.step_env)(state, acts)
             offset = state.p_pos[:, 1] - state.p_pos[jnp.arange(EPISODES), 2 + state.goal]
             return (obs, state), {
@@ -88,7 +88,7 @@ def critic_probe(tr, learners, radius, n=400):
         obs = jax.vmap(env.observations)(state)
         msg = learner.act(jax.random.key(0), lrn, obs, deterministic=True)[0]
         obs = jax.vmap(env.observations)(state.replace(c=state.c.at[:, 0].set(msg[:, 0])))
-        critic = jax.tree.map(lambda x: x[0], lrn[1].critic)
+        critic = jax.tree.map(lambda x: x[0], lrn.agents[1].critic)
         q = jnp.stack(
             [
                 learner.q_value(learner.specs[1], critic, obs, (msg, jnp.broadcast_to(jax.nn.one_hot(k, 5), (n, 1, 5))))
@@ -96,7 +96,7 @@ def critic_probe(tr, learners, radius, n=400):
             ],
             -1,
         )
-        actor = jnp.argmax(learner.logits(1, lrn[1].actor, obs[1])[:, 0], -1)
+        actor = jnp.argmax(learner.logits(1, lrn.agents[1].actor, obs[1])[:, 0], -1)
         return jnp.mean(jnp.argmax(q, -1) == best), jnp.mean(actor == best)
 
     return jax.device_get(jax.jit(jax.vmap(one_seed))(learners))
