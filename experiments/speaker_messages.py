@@ -13,7 +13,7 @@ training's):
   step), averaged over the episodes of each goal;
 * I(goal; message) in bits (log2 3 = 1.585 when each goal has its own message), from the mixture of those
   distributions under the uniform goal prior;
-* the pooled goals: pairs of goals whose most likely messages are the same;
+* the pooled goals: pairs of goals that both send one message with probability over 1/2;
 * P(listener ends nearest landmark k | goal), stochastic actions, after the 25 steps;
 * the target reach % of those episodes (listener within 0.115 of the goal at the end).
 Writes <results>/speaker_messages.{json,md}, merged by run name with what is there.
@@ -69,9 +69,12 @@ def mutual_information_bits(p_msg_given_goal: np.ndarray) -> float:
 
 
 def pooled_goals(p_msg_given_goal: np.ndarray) -> list:
-    """[(g, h)] pairs of goals g < h whose most likely message is the same."""
-    top = np.argmax(p_msg_given_goal, -1)
-    return [(g, h) for g in range(len(top)) for h in range(g + 1, len(top)) if top[g] == top[h]]
+    """[(g, h)] pairs of goals g < h that send the same message with probability over 1/2 each (an untrained
+    speaker, near 1/3 everywhere, pools none)."""
+    p = np.asarray(p_msg_given_goal)
+    top = np.argmax(p, -1)
+    sure = p[np.arange(len(top)), top] > 0.5
+    return [(g, h) for g in range(len(top)) for h in range(g + 1, len(top)) if top[g] == top[h] and sure[g] and sure[h]]
 
 
 def seed_summary(message, goal, nearest, dist) -> dict:
@@ -108,7 +111,8 @@ def markdown(results: dict) -> str:
         "",
         "Written by `python -m experiments.speaker_messages` (each run's command and commit in "
         "`speaker_messages.json`). Per seed of each run's last checkpoint: I(goal; message) in bits (1.585 when each "
-        "of the 3 goals has its own message), the goals whose most likely message is the same (pooled), the "
+        "of the 3 goals has its own message), the goals that both send one message with probability over 1/2 "
+        "(pooled), the "
         "speaker's P(message | goal) and the listener's P(ends nearest landmark k | goal), one row per goal, and "
         "the target reach % of the same episodes (stochastic actions).",
         "",

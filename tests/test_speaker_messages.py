@@ -16,6 +16,8 @@ def test_mutual_information_of_a_separating_and_a_pooling_speaker():
     assert sm.mutual_information_bits(np.full((3, 3), 1 / 3)) == pytest.approx(0.0)
     assert sm.pooled_goals(pooled) == [(0, 2)]
     assert sm.pooled_goals(np.eye(3)) == []
+    assert sm.pooled_goals(np.array([[0.3, 0.4, 0.3], [0.3, 0.4, 0.3], [1, 0, 0]])) == []  # unsure: not pooled
+    assert sm.pooled_goals(np.array([[0, 0.6, 0.4], [0, 0.55, 0.45], [1, 0, 0]])) == [(0, 1)]
 
 
 def test_a_seed_summary_groups_episodes_by_goal():
