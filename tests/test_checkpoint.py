@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxmarl_pe import checkpoint
+from jaxmarl_pe import checkpoint, checkpoint_fsync
 from jaxmarl_pe.checkpoint import Checkpointer
 
 # orbax names the folder of an uncommitted step `<step>.orbax-checkpoint-tmp` (older releases add a timestamp).
@@ -455,8 +455,8 @@ def test_every_file_of_a_step_is_fsynced(tmp_path, monkeypatch, wait):
     `post_finalization_callback`), and after the rename the files orbax wrote at the commit, the step folder and
     the directory: by the time `save(wait=True)` or `wait_until_finished` returns."""
     synced = []
-    real = checkpoint._fsync
-    monkeypatch.setattr(checkpoint, "_fsync", lambda path: synced.append(os.path.abspath(path)) or real(path))
+    real = checkpoint_fsync._fsync
+    monkeypatch.setattr(checkpoint_fsync, "_fsync", lambda path: synced.append(os.path.abspath(path)) or real(path))
     with Checkpointer(tmp_path) as ckpt:
         ckpt.save(1, _small_state(), METADATA, wait=wait)
         ckpt.wait_until_finished()

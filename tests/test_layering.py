@@ -161,6 +161,7 @@ def test_algorithms_know_no_env_or_driver_and_only_replay_the_buffer():
         "jaxmarl_pe.checkpoint",
         "jaxmarl_pe.logger",
         "jaxmarl_pe.evaluate",
+        "jaxmarl_pe.play",
         "jaxmarl_pe.cli",
         "jaxmarl_pe.placement",
         "jaxmarl_pe.rundir",
@@ -207,6 +208,8 @@ def test_no_algorithm_imports_another_and_common_imports_none():
     "target,importers",
     [
         ("jaxmarl_pe.checkpoint", ("jaxmarl_pe.train", "jaxmarl_pe.evaluate", "jaxmarl_pe.prune")),
+        ("jaxmarl_pe.checkpoint_leaves", ("jaxmarl_pe.checkpoint",)),
+        ("jaxmarl_pe.checkpoint_fsync", ("jaxmarl_pe.checkpoint",)),
         ("jaxmarl_pe.logger", ("jaxmarl_pe.train", "jaxmarl_pe.evaluate")),
         ("jaxmarl_pe.train", ("jaxmarl_pe.evaluate",)),
         ("jaxmarl_pe.fused", ("jaxmarl_pe.train", "jaxmarl_pe.evaluate")),

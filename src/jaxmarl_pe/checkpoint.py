@@ -4,6 +4,8 @@ Built on orbax-checkpoint 0.12's `ocp.CheckpointManager` and `ocp.args` (one `Co
 items: `state`, a `PyTreeSave` of the arrays through a `PyTreeCheckpointHandler`, and `info`, a `JsonSave`
 of the format version, a table of every leaf and the caller's metadata). Steps written by the earlier
 `StandardSave` layout of format version 1 read back unchanged.
+The leaf table and the restore's read requests are `jaxmarl_pe.checkpoint_leaves`; the fsyncs of a commit,
+`jaxmarl_pe.checkpoint_fsync`.
 
 Fidelity choices:
 - The state is stored as a flat dict of its leaves (`leaf_00000`, ...) and the `info` table records each
@@ -93,9 +95,24 @@ import weakref
 from collections.abc import Callable
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import orbax.checkpoint as ocp
+
+from jaxmarl_pe.checkpoint_fsync import _fsync_commit, _fsync_tree
+from jaxmarl_pe.checkpoint_leaves import (  # noqa: F401  (_under re-exported: tests call it as checkpoint._under)
+    _batches,
+    _check_target,
+    _copy_arrays,
+    _describe_state,
+    _describe_target,
+    _matches,
+    _read_items,
+    _read_plans,
+    _rebuilt,
+    _save_args,
+    _under,
+    _unskipped,
+)
 
 FORMAT_VERSION = 1
 CHUNK_BYTES = 16 * 2**20
@@ -130,176 +147,7 @@ def _report_pending_saves_at_exit() -> None:
             )
 
 
-def _leaf_name(index: int) -> str:
-    return f"leaf_{index:05d}"
-
-
 RESTORE_BATCH_BYTES = 256 * 2**20  # restore reads at most this much per orbax call (a larger leaf alone)
-
-
-def _under(path: str, field: str) -> bool:
-    """Whether the leaf at `path` (a `jax.tree_util.keystr`) lies in `field`: a top-level field or dict key, or a
-    dotted path of them ("learners.replay": field or key `replay` of top-level field or key `learners`)."""
-    parts = field.split(".")
-    attrs, keys = "".join(f".{p}" for p in parts), "".join(f"[{p!r}]" for p in parts)
-    return any(path == head or path.startswith((head + ".", head + "[")) for head in (attrs, keys))
-
-
-def _is_key(leaf) -> bool:
-    return jax.dtypes.issubdtype(leaf.dtype, jax.dtypes.prng_key)
-
-
-def _describe_state(state) -> tuple[list[dict], dict]:
-    """The leaf table of `state` and the arrays to write for it.
-
-    Returns (leaves, stored): `leaves[i]` = {path, shape, dtype, container, prng_impl} for the i-th leaf in
-    `jax.tree` order (shape: the global shape); `stored` maps `leaf_{i:05d}` to the array written for it
-    (key data, shape + [key words], for typed keys; a 0-d array for numpy scalars); zero-size leaves are
-    absent from `stored`.
-    """
-    leaves, stored = [], {}
-    for index, (path, leaf) in enumerate(jax.tree_util.tree_flatten_with_path(state)[0]):
-        name = jax.tree_util.keystr(path)
-        if isinstance(leaf, jax.Array):
-            container = "jax"
-        elif isinstance(leaf, np.ndarray):
-            container = "numpy"
-        elif isinstance(leaf, np.generic):
-            container = "numpy_scalar"
-        else:
-            raise ValueError(
-                f"state leaf {name} is a {type(leaf).__name__}; leaves must be one of "
-                "jax.Array, numpy.ndarray, numpy scalar"
-            )
-        is_key = _is_key(leaf)
-        leaves.append(
-            {
-                "path": name,
-                "shape": list(leaf.shape),
-                "dtype": str(leaf.dtype),
-                "container": container,
-                "prng_impl": str(jax.random.key_impl(leaf)) if is_key else None,
-            }
-        )
-        if is_key:
-            leaf = jax.random.key_data(leaf)
-        if leaf.size > 0:
-            stored[_leaf_name(index)] = np.asarray(leaf) if container == "numpy_scalar" else leaf
-    return leaves, stored
-
-
-def _copy_arrays(stored: dict) -> dict:
-    """Copies of the arrays in `stored` that the caller cannot reach: `jnp.copy` for jax arrays (same devices
-    and sharding, dispatched before any later computation that donates the originals), a host copy for numpy."""
-    return {
-        name: jnp.copy(value) if isinstance(value, jax.Array) else np.array(value, copy=True)
-        for name, value in stored.items()
-    }
-
-
-def _save_args(stored: dict, chunk_bytes: int | None) -> dict:
-    """`ocp.SaveArgs` per stored array: chunks of at most `chunk_bytes` for the larger arrays, split along
-    the leading axis first when its slices are big (see the module docstring)."""
-    args = {}
-    for name, value in stored.items():
-        if chunk_bytes is None or value.nbytes <= chunk_bytes:
-            args[name] = ocp.SaveArgs()
-            continue
-        per_slice = value.nbytes // value.shape[0]
-        leading = value.ndim >= 2 and value.shape[0] > 1 and per_slice >= chunk_bytes // 4
-        args[name] = ocp.SaveArgs(chunk_byte_size=chunk_bytes, shard_axes=(0,) if leading else ())
-    return args
-
-
-def _describe_target(target) -> list[tuple[str, tuple[int, ...], str]]:
-    """(path, shape, dtype) of every leaf of `target` (arrays or `jax.ShapeDtypeStruct`s), in `jax.tree` order."""
-    return [
-        (jax.tree_util.keystr(path), tuple(np.shape(leaf)), str(getattr(leaf, "dtype", type(leaf).__name__)))
-        for path, leaf in jax.tree_util.tree_flatten_with_path(target)[0]
-    ]
-
-
-def _unskipped(leaves: list[dict], skip: tuple[str, ...]) -> list[int]:
-    """Indices of the saved leaf descriptions that lie under none of the `skip` fields."""
-    return [i for i, desc in enumerate(leaves) if not any(_under(desc["path"], f) for f in skip)]
-
-
-def _as_described(saved: list[dict]) -> list[tuple]:
-    """Saved leaf descriptions as `_describe_target`'s (path, shape, dtype) tuples."""
-    return [(leaf["path"], tuple(leaf["shape"]), leaf["dtype"]) for leaf in saved]
-
-
-def _matches(leaves: list[dict], target_leaves: list[tuple], skip: tuple[str, ...]) -> bool:
-    """Whether the saved leaf descriptions, less those under `skip`, are the target's (path, shape, dtype)."""
-    return _as_described([leaves[i] for i in _unskipped(leaves, skip)]) == target_leaves
-
-
-def _check_target(saved: list[dict], target_leaves: list[tuple], where: str) -> None:
-    """Raise ValueError listing the leaves where the target and the checkpoint differ."""
-    saved_leaves = _as_described(saved)
-    if saved_leaves == target_leaves:
-        return
-    saved_set, target_set = set(saved_leaves), set(target_leaves)
-    only_saved = [f"{p} {d}{list(s)}" for p, s, d in saved_leaves if (p, s, d) not in target_set]
-    only_target = [f"{p} {d}{list(s)}" for p, s, d in target_leaves if (p, s, d) not in saved_set]
-    raise ValueError(
-        f"restore target does not match the checkpoint at {where}: "
-        f"in the checkpoint only: {only_saved[:8] or 'none'}; "
-        f"in the target only: {only_target[:8] or 'none'}"
-        + ("" if only_saved or only_target else "; same leaves in a different order")
-    )
-
-
-def _target_sharding(leaf, desc: dict, path: str):
-    """The sharding to restore the stored array of a jax leaf with (key data for typed keys), or None.
-
-    None means: no sharding on the target leaf (a `ShapeDtypeStruct` without one), read whole to host.
-    """
-    sharding = getattr(leaf, "sharding", None)
-    if sharding is None or desc["prng_impl"] is None:
-        return sharding
-    if isinstance(sharding, (jax.sharding.NamedSharding, jax.sharding.SingleDeviceSharding)):
-        return sharding  # valid for the key data too: the extra trailing axis is replicated
-    if isinstance(leaf, jax.Array):
-        return jax.random.key_data(leaf).sharding
-    raise ValueError(
-        f"target key leaf {path} has a {type(sharding).__name__}; an abstract key target needs "
-        "a NamedSharding or SingleDeviceSharding (or pass the concrete key array)"
-    )
-
-
-def _zeros(shape: tuple[int, ...], dtype, sharding):
-    """An all-zero (here: empty) array of `shape`, numpy when `sharding` is None, else a jax array with it."""
-    if sharding is None:
-        return np.zeros(shape, dtype)
-    return jax.make_array_from_callback(shape, sharding, lambda index: np.zeros(shape, dtype)[index])
-
-
-def _fsync(path) -> None:
-    """fsync one file or folder."""
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def _fsync_tree(root: pathlib.Path) -> None:
-    """fsync every file and folder under `root`, then `root`'s parent."""
-    for folder, _, files in os.walk(root):
-        for path in [os.path.join(folder, f) for f in files] + [folder]:
-            _fsync(path)
-    _fsync(root.parent)
-
-
-def _fsync_commit(step_dir: pathlib.Path) -> None:
-    """fsync what orbax wrote after the callback's `_fsync_tree`: the step folder's own files
-    (`commit_success.txt`, `_CHECKPOINT_METADATA`), the step folder, and its parent (which holds the rename)."""
-    for path in step_dir.iterdir():
-        if path.is_file():
-            _fsync(path)
-    _fsync(step_dir)
-    _fsync(step_dir.parent)
 
 
 def _check_step(step) -> int:
@@ -506,38 +354,11 @@ class Checkpointer:
         target_leaves, treedef = jax.tree.flatten(target)
         _check_target(saved, described, str(where))
 
-        # What was written for each leaf (key data for typed keys, the array itself otherwise) and the
-        # sharding to read it with (None: whole, to host).
-        plans = []
-        for leaf, desc in zip(target_leaves, saved):
-            if desc["prng_impl"] is None:
-                shape, dtype = tuple(desc["shape"]), np.dtype(leaf.dtype)
-            else:  # key data: the key shape plus the impl's trailing axis, uint32
-                data = jax.eval_shape(jax.random.key_data, jax.ShapeDtypeStruct(tuple(desc["shape"]), leaf.dtype))
-                shape, dtype = data.shape, data.dtype
-            sharding = _target_sharding(leaf, desc, desc["path"]) if desc["container"] == "jax" else None
-            plans.append((shape, dtype, sharding))
-        item, restore_args = {}, {}
-        for index, (shape, dtype, sharding) in zip(kept, plans):
-            if int(np.prod(shape)) == 0:
-                continue
-            name = _leaf_name(index)
-            item[name] = jax.ShapeDtypeStruct(shape, dtype, sharding=sharding)
-            restore_args[name] = (
-                ocp.RestoreArgs(restore_type=np.ndarray)
-                if sharding is None
-                else ocp.ArrayRestoreArgs(sharding=sharding, global_shape=shape, dtype=dtype)
-            )
+        plans = _read_plans(target_leaves, saved)
+        item, restore_args = _read_items(kept, plans)
         # Read in batches of at most RESTORE_BATCH_BYTES (a larger leaf alone): orbax holds a transient host copy
         # of what one call reads, so the peak is the state plus one batch, not twice the state.
-        batches, size = [[]], 0
-        for name, struct in item.items():
-            nbytes = int(np.prod(struct.shape)) * np.dtype(struct.dtype).itemsize
-            if batches[-1] and size + nbytes > RESTORE_BATCH_BYTES:
-                batches.append([])
-                size = 0
-            batches[-1].append(name)
-            size += nbytes
+        batches = _batches(item, RESTORE_BATCH_BYTES)
         arrays = {}
         partial = len(batches) > 1 or len(kept) < len(info["leaves"])
         for names in batches if item else []:
@@ -556,24 +377,7 @@ class Checkpointer:
                 )[_STATE_ITEM]
             )
 
-        restored = []
-        for index, desc, (shape, dtype, sharding) in zip(kept, saved, plans):
-            value = arrays.get(_leaf_name(index))
-            if value is None:
-                value = _zeros(shape, dtype, sharding)
-            if sharding is not None and value.sharding != sharding:
-                value = jax.device_put(value, sharding)
-            if desc["prng_impl"] is not None:
-                value = jax.random.wrap_key_data(
-                    value if sharding is not None else jnp.asarray(value), impl=desc["prng_impl"]
-                )
-            elif desc["container"] == "jax":
-                value = value if isinstance(value, jax.Array) else jnp.asarray(value)
-            elif desc["container"] == "numpy":
-                value = np.asarray(value)
-            else:
-                value = np.asarray(value)[()]
-            restored.append(value)
+        restored = _rebuilt(arrays, kept, saved, plans)
         return jax.tree.unflatten(treedef, restored), info["metadata"]
 
     def close(self) -> None:
