@@ -76,7 +76,7 @@ PAPER = {
     **{("simple_crypto", "", a, b): {"bob_success_pct": g, "eve_success_pct": x} for (a, b), (g, x) in _T5.items()},
 }
 COOPERATIVE = ("simple", "simple_speaker_listener", "simple_spread", "simple_reference")  # no adversary team
-# The headline metrics per scenario (evaluate.summarize's names), and how each is written: (label, decimals, unit).
+# The headline metrics per scenario (play.summarize's names), and how each is written: (label, decimals, unit).
 HEADLINE = {
     "simple_speaker_listener": ("target_reach_pct",),
     "simple_spread": ("avg_dist", "collisions_per_episode"),

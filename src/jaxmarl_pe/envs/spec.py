@@ -1,7 +1,7 @@
 """What a scenario declares besides its dynamics, as plain data and functions: `Spec`.
 
 A scenario class sets `spec = Spec(...)`; the drivers read it through `envs.registry.scenario_spec(name)`:
-* `evaluate.summarize` calls `summary(m)`, the scenario's headline metrics of one seed's episodes, and
+* `play.summarize` calls `summary(m)`, the scenario's headline metrics of one seed's episodes, and
   `definitions` documents each of them (a metric with a threshold, `name@<r>`, is defined once);
 * `render.policies` calls `scripted(env, state)`, the targets and messages of its scripted policy;
 * `render.draw` reads `style`: the entities' colours and two flags, no drawing calls (envs import no matplotlib

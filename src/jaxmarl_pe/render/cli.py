@@ -7,7 +7,7 @@
 
 With `run=`, the run's last checkpoint plays `episodes` episodes per training seed, one GIF per seed,
 `<out stem>_seed<s>.gif` for training seed s. The evaluation keys are the evaluator's
-(`evaluate.eval_keys(seed, num_seeds)`, default seed 12345 as `jaxmarl_pe.evaluate`), a stream apart
+(`play.eval_keys(seed, num_seeds)`, default seed 12345 as `jaxmarl_pe.evaluate`), a stream apart
 from training's, and actions are chosen as the evaluator chooses them (`actions=`, default stochastic:
 Gumbel-softmax samples). With `scenario=`, the scenario's paper defaults play a random or scripted
 policy (`jaxmarl_pe.render.policies`) and one GIF is written to `out`.

@@ -1,6 +1,6 @@
 """Policies to watch without a trained run: uniform random Discrete actions, and simple scripted ones.
 
-Both are `jaxmarl_pe.evaluate.make_play` policies, (params, key, obs, state) -> actions batched over
+Both are `jaxmarl_pe.play.make_play` policies, (params, key, obs, state) -> actions batched over
 episodes, with Discrete indices (mpe2's convention: move 1=-x, 2=+x, 3=-y, 4=+y; movement+message agents
 `move + 5 * message`). The scripted policy reads the true state: each scenario declares its own targets and
 messages (`spec.scripted` in `envs/scenarios/<name>.py`, read by `scripted_targets`), e.g. simple_spread's agent
