@@ -65,6 +65,28 @@ def test_actor_loss_and_polyak_hand_numbers():
     np.testing.assert_allclose(out["w"], [1.5, 2.5])
 
 
+def test_the_message_penalty_adds_to_the_message_logits_only():
+    q, logits = jnp.array([2.0, 4.0]), jnp.array([[1.0, -3.0, 2.0], [0.0, 1.0, -1.0]])  # the last 2: the message
+    base = -3.0 + 1e-3 * (1 + 9 + 4 + 0 + 1 + 1) / 6
+    np.testing.assert_allclose(actor_loss_fn(q, logits, 1e-3), base, rtol=1e-6)
+    np.testing.assert_allclose(actor_loss_fn(q, logits, 1e-3, 0.1, message=2), base + 0.1 * (9 + 4 + 1 + 1) / 4)
+    np.testing.assert_allclose(actor_loss_fn(q, logits, 1e-3, 0.1, message=0), base, rtol=1e-6)  # a silent agent
+    np.testing.assert_allclose(actor_loss_fn(q, logits, 1e-3, 0.0, message=2), base, rtol=1e-6)
+    grad = jax.grad(lambda x: actor_loss_fn(q, x, 0.0, 0.1, message=2))(logits)  # d/dm of 0.1 mean(m^2): 0.2 m / 4
+    np.testing.assert_allclose(grad, [[0.0, -0.15, 0.1], [0.0, 0.05, -0.05]], rtol=1e-6)
+
+
+def test_agent_specs_name_each_agents_message():
+    from jaxmarl_pe.train import agent_specs
+
+    listen = agent_specs(jaxmarl_pe.make("simple_speaker_listener"), compose(["scenario=simple_speaker_listener"]))
+    assert [(s.chunks, s.message) for s in listen] == [((3,), 3), ((5,), 0)]
+    ref = agent_specs(jaxmarl_pe.make("simple_reference"), compose(["scenario=simple_reference"]))
+    assert [(s.chunks, s.message) for s in ref] == [((5, 10), 10), ((5, 10), 10)]
+    tag = agent_specs(jaxmarl_pe.make("simple_tag"), compose(["scenario=simple_tag"]))
+    assert {s.message for s in tag} == {0}
+
+
 def test_reward_normalisation_hand_numbers():
     r = jnp.array([1.0, 3.0])
     np.testing.assert_allclose(normalize_rewards(r, "none", 10.0), [10.0, 30.0])

@@ -73,7 +73,16 @@ def agent_specs(env, config: TrainConfig) -> tuple[AgentSpec, ...]:
         algo = config.good if g.team == "good" else config.adversary
         ensemble = config.good_ensemble if g.team == "good" else config.adversary_ensemble
         specs += [
-            AgentSpec(group=gi, slot=k, obs_dim=g.obs_dim, chunks=chunks, algo=algo, ensemble=ensemble, team=g.team)
+            AgentSpec(
+                group=gi,
+                slot=k,
+                obs_dim=g.obs_dim,
+                chunks=chunks,
+                algo=algo,
+                ensemble=ensemble,
+                team=g.team,
+                message=g.msg,
+            )
             for k in range(g.num)
         ]
     return tuple(specs)

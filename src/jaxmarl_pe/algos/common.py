@@ -23,6 +23,7 @@ class AgentSpec:
     algo: str  # the per-team algorithm name, e.g. "maddpg" or "ddpg"
     ensemble: int = 1  # K sub-policies (Sec. 4.3), the same K for every agent of its team; 1: a single policy
     team: str = "good"  # its team, "good" or "adversary" (a team's ensemble draws one sub-policy per episode)
+    message: int = 0  # length of its message, the action vector's last entries (0: a silent agent)
 
     @property
     def act_dim(self) -> int:

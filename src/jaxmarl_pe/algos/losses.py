@@ -47,9 +47,14 @@ def critic_loss_fn(q, target, q_reg: float = 0.0):
     return jnp.sum(jnp.mean(jnp.square(q - target[:, None]), axis=0)) + q_reg * jnp.mean(jnp.square(q))
 
 
-def actor_loss_fn(q, logits, logit_reg: float):
-    """-mean(Q) + logit_reg mean(logits^2) (openai's p_reg on the raw logits). q: [B]; logits: [B, act] -> []."""
-    return -jnp.mean(q) + logit_reg * jnp.mean(jnp.square(logits))
+def actor_loss_fn(q, logits, logit_reg: float, message_logit_reg: float = 0.0, message: int = 0):
+    """-mean(Q) + logit_reg mean(logits^2) (openai's p_reg on the raw logits) + message_logit_reg
+    mean(logits[:, -message:]^2), the last term only where the agent speaks (message > 0) and the weight is
+    not 0. q: [B]; logits: [B, act], the message's `message` logits last -> []."""
+    loss = -jnp.mean(q) + logit_reg * jnp.mean(jnp.square(logits))
+    if message and message_logit_reg:
+        loss = loss + message_logit_reg * jnp.mean(jnp.square(logits[:, -message:]))
+    return loss
 
 
 def approx_loss_fn(logits, action, chunks: tuple[int, ...], entropy_weight: float):

@@ -27,6 +27,12 @@ class MADDPGConfig:
         "per_tensor", help="per_tensor (openai: TF clip_by_norm per variable) | global", choices=CLIP_MODES
     )
     logit_reg: float = field(1e-3, help="weight of mean(logits^2) in the actor loss", range=NON_NEGATIVE)
+    message_logit_reg: float = field(
+        0.0,
+        help="extra weight of mean(message logits^2) in a speaking agent's actor loss, on top of logit_reg "
+        "(0: none, openai): keeps messages soft",
+        range=NON_NEGATIVE,
+    )
     actor_other_actions: str = field(
         "replay",
         help="the other agents' actions in the actor loss: replay (openai) | current (sampled: EPyMARL, "

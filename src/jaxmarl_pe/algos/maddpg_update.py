@@ -80,7 +80,8 @@ def update_agent(learner, key, spec: AgentSpec, learners, batch, actor_step=True
         mine = distributions.squashed(logits) if learner.continuous else learner._gumbel(k_act, logits, spec.chunks)
         acts = list(others)
         acts[spec.group] = acts[spec.group].at[:, spec.slot].set(mine)
-        return actor_loss_fn(learner.q_value(spec, critic, batch["obs"], tuple(acts)), logits, cfg.logit_reg)
+        q = learner.q_value(spec, critic, batch["obs"], tuple(acts))
+        return actor_loss_fn(q, logits, cfg.logit_reg, cfg.message_logit_reg, spec.message)
 
     a_loss, a_grad = jax.value_and_grad(actor_loss)(me.actor)
     a_upd, actor_opt = learner.actor_tx.update(a_grad, me.actor_opt, me.actor)
