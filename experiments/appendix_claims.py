@@ -136,6 +136,25 @@ def verdict_text(v, covered: bool = True) -> str:
 CLAIMS = _claims()
 
 
+def tally(table: str, cells: dict, preset: str) -> dict:
+    """How many of `table`'s claims hold on `cells` (one preset's finished cells, `preset` naming it):
+    {"reproduced": those that hold, "decided": those whose cells have all finished, "covered": those the preset's
+    planned runs can decide (`covers`; every claim for the faithful rows), "all": the table's claims}."""
+    tests = [test for t, _, test in CLAIMS if t == table]
+    verdicts = [verdict(test, cells) for test in tests]
+    return {
+        "reproduced": sum(v is True for v in verdicts),
+        "decided": sum(v is not None for v in verdicts),
+        "covered": sum(covers(test, preset) for test in tests),
+        "all": len(tests),
+    }
+
+
+def tally_text(count: dict) -> str:
+    """A `tally` in the status page: reproduced / decided / covered."""
+    return f"{count['reproduced']} / {count['decided']} / {count['covered']}"
+
+
 def fig3_scores(faithful: dict) -> list:
     """Fig. 3 (left)'s numbers. faithful: {table: {(setting, agent, adversary): stochastic summary}}. Returns one
     entry per environment of FIG3 whose four pairings have all finished, in FIG3's order:

@@ -1,18 +1,19 @@
 """The appendix study's report: Tables 2-5 with the paper beside every cell and the claims' verdicts
-(appendix_table{2,3,4,5}.{json,md}), the status page (appendix_study.md), Fig. 3 (left) and the training curves,
-all from the runs' durable records (experiments/results/appendix_runs/), else their run directories."""
+(appendix_table{2,3,4,5}.{json,md}), the status page (appendix_study.md), Fig. 3 (left) and the training curves
+(appendix_figures), all from the runs' durable records (experiments/results/appendix_runs/), else their run
+directories. Every preset and lever is reported the same way, its rows beside the faithful ones and the paper's
+orderings counted on them; only the faithful rows decide the claims."""
 
 from __future__ import annotations
 
-import numpy as np
-
 from experiments import appendix_runs as spec
-from experiments.appendix_claims import CLAIMS, covers, fig3_scores, verdict, verdict_text
+from experiments.appendix_claims import CLAIMS, covers, tally, tally_text, verdict, verdict_text
+from experiments.appendix_figures import algo_name, curves, fig3
 from experiments.appendix_paper import DEFINITIONS, FIG3, METRICS, PAPER, PAPER_ALT, TITLES
-from experiments.appendix_runs import CURVES, EVAL_ACTIONS, EVAL_SEED, LEVERS, OVERRIDES, RUNS, is_done, ordered
-from experiments.figures import normalised_bars, pyplot
+from experiments.appendix_runs import ABOUT, EVAL_ACTIONS, EVAL_SEED, OVERRIDES, RUNS, is_done, ordered
+from experiments.figures import pyplot
 from experiments.runner import seed_block, write_record
-from jaxmarl_pe.atomic import savefig_atomic, write_text_atomic
+from jaxmarl_pe.atomic import write_text_atomic
 
 
 def run_summary(runs, name) -> dict:
@@ -38,15 +39,6 @@ def run_summary(runs, name) -> dict:
     return out
 
 
-def curve(runs, name, key, scale):
-    """(episodes [T], per-seed training curve [S, T]) of one logged metric, from the run's record.
-
-    The logs hold per-step means over each 1000-episode iteration of the stochastic training policies.
-    """
-    c = spec.record(runs, name)["curves"]
-    return np.asarray(c["episodes"]), scale * np.asarray(c[key])
-
-
 def fmt(block, key, digits):
     """A cell: mean [95% interval]."""
     b = block[key]
@@ -54,42 +46,57 @@ def fmt(block, key, digits):
     return f"{b['mean']:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
 
 
-def algo_name(a):
-    """MADDPG, DDPG, or - for no adversary."""
-    return {"maddpg": "MADDPG", "ddpg": "DDPG", None: "-"}[a]
+def against(block: dict, metric: str, value: float) -> str:
+    """Where `value` lies against the cell's 95% interval of `metric`: below, inside or above."""
+    lo, hi = block[metric]["ci95"]
+    return "below" if value < lo else "above" if value > hi else "inside"
 
 
-def preset_section(t: str, preset: str, rows: list, summaries: dict, digits: int) -> list:
-    """The markdown of one preset's (or lever's) rows of table `t`: every cell beside the paper's, then the
-    alternative metric definitions."""
+def faithful_columns(st: dict, faithful: dict | None, metrics, digits: int) -> list:
+    """A preset's row's comparison with the faithful row of the same cell: [the faithful means, where each lies
+    against the preset's 95% interval], one per metric, or '-' while the faithful cell has not finished."""
+    if faithful is None:
+        return ["-", "-"]
+    shown = [m for m in metrics if m in st and m in faithful]
+    return [
+        " / ".join(f"{faithful[m]['mean']:.{digits}f}" for m in shown),
+        " / ".join(against(st, m, faithful[m]["mean"]) for m in shown),
+    ]
+
+
+def preset_section(t: str, preset: str, rows: list, summaries: dict, digits: int, faithful: dict) -> list:
+    """The markdown of one preset's (or lever's) rows of table `t`: every cell beside the paper's and, for a preset
+    or lever, beside the faithful row's (faithful: the table's finished faithful cells), then the alternative
+    metric definitions."""
     metrics, alt = METRICS[t], PAPER_ALT.get(t)
+    beside = preset != "faithful"
     head = (
         ["setting", "agent", "adversary", "seeds"]
         + list(metrics[:3])
         + ["paper", "paper inside our 95% interval"]
         + ([f"paper inside our {alt} interval"] if alt else [])
+        + (["faithful (mean)", "faithful mean against this row's 95% interval"] if beside else [])
         + ["per seed (first metric)"]
     )
-    about = (
-        "openai's released defaults"
-        if preset == "faithful"
-        else f"`{' '.join(OVERRIDES[preset])}`, " + (LEVERS[preset][1] if preset in LEVERS else "the Table 1 preset")
-    )
+    about = ABOUT[preset] if preset == "faithful" else f"`{' '.join(OVERRIDES[preset])}`, {ABOUT[preset]}"
     lines = [f"## {preset} ({about})", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for n in rows:
         r, st = RUNS[n], summaries[n]["stochastic"]
-        paper = PAPER[t].get((r.setting, r.agent, r.adversary), {})
+        key = (r.setting, r.agent, r.adversary)
+        paper = PAPER[t].get(key, {})
         vals = [fmt(st, m, digits) for m in metrics[:3] if m in st]
         inside = " / ".join("yes" if st[m]["ci95"][0] <= v <= st[m]["ci95"][1] else "no" for m, v in paper.items())
         if alt:
             inside += " | " + " / ".join(
                 "yes" if st[alt]["ci95"][0] <= v <= st[alt]["ci95"][1] else "no" for v in paper.values()
             )
+        compared = faithful_columns(st, faithful.get(key), metrics[:3], digits) if beside else []
         lines.append(
             f"| {r.setting} | {algo_name(r.agent)} | {algo_name(r.adversary)} | {r.seeds} | "
             + " | ".join(vals)
             + f" | {' / '.join(str(v) for v in paper.values()) or '-'} | "
             + f"{inside or '-'} | "
+            + "".join(f"{c} | " for c in compared)
             + " ".join(f"{v:.{digits}f}" for v in st[metrics[0]]["per_seed"])
             + " |"
         )
@@ -112,12 +119,14 @@ def preset_section(t: str, preset: str, rows: list, summaries: dict, digits: int
     return lines + [""]
 
 
-def claims_section(t: str, cells: dict, preset_cells: dict) -> tuple[list, list, dict]:
-    """(markdown, verdicts, verdicts by preset) of table `t`'s claims: decided on the faithful cells, and shown
-    apart on each preset's or lever's cells."""
+def claims_section(t: str, cells: dict, preset_cells: dict) -> tuple[list, list, dict, dict]:
+    """(markdown, verdicts, verdicts by preset, counts) of table `t`'s claims: decided on the faithful cells, and
+    shown apart on each preset's or lever's cells; counts: {preset: `tally`}, the faithful rows' too."""
     lines = ["## The paper's orderings (faithful runs)", "", "| claim | reproduced |", "|---|---|"]
     verdicts = [{"claim": text, "reproduced": verdict(test, cells)} for table, text, test in CLAIMS if table == t]
     lines += [f"| {c['claim']} | {verdict_text(c['reproduced'])} |" for c in verdicts]
+    counts = {"faithful": tally(t, cells, "faithful")}
+    lines += ["", count_line("faithful", counts["faithful"])]
     by_preset = {}
     for preset, pc in preset_cells.items():
         by_preset[preset] = [
@@ -133,7 +142,19 @@ def claims_section(t: str, cells: dict, preset_cells: dict) -> tuple[list, list,
             "|---|---|",
         ]
         lines += [f"| {c['claim']} | {verdict_text(c['reproduced'], c['in_preset'])} |" for c in by_preset[preset]]
-    return lines, verdicts, by_preset
+        counts[preset] = tally(t, pc, preset)
+        lines += ["", count_line(preset, counts[preset])]
+    return lines, verdicts, by_preset, counts
+
+
+def count_line(preset: str, count: dict) -> str:
+    """One preset's count of a table's claims, as a sentence of the report."""
+    if not count["covered"]:
+        return f"On the `{preset}` rows: none of this table's {count['all']} orderings is among its runs."
+    return (
+        f"On the `{preset}` rows: {count['reproduced']} of the {count['decided']} orderings decided so far hold "
+        f"({count['covered']} of this table's {count['all']} are among its runs)."
+    )
 
 
 def table_report(runs, t: str, command: str) -> tuple[dict, dict] | None:
@@ -164,17 +185,15 @@ def table_report(runs, t: str, command: str) -> tuple[dict, dict] | None:
             "`good=`). Pairings below are written the paper's way.",
             "",
         ]
-    cells, preset_cells = {}, {}  # the faithful cells decide the claims; a preset's or lever's are shown apart
-    for preset in OVERRIDES:
-        rows = [n for n in names if RUNS[n].preset == preset]
-        if rows:
-            lines += preset_section(t, preset, rows, summaries, digits)
-            for n in rows:
-                r = RUNS[n]
-                (cells if preset == "faithful" else preset_cells.setdefault(preset, {}))[
-                    (r.setting, r.agent, r.adversary)
-                ] = summaries[n]["stochastic"]
-    claim_lines, verdicts, by_preset = claims_section(t, cells, preset_cells)
+    by_preset_rows = {p: rows for p in OVERRIDES if (rows := [n for n in names if RUNS[n].preset == p])}
+    cells_of = {  # {preset: {(setting, agent, adversary): stochastic summary}} of its finished runs
+        p: {(RUNS[n].setting, RUNS[n].agent, RUNS[n].adversary): summaries[n]["stochastic"] for n in rows}
+        for p, rows in by_preset_rows.items()
+    }
+    cells = cells_of.pop("faithful", {})  # the faithful cells decide the claims; a preset's or lever's are apart
+    for preset, rows in by_preset_rows.items():
+        lines += preset_section(t, preset, rows, summaries, digits, cells)
+    claim_lines, verdicts, by_preset, counts = claims_section(t, cells, cells_of)
     walls = [
         f"`{n}` {summaries[n]['logged_train_s'] / 60:.0f} min"
         if summaries[n]["logged_train_s"] is not None
@@ -205,6 +224,7 @@ def table_report(runs, t: str, command: str) -> tuple[dict, dict] | None:
             "runs": summaries,
             "claims": verdicts,
             "claims_by_preset": by_preset,
+            "claims_count": counts,
         },
         indent=2,
     )
@@ -217,19 +237,19 @@ def report(runs, command: str, tables=("2", "3", "4", "5")) -> dict:
     spec.RESULTS.mkdir(parents=True, exist_ok=True)
     all_cells = {t: out for t in tables if (out := table_report(runs, t, command)) is not None}
     plt = pyplot()
-    fig3(runs, plt)
+    fig3({t: preset_cells(runs, t) for t in sorted({e[0] for e in FIG3})}, plt)
     curves(runs, tables, plt)
     status(runs, command)
     print(f"wrote {spec.RESULTS}/appendix_table{{{','.join(tables)}}}.{{json,md}}, appendix_study.md and figures")
     return all_cells
 
 
-def faithful_cells(runs, table: str) -> dict:
-    """{(setting, agent, adversary): stochastic summary} of the finished faithful runs of `table`."""
+def preset_cells(runs, table: str, preset: str = "faithful") -> dict:
+    """{(setting, agent, adversary): stochastic summary} of the finished runs of `table` under `preset`."""
     return {
         (r.setting, r.agent, r.adversary): run_summary(runs, n)["stochastic"]
         for n, r in RUNS.items()
-        if r.table == table and r.preset == "faithful" and is_done(runs, n)
+        if r.table == table and r.preset == preset and is_done(runs, n)
     }
 
 
@@ -241,17 +261,19 @@ def train_s(rec: dict) -> float:
 
 
 def status(runs, command: str) -> None:
-    """appendix_study.md: which runs have finished, their training wall time, and every claim's verdict so far,
-    every table's read from its finished runs (so a report of one table keeps the others' verdicts)."""
+    """appendix_study.md: which runs have finished, their training wall time, and the count of the paper's
+    orderings that hold on each preset's (and lever's) rows so far, per table and over Tables 2-5, every table's
+    read from its finished runs (so a report of one table keeps the others' counts). Only the faithful counts are
+    the claims' verdicts; the others are shown apart."""
     lines = [
         "# Appendix study: status",
         "",
         f"Command: `{command}`.",
         "",
-        "| table | preset | runs finished | training time (sum, min) | claims reproduced / decided / all |",
+        "| table | preset | runs finished | training time (sum, min) | claims reproduced / decided / among its runs |",
         "|---|---|---:|---:|---|",
     ]
-    total = 0.0
+    total, totals = 0.0, {}
     for t in TITLES:
         for preset in OVERRIDES:
             names = [n for n in RUNS if RUNS[n].table == t and RUNS[n].preset == preset]
@@ -260,12 +282,14 @@ def status(runs, command: str) -> None:
             done = [n for n in names if is_done(runs, n)]
             wall = sum(train_s(spec.record(runs, n)) for n in done)
             total += wall
-            claims = ""
-            if preset == "faithful":
-                cells = faithful_cells(runs, t)
-                v = [verdict(test, cells) for table, _, test in CLAIMS if table == t]
-                claims = f"{sum(x is True for x in v)} / {sum(x is not None for x in v)} / {len(v)}"
-            lines.append(f"| {t} | {preset} | {len(done)} / {len(names)} | {wall / 60:.0f} | {claims} |")
+            count = tally(t, preset_cells(runs, t, preset), preset)
+            row = totals.setdefault(preset, {"done": 0, "runs": 0, "wall": 0.0, **{k: 0 for k in count}})
+            for k, v in {"done": len(done), "runs": len(names), "wall": wall, **count}.items():
+                row[k] += v
+            lines.append(f"| {t} | {preset} | {len(done)} / {len(names)} | {wall / 60:.0f} | {tally_text(count)} |")
+    lines += [
+        f"| 2-5 | {p} | {c['done']} / {c['runs']} | {c['wall'] / 60:.0f} | {tally_text(c)} |" for p, c in totals.items()
+    ]
     lines += [
         "",
         f"Total training time of the finished runs: {total / 3600:.1f} h, "
@@ -276,92 +300,3 @@ def status(runs, command: str) -> None:
         "no rates.",
     ]
     write_text_atomic(spec.RESULTS / "appendix_study.md", "\n".join(lines) + "\n")
-
-
-def fig3(runs, plt) -> None:
-    """appendix_fig3_left.{png,json,md}: the 0-1 normalised agent-vs-adversary score bars of every finished
-    environment (`fig3_scores`, read from the finished faithful runs of every table, whatever the report's
-    tables), with the paper's normalised value as a black mark on each bar."""
-    envs = fig3_scores({t: faithful_cells(runs, t) for t in sorted({e[0] for e in FIG3})})
-    if not envs:
-        return
-    fig, ax = plt.subplots(figsize=(8, 4))
-    normalised_bars(
-        ax,
-        [(e["label"], e["ours_norm"], e["paper_norm"]) for e in envs],
-        [f"{algo_name(a)} vs {algo_name(b)}" for a, b in envs[0]["pairs"]],
-    )
-    ax.legend(fontsize=7)
-    fig.tight_layout(), savefig_atomic(fig, spec.RESULTS / "appendix_fig3_left.png", dpi=120)
-    plt.close(fig)
-    note = (
-        "min-max over the four pairings of each environment, higher better for the paper's agent; ours from "
-        "the faithful runs' stochastic evaluation means, the paper's from its tables"
-    )
-    claim = "MADDPG outperforms DDPG when directly pitted against it (MADDPG v DDPG above DDPG v MADDPG)"
-    write_record(
-        spec.RESULTS / "appendix_fig3_left.json",
-        {"normalisation": note, "claim": claim, "environments": envs},
-        indent=2,
-    )
-    lines = [
-        "# Fig. 3 (left): MADDPG against DDPG, 0-1 normalised scores",
-        "",
-        f"Normalisation: {note}. The caption's claim, per environment: {claim}.",
-        "",
-        "| environment | metric | ours: M v M / M v D / D v M / D v D | paper | normalised, ours | normalised, "
-        "paper | claim reproduced |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for e in envs:
-        lines.append(
-            f"| {e['label']} | `{e['metric']}` | "
-            + " / ".join(f"{v:.3g}" for v in e["ours"])
-            + " | "
-            + " / ".join(f"{v:g}" for v in e["paper"])
-            + " | "
-            + " / ".join(f"{v:.2f}" for v in e["ours_norm"])
-            + " | "
-            + " / ".join(f"{v:.2f}" for v in e["paper_norm"])
-            + " | "
-            + ("yes" if e["maddpg_beats_ddpg"] else "no")
-            + " |"
-        )
-    write_text_atomic(spec.RESULTS / "appendix_fig3_left.md", "\n".join(lines) + "\n")
-
-
-def curves(runs, tables, plt) -> None:
-    """Training curves of every finished run, one panel per table setting: mean over seeds (± sd shaded for the
-    first metric), the other side's metric dotted where CURVES gives one."""
-    panels = sorted({(RUNS[n].table, RUNS[n].setting) for n in RUNS if RUNS[n].table in tables and is_done(runs, n)})
-    if not panels:
-        return
-    fig, axes = plt.subplots(1, len(panels), figsize=(4 * len(panels), 3.6), squeeze=False)
-    for ax, (t, s) in zip(axes[0], panels):
-        for n in ordered(RUNS):
-            r = RUNS[n]
-            if (r.table, r.setting) != (t, s) or not is_done(runs, n):
-                continue
-            label = (
-                algo_name(r.agent)
-                + (f" v {algo_name(r.adversary)}" if r.adversary else "")
-                + ("" if r.preset == "faithful" else f" ({r.preset})")
-            )
-            colour = None
-            for i, (key, scale, _) in enumerate(CURVES[t]):
-                ep, y = curve(runs, n, key, scale)
-                (line,) = ax.plot(
-                    ep,
-                    y.mean(0),
-                    label=label if i == 0 else None,
-                    color=colour,
-                    ls=(":" if i else "-") if r.preset == "faithful" else ("-." if i else "--"),
-                )
-                colour = line.get_color()
-                if i == 0:
-                    ax.fill_between(ep, y.mean(0) - y.std(0), y.mean(0) + y.std(0), alpha=0.1, color=colour)
-        ax.set_title(f"Table {t} {s}", fontsize=9), ax.set_xlabel("episode")
-        ax.set_ylabel("; ".join(c[2] for c in CURVES[t]), fontsize=7)
-        ax.legend(fontsize=6)
-    fig.tight_layout(), savefig_atomic(fig, spec.RESULTS / "appendix_curves.png", dpi=110)
-    plt.close(fig)

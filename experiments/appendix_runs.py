@@ -26,12 +26,21 @@ BASE = ["seed=0", "devices=1", "progress=false", "tensorboard=false", "checkpoin
 # agents.
 PROCESS_GIB = 1.5
 ALGOS = ("maddpg", "ddpg")
-PRESETS = {"faithful": [], "tuned": ["algo=tuned"]}
+PRESETS = {
+    "faithful": [],
+    "tuned": ["algo=tuned"],
+    # A candidate general preset (issue 30; screened in experiments/preset_study.py): `tuned` with MATD3's twin
+    # critics and delayed actor updates, y bounded by the rewards' range (conf/algo/tuned_matd3_bound.yaml).
+    # Unlike `tuned`, a preset for one table run on the tables it suits, it is meant for every task, so it runs on
+    # every table (Table 3's eight runs included): its rows are the confirmation at the paper's protocol.
+    "tuned_matd3_bound": ["algo=tuned_matd3_bound"],
+}
+BOTH = ("faithful", "tuned")  # `--preset both`: openai's recipe and the Table 1 preset, as `make reproduce` runs
 # Where the Table 1 preset applies: the tables whose rewards are distances. Its value transform h(Q) (with the
 # reward scale 10) was chosen to resolve Q near a goal where a -d^2 reward is flat (conf/algo/tuned.yaml):
 # navigation (-distances), deception (distances) and covert communication (squared errors of the decoded message)
 # have such rewards; predator-prey's are +-10 per touch and a boundary penalty, where that reason does not hold.
-PRESET_TABLES = {"tuned": ("2", "4", "5")}
+PRESET_TABLES = {"tuned": ("2", "4", "5")}  # a preset not named here runs on every table
 # Levers: named deviations run on a few cells only, to test an explanation of a shortfall (not in `all`'s default).
 # accel5: PP2 with a prey that reaches its cap of 2.0 (a constant push tops out at 0.4 x accel, 1.6 at openai's
 # accel 4; see simple_tag), on the two pairings that decide PP2's claim.
@@ -81,6 +90,14 @@ LEVERS = {
     ),
 }
 OVERRIDES = {**PRESETS, **{name: overrides for name, (overrides, _) in LEVERS.items()}}
+# What each preset or lever is, for the report's headings.
+ABOUT = {
+    "faithful": "openai's released defaults",
+    "tuned": "the Table 1 preset",
+    "tuned_matd3_bound": "the candidate general preset of issue 30: `tuned` with MATD3's twin critics and delayed "
+    "actor updates, y bounded by the rewards' range",
+    **{name: about for name, (_, about) in LEVERS.items()},
+}
 # Training-curve metrics per table, kept in each record: (log key, scale, label); the second, where given, is the
 # other side's.
 CURVES = {

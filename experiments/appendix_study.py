@@ -1,6 +1,7 @@
 """The appendix tables 2-5 and Fig. 3 (left): every pairing of MADDPG and DDPG, one command per table.
 
     python -m experiments.appendix_study all [--tables 2,3,4,5] [--workers 2]   # train, evaluate, report
+    python -m experiments.appendix_study all --preset tuned_matd3_bound         # confirm issue 30's candidate
     python -m experiments.appendix_study run --only t5_maddpg_ddpg,...          # some runs
     python -m experiments.appendix_study report                                 # tables + figures so far
     python -m experiments.appendix_study list [--tables 3]                      # the runs and their commands
@@ -31,8 +32,22 @@ on deception N = 2 DDPG v DDPG, the pairing the preset collapses, and `lr5e3` it
 trains every deception pairing for 5,000 episodes (where table4_diagnose finds every deception run at its best).
 Lever rows are reported apart, with the paper's orderings evaluated on them too, and decide no claim.
 
+`--preset tuned_matd3_bound` adds issue 30's candidate general preset (`algo=tuned_matd3_bound`) on every run of
+every table, 24 runs (Table 3's eight included) at the faithful rows' seed counts, reported beside the faithful and
+`tuned` rows with the paper's orderings counted on its rows: its confirmation at the paper's protocol is
+
+    python -m experiments.appendix_study all --preset tuned_matd3_bound
+
+As a guide to its time: the faithful runs' `logged_train_s` (experiments/results/appendix_runs/) sum to 5.3 h for
+Table 2, 9.0 h for Table 3, 18.4 h for Table 4 and 4.7 h for Table 5, 37 h in all, about 19 h elapsed at
+`--workers 2`. The later `tuned` rows took 11.3 h where the faithful ones took 28.3 (Tables 2, 4, 5), which puts it
+nearer 20 h of runs, 10 h elapsed, if the twin critics cost no more (preset_study's `tuned_matd3` runs of navigation
+N = 3 and PP1, at these seed counts, took 32 and 68 min against the faithful runs' 34 and 71). `--preset` takes a
+comma-separated list too (`faithful,tuned_matd3_bound`); `both` stays faithful and tuned.
+
 The study is in pieces: the registry of runs (`appendix_runs`), the paper's numbers (`appendix_paper`), the
-claims and their verdicts (`appendix_claims`) and the report (`appendix_report`); `experiments.runner` runs it.
+claims and their verdicts (`appendix_claims`), the report (`appendix_report`) and its figures
+(`appendix_figures`); `experiments.runner` runs it.
 Results: experiments/results/appendix_table{2,3,4,5}.{json,md}, appendix_fig3_left.png and
 appendix_curves.png, with the command, each run's resolved config and the commit that trained it.
 """
@@ -47,7 +62,7 @@ from experiments import appendix_runs as spec
 from experiments import runner
 from experiments.appendix_paper import TITLES
 from experiments.appendix_report import report
-from experiments.appendix_runs import LEVERS, PRESETS, RUNS, ordered, replay_gib
+from experiments.appendix_runs import BOTH, OVERRIDES, RUNS, ordered, replay_gib
 
 
 def run_one(runs: pathlib.Path, name: str) -> None:
@@ -87,6 +102,16 @@ def pool(runs: pathlib.Path) -> runner.Pool:
     )
 
 
+def presets_of(text: str) -> list:
+    """The presets and levers a `--preset` names: one name, `both` (BOTH: faithful and tuned) or a
+    comma-separated list of them, in order, each once. Raises ValueError naming the unknown ones."""
+    names = [p for part in text.split(",") if part for p in (BOTH if part == "both" else (part,))]
+    unknown = [p for p in names if p not in OVERRIDES]
+    if unknown or not names:
+        raise ValueError(f"unknown preset(s) {unknown or [text]}; valid: {['both', *OVERRIDES]}")
+    return list(dict.fromkeys(names))
+
+
 def parse(argv):
     """The command line's arguments."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -98,8 +123,8 @@ def parse(argv):
     parser.add_argument(
         "--preset",
         default="faithful",
-        choices=["faithful", "tuned", "both", *LEVERS],
-        help="both = faithful and tuned; a lever's name runs its few cells",
+        help=f"one of {', '.join(OVERRIDES)}, or both (= faithful,tuned), or a comma-separated list of "
+        "them; a lever's name runs its few cells",
     )
     parser.add_argument("--workers", type=int, default=2, help="runs side by side (one per core)")
     parser.add_argument(
@@ -135,7 +160,11 @@ def main(argv=None) -> int:
     if args.workers < 1:
         print(f"error: --workers {args.workers} must be >= 1", file=sys.stderr)
         return 2
-    presets = list(PRESETS) if args.preset == "both" else [args.preset]
+    try:
+        presets = presets_of(args.preset)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     names = [n for n in args.only.split(",") if n] or [
         n for n in RUNS if RUNS[n].table in tables and RUNS[n].preset in presets
     ]
@@ -146,8 +175,8 @@ def main(argv=None) -> int:
     if not names and args.action in ("run", "all"):
         has = sorted({RUNS[n].table for n in RUNS if RUNS[n].preset in presets})
         print(
-            f"error: no runs for --tables {args.tables} --preset {args.preset}; that preset has runs in tables "
-            f"{', '.join(has)}",
+            f"error: no runs for --tables {args.tables} --preset {args.preset}; "
+            f"{'that preset has' if len(presets) == 1 else 'those presets have'} runs in tables {', '.join(has)}",
             file=sys.stderr,
         )
         return 2

@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from appendix_fakes import cell, fake_run  # tests/ is on sys.path (pytest's rootdir-relative import)
 from experiments import appendix_claims as claims
 from experiments import appendix_paper as paper
 from experiments import appendix_report as rep
@@ -38,24 +39,20 @@ def test_registry_maps_the_papers_columns_onto_mpe_teams():
         assert cfg.episodes == spec.EPISODES and cfg.num_seeds == spec.RUNS[name].seeds and cfg.devices == 1
 
 
-def _cell(**means):
-    return {k: {"mean": v, "ci95": (v - 1, v + 1), "per_seed": [v]} for k, v in means.items()}
-
-
 def test_claims_are_decided_only_when_their_cells_exist():
     M, D = "maddpg", "ddpg"
     cells = {
-        ("crypto", a, b): _cell(delta_pct=d, eve_success_pct=e, bob_success_pct=d + e)
+        ("crypto", a, b): cell(delta_pct=d, eve_success_pct=e, bob_success_pct=d + e)
         for (a, b), d, e in (((M, M), 44.0, 52.0), ((M, D), 52.0, 44.0), ((D, M), 1.0, 64.0), ((D, D), 25.0, 68.0))
     }
     verdicts = {text: claims.verdict(test, cells) for table, text, test in claims.CLAIMS if table == "5"}
     assert all(verdicts.values())  # the paper's own numbers satisfy its claims
-    cells[("crypto", D, D)] = _cell(delta_pct=60.0, eve_success_pct=50.0, bob_success_pct=99.0)
+    cells[("crypto", D, D)] = cell(delta_pct=60.0, eve_success_pct=50.0, bob_success_pct=99.0)
     verdicts = {text: claims.verdict(test, cells) for table, text, test in claims.CLAIMS if table == "5"}
     assert list(verdicts.values()) == [True, False, False]
     assert all(claims.verdict(test, {}) is None for _, _, test in claims.CLAIMS)
     # the paper's own Tables 2-4 satisfy every claim made about them
-    paper_cells = {key: _cell(**vals) for t in ("2", "3", "4") for key, vals in paper.PAPER[t].items()}
+    paper_cells = {key: cell(**vals) for t in ("2", "3", "4") for key, vals in paper.PAPER[t].items()}
     for table, text, test in claims.CLAIMS:
         if table in ("2", "3", "4"):
             assert claims.verdict(test, paper_cells) is True, text
@@ -109,23 +106,13 @@ def test_bad_arguments_exit_2(argv, needle, capsys):
     assert needle in capsys.readouterr().err
 
 
-def _fake_tag_run(d, per_seed, scenario="simple_tag"):
-    """A finished run directory with `per_seed` as both evaluations; metrics/ left empty."""
-    (d / "metrics").mkdir(parents=True)
-    (d / "config.json").write_text(json.dumps({"scenario": scenario}))
-    (d / "provenance.json").write_text(json.dumps({"commit": "c", "train_wall_s": 60.0}))
-    for actions in spec.EVAL_ACTIONS:
-        (d / f"eval_{actions}.json").write_text(json.dumps({"per_seed": per_seed}))
-    return d
-
-
 def test_table3_compares_the_paper_with_both_readings(tmp_path, monkeypatch):
     # The paper's PP1 11.0 lies at 10 x our touch count: the report compares it with the count and with each
     # predator's episode return (+10 per touch, shared by the team), read from the evaluation's rewards.
     runs, results = tmp_path / "runs", tmp_path / "results"
     monkeypatch.setattr(spec, "RESULTS", results)
     touches = (1.0, 1.1, 1.2)
-    d = _fake_tag_run(
+    d = fake_run(
         runs / "t3_pp1_maddpg_maddpg",
         {
             str(s): {
@@ -216,7 +203,7 @@ def test_the_accel5_lever_runs_only_pp2s_deciding_pair_and_stays_out_of_the_clai
     # a lever's result is a row of its own, and never one of the cells the paper's orderings are judged on
     runs, results = tmp_path / "runs", tmp_path / "results"
     monkeypatch.setattr(spec, "RESULTS", results)
-    d = _fake_tag_run(
+    d = fake_run(
         runs / "t3_pp2_maddpg_ddpg+accel5",
         {
             str(s): {
@@ -254,8 +241,8 @@ def test_a_report_of_one_table_keeps_the_other_tables_verdicts(tmp_path, monkeyp
     monkeypatch.setattr(spec, "RESULTS", results)
     monkeypatch.setattr(spec, "archive_path", lambda name: tmp_path / "none" / f"{name}.json")
     for (_, ag, adv), vals in paper.PAPER["5"].items():  # Table 5 finished, with the paper's own numbers
-        _fake_tag_run(runs / f"t5_{ag}_{adv}", {str(s): vals for s in range(3)}, scenario="simple_crypto")
-    _fake_tag_run(
+        fake_run(runs / f"t5_{ag}_{adv}", {str(s): vals for s in range(3)}, scenario="simple_crypto")
+    fake_run(
         runs / "t3_pp1_maddpg_maddpg",
         {str(s): {"touches_per_episode": 1.0, "reward/adversary_0": 10.0} for s in range(3)},
     )
@@ -277,18 +264,18 @@ def test_a_report_of_one_table_keeps_the_other_tables_verdicts(tmp_path, monkeyp
 def test_fig3_normalises_ours_and_the_papers_apart_over_the_four_pairings():
     M, D = "maddpg", "ddpg"
     deltas = {(M, M): 50.0, (M, D): 30.0, (D, M): 10.0, (D, D): 20.0}
-    cells = {("crypto", a, b): _cell(delta_pct=v) for (a, b), v in deltas.items()}
-    partial = {("N=2", M, M): _cell(delta_pct=1.0)}  # deception N=2 has one pairing: no bars
+    cells = {("crypto", a, b): cell(delta_pct=v) for (a, b), v in deltas.items()}
+    partial = {("N=2", M, M): cell(delta_pct=1.0)}  # deception N=2 has one pairing: no bars
     [env] = claims.fig3_scores({"5": cells, "4": partial})
     assert env["pairs"] == [[M, M], [M, D], [D, M], [D, D]] and env["ours"] == [50.0, 30.0, 10.0, 20.0]
     assert np.allclose(env["ours_norm"], [1.0, 0.5, 0.0, 0.25])
     # the paper's crypto deltas 44.4, 52.4, 1.0, 25.1: min 1.0, range 51.4
     assert np.allclose(env["paper_norm"], [43.4 / 51.4, 1.0, 0.0, 24.1 / 51.4])
     assert env["maddpg_beats_ddpg"] and claims.fig3_scores({}) == []
-    cells[("crypto", D, M)] = _cell(delta_pct=35.0)  # DDPG agents now beat the MADDPG adversary by more
+    cells[("crypto", D, M)] = cell(delta_pct=35.0)  # DDPG agents now beat the MADDPG adversary by more
     assert not claims.fig3_scores({"5": cells})[0]["maddpg_beats_ddpg"]
     # the paper's own values satisfy the caption's claim in every environment of the figure
-    paper_cells = {t: {k: _cell(**v) for k, v in paper.PAPER[t].items()} for t in ("3", "4", "5")}
+    paper_cells = {t: {k: cell(**v) for k, v in paper.PAPER[t].items()} for t in ("3", "4", "5")}
     assert all(e["maddpg_beats_ddpg"] for e in claims.fig3_scores(paper_cells))
     assert len(claims.fig3_scores(paper_cells)) == 5
 
