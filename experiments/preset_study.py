@@ -155,6 +155,11 @@ CANDIDATES = {
         "tuned_matd3_bound with openai's actor penalty mean(logits^2) at 1e-2 instead of 1e-3: keeps the speaker's "
         "messages soft, so that two goals sharing a message (Table 1's stuck seeds, speaker_messages.md) stay apart",
     ),
+    "tuned_matd3_bound_msgreg": (
+        TUNED + TWIN + ["algo.policy_delay=2"] + BOUND + ["algo.message_logit_reg=0.01"],
+        "tuned_matd3_bound with an extra 1e-2 mean(m^2) on the message logits of agents that speak: the speaker's "
+        "messages kept as soft as under _lreg, the listener's moves as sharp as without it",
+    ),
     "tuned_matd3_lr1e-2": (
         TUNED + TWIN + ["algo.policy_delay=2", "algo.lr=0.01"],
         "tuned_matd3 at openai's Adam lr 1e-2: does tuned's lr 5e-3 cost navigation, and does the delay's halved "
