@@ -207,6 +207,24 @@ def test_policy_delay_skips_actor_and_targets_on_odd_rounds():
     assert q.shape == (32, 2) and not np.allclose(q[:, 0], q[:, 1])  # two independent critics
 
 
+def test_the_message_penalty_steps_only_the_speakers_actor():
+    b = batch()
+    speaking = (AgentSpec(0, 0, 3, (3,), "maddpg", message=3), SPECS[1])
+    out = {}
+    for specs in (SPECS, speaking):
+        for w in (0.0, 0.1):
+            cfg = MADDPGConfig(message_logit_reg=w, target_update="after_round", update_order="simultaneous")
+            learner = MADDPG(specs, cfg)
+            out[specs[0].message, w] = learner.update_round(
+                jax.random.key(5), learner.init_agents(jax.random.key(0)), lambda k: b
+            )[0]
+    assert leaves_equal(out[0, 0.0], out[0, 0.1])  # no agent speaks: the weight changes nothing
+    assert leaves_equal(out[0, 0.0], out[3, 0.0])
+    assert not leaves_equal(out[3, 0.0][0].actor, out[3, 0.1][0].actor)  # the speaker's step changes
+    assert leaves_equal(out[3, 0.0][0].critic, out[3, 0.1][0].critic)
+    assert leaves_equal(out[3, 0.0][1], out[3, 0.1][1])  # the silent listener is untouched
+
+
 def test_linear_lr_decay_reaches_the_end_fraction():
     cfg = MADDPGConfig(lr=1e-3, lr_decay="linear", lr_end_frac=0.1)
     learner = MADDPG(SPECS[:1], cfg, total_rounds=4)
