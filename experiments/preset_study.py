@@ -160,6 +160,15 @@ CANDIDATES = {
         "tuned_matd3_bound with an extra 1e-2 mean(m^2) on the message logits of agents that speak: the speaker's "
         "messages kept as soft as under _lreg, the listener's moves as sharp as without it",
     ),
+    "tuned_matd3_bound_msgdecay": (
+        TUNED
+        + TWIN
+        + ["algo.policy_delay=2"]
+        + BOUND
+        + ["algo.message_logit_reg=0.01", "algo.message_logit_decay=linear"],
+        "tuned_matd3_bound_msgreg with the message penalty taken linearly to 0 at the last round: soft messages "
+        "while the code forms (the stuck seeds pool by episode 9,000), sharp ones by the end",
+    ),
     "tuned_matd3_lr1e-2": (
         TUNED + TWIN + ["algo.policy_delay=2", "algo.lr=0.01"],
         "tuned_matd3 at openai's Adam lr 1e-2: does tuned's lr 5e-3 cost navigation, and does the delay's halved "

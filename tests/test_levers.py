@@ -225,6 +225,28 @@ def test_the_message_penalty_steps_only_the_speakers_actor():
     assert leaves_equal(out[3, 0.0][1], out[3, 0.1][1])  # the silent listener is untouched
 
 
+def test_the_message_penalty_decays_to_zero_at_the_last_round():
+    from jaxmarl_pe.algos import maddpg_switches
+
+    weight = maddpg_switches.message_weight(MADDPGConfig(message_logit_reg=0.1, message_logit_decay="linear"), 11)
+    np.testing.assert_allclose([weight(jnp.asarray(r)) for r in (0, 5, 10, 20)], [0.1, 0.05, 0.0, 0.0], atol=1e-7)
+    assert maddpg_switches.message_weight(MADDPGConfig(message_logit_reg=0.1), 11)(jnp.asarray(7)) == 0.1
+    b = batch()
+    speaking = (AgentSpec(0, 0, 3, (3,), "maddpg", message=3), SPECS[1])
+    out = {}
+    for decay, w in (("linear", 0.1), ("constant", 0.1), ("constant", 0.0)):
+        learner = MADDPG(speaking, MADDPGConfig(message_logit_reg=w, message_logit_decay=decay), total_rounds=11)
+        round_at = jax.jit(
+            lambda r, ln=learner: ln.update_round(
+                jax.random.key(5), ln.init_agents(jax.random.key(0)), lambda k: b, round_index=r
+            )[0]
+        )
+        out[decay, w] = {r: round_at(jnp.asarray(r)) for r in (0, 10)}
+    assert leaves_equal(out["linear", 0.1][0], out["constant", 0.1][0])  # round 0: the full weight
+    assert leaves_equal(out["linear", 0.1][10], out["constant", 0.0][10])  # the last round: none
+    assert not leaves_equal(out["constant", 0.1][10], out["constant", 0.0][10])
+
+
 def test_linear_lr_decay_reaches_the_end_fraction():
     cfg = MADDPGConfig(lr=1e-3, lr_decay="linear", lr_end_frac=0.1)
     learner = MADDPG(SPECS[:1], cfg, total_rounds=4)

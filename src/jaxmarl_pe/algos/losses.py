@@ -50,9 +50,10 @@ def critic_loss_fn(q, target, q_reg: float = 0.0):
 def actor_loss_fn(q, logits, logit_reg: float, message_logit_reg: float = 0.0, message: int = 0):
     """-mean(Q) + logit_reg mean(logits^2) (openai's p_reg on the raw logits) + message_logit_reg
     mean(logits[:, -message:]^2), the last term only where the agent speaks (message > 0) and the weight is
-    not 0. q: [B]; logits: [B, act], the message's `message` logits last -> []."""
+    not a Python 0 (it may be a traced [] array: a schedule). q: [B]; logits: [B, act], the `message` message
+    logits last -> []."""
     loss = -jnp.mean(q) + logit_reg * jnp.mean(jnp.square(logits))
-    if message and message_logit_reg:
+    if message and not (isinstance(message_logit_reg, (int, float)) and message_logit_reg == 0):
         loss = loss + message_logit_reg * jnp.mean(jnp.square(logits[:, -message:]))
     return loss
 

@@ -183,6 +183,7 @@ class MADDPG(ReplayLearner):
             (gs[0].obs_dim + gs[0].act_dim) if gs[0].algo == "ddpg" else joint for gs in self.group_specs
         )
         self.critic_tx, self.actor_tx = maddpg_switches.optimizers(cfg, total_rounds)
+        self.message_weight = maddpg_switches.message_weight(cfg, total_rounds)  # round_index -> []
         # --- the switches, resolved into functions (`maddpg_switches`) -------------------------------------------
         self.learnt_reward = reward_transform(cfg.reward_norm, cfg.reward_scale)  # (r [B], stats) -> [B]
         # value_transform: the critics hold h(Q); y_h = h(bound(r + gamma h^-1(min_k Q'_h,k)))
@@ -371,10 +372,12 @@ class MADDPG(ReplayLearner):
         (`maddpg_update.critic_target`)."""
         return maddpg_update.critic_target(self, spec, me, batch, next_act)
 
-    def update_agent(self, key, spec: AgentSpec, learners, batch, actor_step=True, sub: int | None = None):
+    def update_agent(
+        self, key, spec: AgentSpec, learners, batch, actor_step=True, sub: int | None = None, message_weight=None
+    ):
         """One critic step, one actor step and the target updates of agent `spec` (`maddpg_update.update_agent`).
         Returns (the agent's new GroupLearner slice, metrics dict of scalars)."""
-        return maddpg_update.update_agent(self, key, spec, learners, batch, actor_step, sub)
+        return maddpg_update.update_agent(self, key, spec, learners, batch, actor_step, sub, message_weight)
 
     def soft_update(self, learner: GroupLearner, actor_step=True) -> GroupLearner:
         """Polyak-average the targets of one agent (or a stacked group, sub-policies and all) towards its online

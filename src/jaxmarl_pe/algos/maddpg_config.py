@@ -33,6 +33,11 @@ class MADDPGConfig:
         "(0: none, openai): keeps messages soft",
         range=NON_NEGATIVE,
     )
+    message_logit_decay: str = field(
+        "constant",
+        help="constant | linear (message_logit_reg down to 0 at the last round)",
+        choices=("constant", "linear"),
+    )
     actor_other_actions: str = field(
         "replay",
         help="the other agents' actions in the actor loss: replay (openai) | current (sampled: EPyMARL, "

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from typing import Callable
 
+import jax.numpy as jnp
 import optax
 
 from jaxmarl_pe import distributions
@@ -37,6 +38,15 @@ def optimizers(cfg, total_rounds: int) -> tuple:
     return optax.chain(clip, optax.adam(lr(total_rounds))), optax.chain(
         clip, optax.adam(lr(total_rounds // cfg.policy_delay))
     )
+
+
+def message_weight(cfg, total_rounds: int):
+    """round_index ([] int) -> the weight of the message penalty (`message_logit_reg`) at that round: constant, or
+    (`message_logit_decay="linear"`) from message_logit_reg at round 0 down to 0 at the run's last round."""
+    if cfg.message_logit_decay == "constant":
+        return lambda round_index: cfg.message_logit_reg
+    horizon = max(1, total_rounds - 1)
+    return lambda round_index: cfg.message_logit_reg * jnp.clip(1.0 - round_index / horizon, 0.0, 1.0)
 
 
 def _identity(x):

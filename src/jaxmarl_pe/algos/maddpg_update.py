@@ -35,10 +35,13 @@ def critic_target(learner, spec: AgentSpec, me, batch, next_act):
     return learner.value_in(y), me
 
 
-def update_agent(learner, key, spec: AgentSpec, learners, batch, actor_step=True, sub: int | None = None):
+def update_agent(
+    learner, key, spec: AgentSpec, learners, batch, actor_step=True, sub: int | None = None, message_weight=None
+):
     """One critic step, one actor step and the target updates of agent `spec` (openai order).
 
     actor_step: [] bool, False skips the actor and target updates (policy_delay).
+    message_weight: the message penalty's weight this round ([] or a float; None: `message_logit_reg`).
     sub: for an ensemble agent, the sub-policy k stepped (on a minibatch of its own replay D_i^(k)); the
     agent's one critic takes this step too. batch["policy_index"] (tuple over groups of [B]) then names
     every group's sub-policy of each transition's episode, for the next actions of y.
@@ -81,7 +84,8 @@ def update_agent(learner, key, spec: AgentSpec, learners, batch, actor_step=True
         acts = list(others)
         acts[spec.group] = acts[spec.group].at[:, spec.slot].set(mine)
         q = learner.q_value(spec, critic, batch["obs"], tuple(acts))
-        return actor_loss_fn(q, logits, cfg.logit_reg, cfg.message_logit_reg, spec.message)
+        weight = cfg.message_logit_reg if message_weight is None else message_weight
+        return actor_loss_fn(q, logits, cfg.logit_reg, weight, spec.message)
 
     a_loss, a_grad = jax.value_and_grad(actor_loss)(me.actor)
     a_upd, actor_opt = learner.actor_tx.update(a_grad, me.actor_opt, me.actor)
@@ -122,6 +126,7 @@ def update_round(learner, key, learners, sample_batch: Callable, round_index=0):
     """
     snapshot = learners
     actor_step = (round_index % learner.config.policy_delay) == 0
+    message_weight = learner.message_weight(round_index)
     metrics = []
     for i, spec in enumerate(learner.specs):
         k_batch, k_upd = jax.random.split(jax.random.fold_in(key, i))
@@ -140,7 +145,7 @@ def update_round(learner, key, learners, sample_batch: Callable, round_index=0):
                     put(lg, spec.slot, take(learners[spec.group], spec.slot)) if g == spec.group else lg
                     for g, lg in enumerate(snapshot)
                 )
-            new, m = learner.update_agent(k, spec, source, batch, actor_step, sub=sub)
+            new, m = learner.update_agent(k, spec, source, batch, actor_step, sub=sub, message_weight=message_weight)
             learners = tuple(put(lg, spec.slot, new) if g == spec.group else lg for g, lg in enumerate(learners))
             steps.append(m)
         metrics.append({name: sum(m[name] for m in steps) / len(steps) for name in steps[0]})

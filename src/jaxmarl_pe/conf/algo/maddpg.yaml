@@ -6,6 +6,7 @@ grad_clip: 0.5                  # gradient norm bound (see clip_mode)
 clip_mode: per_tensor           # per_tensor (TF clip_by_norm per variable) | global
 logit_reg: 0.001                # weight of mean(logits^2) in the actor loss
 message_logit_reg: 0.0          # extra weight of mean(message logits^2) for agents that speak
+message_logit_decay: constant   # constant | linear (message_logit_reg down to 0 at the last round)
 actor_other_actions: replay     # replay (openai) | current (EPyMARL, maddpg-pytorch)
 update_order: sequential        # sequential (openai) | simultaneous
 hard_gumbel: false              # straight-through Gumbel-softmax
