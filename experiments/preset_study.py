@@ -29,7 +29,6 @@ import sys
 
 from experiments import runner
 from experiments.runner import ROOT, drop_replay, logged_train_s, train_and_evaluate
-from jaxmarl_pe.atomic import write_text_atomic
 
 RESULTS = runner.RESULTS
 EVAL_EPISODES, EVAL_SEED = 1000, 12345
@@ -251,132 +250,6 @@ def pool(runs: pathlib.Path) -> runner.Pool:
     )
 
 
-# ------------------------------------------------------------------------------------------------
-# Report
-# ------------------------------------------------------------------------------------------------
-def cells(evals: dict, metrics: tuple, seeds=None) -> dict:
-    """{metric: {"per_seed", "mean", "ci95"}} of a run's stochastic evaluation, on `seeds` (default all)."""
-    ev = evals["stochastic"]["per_seed"]
-    keep = sorted((s for s in ev if seeds is None or int(s) in seeds), key=int)
-    return {m: {"seeds": [int(s) for s in keep], **runner.stat(ev[s][m] for s in keep)} for m in metrics}
-
-
-def end_drift(drift: dict) -> dict:
-    """Per team at the last logged point: realised and implied per-step reward, the gap, and whether the critic is
-    honest (implied within a factor 2 of realised, or within 0.5 where the reward is near 0: issue 30's test)."""
-    out = {}
-    for team, c in drift.items():
-        r, i = c["realised"][-1], c["implied"][-1]
-        honest = abs(i - r) <= 0.5 if abs(r) < 0.5 else (i / r > 0 and 0.5 <= i / r <= 2.0)
-        out[team] = {"episode": c["episodes"][-1], "realised": r, "implied": i, "gap": i - r, "honest": bool(honest)}
-    return out
-
-
-def collapsed(evals: dict, floor: dict, teams: tuple) -> list:
-    """The seeds at which every team scores below its own untrained networks (the same seed's initial networks,
-    `floor`: the untrained run's evaluations): issue 30's collapse. teams: (team, metric, sign) as `Case.teams`."""
-    ev, base = evals["stochastic"]["per_seed"], floor["stochastic"]["per_seed"]
-    return sorted(
-        int(s)
-        for s in ev
-        if s in base and all(sign * (ev[s][metric] - base[s][metric]) < 0 for _, metric, sign in teams)
-    )
-
-
-def fmt(c: dict) -> str:
-    """A cell: mean [95% interval] (every seed)."""
-    lo, hi = c["ci95"]
-    return f"{c['mean']:.3g} [{lo:.3g}, {hi:.3g}] ({' '.join(f'{v:.3g}' for v in c['per_seed'])})"
-
-
-def report(command: str) -> dict:
-    """experiments/results/preset_study.{json,md} from the records in preset_runs/ and appendix_runs/."""
-    intro = f"Command: `{command}`. " + __doc__.split("\n\n")[2].replace("\n", " ")
-    out, lines = {"command": command, "cases": {}}, ["# Issue 30: one preset for every task (screening)", "", intro, ""]
-    for cname, case in CASES.items():
-        rows = {}
-        floor_path = archive_path(f"{cname}+untrained")
-        floor = json.loads(floor_path.read_text())["evals"] if floor_path.exists() else None
-        for cand in CANDIDATES:
-            path = archive_path(f"{cname}+{cand}")
-            if path.exists():
-                rec = json.loads(path.read_text())
-                rows[cand] = {
-                    "cells": cells(rec["evals"], case.metrics),
-                    "drift": end_drift(rec["drift"]),
-                    "collapsed_seeds": None
-                    if floor is None or cand == "untrained"
-                    else collapsed(rec["evals"], floor, case.teams),
-                    "commit": rec["provenance"]["commit"],
-                    "train_s": rec["logged_train_s"],
-                    "overrides": CANDIDATES[cand][0],
-                }
-        refs = {}
-        for suffix in ("", "+tuned"):
-            path = RESULTS / "appendix_runs" / f"{case.reference}{suffix}.json" if case.reference else None
-            if path and path.exists():
-                rec = json.loads(path.read_text())
-                keep = {str(k) for k in range(case.seeds)}
-                evals = {
-                    "stochastic": {
-                        "per_seed": {k: v for k, v in rec["evals"]["stochastic"]["per_seed"].items() if k in keep}
-                    }
-                }
-                refs[f"appendix {suffix or 'faithful'} (seeds 0-{case.seeds - 1})"] = {
-                    "cells": cells(evals, case.metrics),
-                    "collapsed_seeds": None if floor is None else collapsed(evals, floor, case.teams),
-                }
-        if not rows and not refs:
-            continue
-        out["cases"][cname] = {
-            "overrides": list(case.overrides),
-            "seeds": case.seeds,
-            "first_seed": case.seed,
-            "episodes": case.episodes,
-            "paper": case.paper,
-            "rows": rows,
-            "references": refs,
-        }
-        lines += [
-            f"## `{cname}`: {' '.join(case.overrides)}; {case.seeds} seeds ({case.seed}-{case.seed + case.seeds - 1}), "
-            f"{case.episodes:,} episodes",
-            "",
-            "| row | " + " | ".join(case.metrics) + " | critic at the end: realised / implied per step "
-            "| seeds collapsed |",
-            "|---|" + "---|" * (len(case.metrics) + 2),
-            "| paper | " + " | ".join(f"{case.paper[m]:g}" for m in case.metrics) + " | | |",
-        ]
-        for ref, c in refs.items():
-            gone = "" if c["collapsed_seeds"] is None else (", ".join(map(str, c["collapsed_seeds"])) or "none")
-            lines.append(f"| {ref} | " + " | ".join(fmt(c["cells"][m]) for m in case.metrics) + f" | | {gone} |")
-        for cand, row in rows.items():
-            critic = "; ".join(
-                f"{t} {d['realised']:+.3f} / {d['implied']:+.3f}{'' if d['honest'] else ' (NOT honest)'}"
-                for t, d in row["drift"].items()
-            )
-            gone = row["collapsed_seeds"]
-            gone = "" if gone is None else (", ".join(map(str, gone)) or "none")
-            lines.append(
-                f"| `{cand}` | " + " | ".join(fmt(row["cells"][m]) for m in case.metrics) + f" | {critic} | {gone} |"
-            )
-        lines.append("")
-    lines += [
-        "Each cell: the mean over seeds [95% bootstrap interval] (every seed, in order), stochastic evaluation "
-        "over 1000 episodes per seed. 'Seeds collapsed': the seeds at which every team scores below the same "
-        "seed's untrained networks (the `untrained` row). The critic is honest when its implied per-step value "
-        "is within a factor 2 of the realised one, or within 0.5 where the realised value is under 0.5 in size "
-        "(issue 30's absolute gap where the reward crosses 0).",
-        "",
-        "Candidates:",
-        "",
-    ]
-    lines += [f"- `{c}`: {desc}. Overrides: `{' '.join(o) or '(none)'}`." for c, (o, desc) in CANDIDATES.items()]
-    runner.write_record(RESULTS / "preset_study.json", out, indent=2)
-    write_text_atomic(RESULTS / "preset_study.md", "\n".join(lines) + "\n")
-    print(f"wrote {RESULTS}/preset_study.{{json,md}}")
-    return out
-
-
 def main(argv=None) -> int:
     """The command line: run, report or list."""
     global RESULTS
@@ -417,7 +290,9 @@ def main(argv=None) -> int:
             if stopped:
                 return runner.STOPPED
     else:
-        report(runner.command_line("preset_study", argv))
+        from experiments.preset_report import report
+
+        report(runner.command_line("preset_study", argv), RESULTS)
     return 0
 
 

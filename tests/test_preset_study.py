@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from experiments import preset_report as pr
 from experiments import preset_study as ps
 
 
@@ -23,16 +24,16 @@ def test_a_seed_collapses_only_when_every_team_is_below_its_floor():
             1: {"good_success_pct": 1.0, "adversary_success_pct": 9.0},
         }
     )  # one team's loss is the other's gain
-    assert ps.collapsed(run, floor, teams) == [0]
+    assert pr.collapsed(run, floor, teams) == [0]
     # a lower-is-better score (the prey's touches) counts the other way
     prey = (("good", "touches_per_episode", -1),)
-    assert ps.collapsed(evals({0: {"touches_per_episode": 3.0}}), evals({0: {"touches_per_episode": 1.0}}), prey) == [0]
-    assert ps.collapsed(evals({0: {"touches_per_episode": 0.5}}), evals({0: {"touches_per_episode": 1.0}}), prey) == []
+    assert pr.collapsed(evals({0: {"touches_per_episode": 3.0}}), evals({0: {"touches_per_episode": 1.0}}), prey) == [0]
+    assert pr.collapsed(evals({0: {"touches_per_episode": 0.5}}), evals({0: {"touches_per_episode": 1.0}}), prey) == []
 
 
 def test_a_critic_is_honest_within_a_factor_2_or_an_absolute_half_near_0():
     def one(realised, implied):
-        return ps.end_drift({"good": {"episodes": [60000], "realised": [realised], "implied": [implied]}})["good"]
+        return pr.end_drift({"good": {"episodes": [60000], "realised": [realised], "implied": [implied]}})["good"]
 
     assert one(-0.6, -1.2)["honest"] and not one(-0.6, -1.3)["honest"]  # factor 2 on a reward of size >= 0.5
     assert not one(0.6, -0.6)["honest"]  # the wrong sign
@@ -55,3 +56,18 @@ def test_a_case_trains_its_own_seeds_once():
     assert [a for a in fresh if a.startswith("seed=")] == ["seed=10"]
     assert [a for a in base if a.startswith("seed=")] == ["seed=0"]
     assert [a for a in fresh if not a.startswith("seed=")] == [a for a in base if not a.startswith("seed=")]
+
+
+def test_table1_pools_its_two_seed_sets_and_names_the_stuck_seeds():
+    def row(seeds, values):
+        return {"cells": {"target_reach_pct": {"seeds": seeds, "per_seed": values}}}
+
+    cases = {
+        "t1": {"rows": {"a": row([0, 1], [36.5, 95.0]), "b": row([0, 1], [90.0, 91.0])}},
+        "t1_s10": {"rows": {"a": row([10, 11], [93.0, 80.0])}},
+    }
+    pooled = pr.table1_pooled(cases)
+    assert list(pooled) == ["a"]  # b has no second seed set
+    assert pooled["a"]["seeds"] == [0, 1, 10, 11] and pooled["a"]["stuck_seeds"] == [0]
+    assert abs(pooled["a"]["mean"] - (36.5 + 95 + 93 + 80) / 4) < 1e-9
+    assert pr.table1_pooled({"t1": cases["t1"]}) == {}
