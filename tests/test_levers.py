@@ -83,8 +83,8 @@ def test_agent_specs_name_each_agents_message():
     assert [(s.chunks, s.message) for s in listen] == [((3,), 3), ((5,), 0)]
     ref = agent_specs(jaxmarl_pe.make("simple_reference"), compose(["scenario=simple_reference"]))
     assert [(s.chunks, s.message) for s in ref] == [((5, 10), 10), ((5, 10), 10)]
-    tag = agent_specs(jaxmarl_pe.make("simple_tag"), compose(["scenario=simple_tag"]))
-    assert {s.message for s in tag} == {0}
+    for silent in ("simple_tag", "simple_adversary", "simple_spread"):  # no speaker: message_logit_reg changes nothing
+        assert {s.message for s in agent_specs(jaxmarl_pe.make(silent), compose([f"scenario={silent}"]))} == {0}
 
 
 def test_reward_normalisation_hand_numbers():
