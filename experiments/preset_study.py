@@ -168,6 +168,15 @@ CANDIDATES = {
         "tuned_matd3_bound_msgreg with the message penalty taken linearly to 0 at the last round: soft messages "
         "while the code forms (the stuck seeds pool by episode 9,000), sharp ones by the end",
     ),
+    "tuned_matd3_bound_msgdecay3e-3": (
+        TUNED
+        + TWIN
+        + ["algo.policy_delay=2"]
+        + BOUND
+        + ["algo.message_logit_reg=0.003", "algo.message_logit_decay=linear"],
+        "tuned_matd3_bound_msgdecay at a third of the weight (3e-3): enough to keep a pool soft, less cost to the "
+        "listeners that never pool?",
+    ),
     "tuned_matd3_lr1e-2": (
         TUNED + TWIN + ["algo.policy_delay=2", "algo.lr=0.01"],
         "tuned_matd3 at openai's Adam lr 1e-2: does tuned's lr 5e-3 cost navigation, and does the delay's halved "
