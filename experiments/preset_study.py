@@ -177,6 +177,11 @@ CANDIDATES = {
         "tuned_matd3_bound_msgdecay at a third of the weight (3e-3): enough to keep a pool soft, less cost to the "
         "listeners that never pool?",
     ),
+    "tuned_matd3_bound_rnorm": (
+        TUNED + TWIN + ["algo.policy_delay=2"] + BOUND + ["algo.reward_norm=buffer"],
+        "tuned_matd3_bound with each agent's rewards z-scored by its whole replay's running moments before the x10 "
+        "and h(Q) (issue 30's running reward normalisation per team, h(Q) on top)",
+    ),
     "tuned_matd3_lr1e-2": (
         TUNED + TWIN + ["algo.policy_delay=2", "algo.lr=0.01"],
         "tuned_matd3 at openai's Adam lr 1e-2: does tuned's lr 5e-3 cost navigation, and does the delay's halved "
