@@ -102,7 +102,8 @@ def critic_outputs(tr, learners, obs: tuple, act: tuple):
     agents, out = agents_of(learners), []
     for s in tr.learner.specs:
         params = jax.tree.map(lambda x: x[s.slot], agents[s.group].critic)
-        out.append(tr.learner.q_values(s, params, obs, act))
+        moments = None if agents[s.group].popart is None else agents[s.group].popart[s.slot]  # critic_norm=popart
+        out.append(tr.learner.q_values(s, params, obs, act, moments))
     return jnp.stack(out)
 
 

@@ -89,9 +89,12 @@ def critic_probe(tr, learners, radius, n=400):
         msg = learner.act(jax.random.key(0), lrn, obs, deterministic=True)[0]
         obs = jax.vmap(env.observations)(state.replace(c=state.c.at[:, 0].set(msg[:, 0])))
         critic = jax.tree.map(lambda x: x[0], lrn.agents[1].critic)
+        moments = None if lrn.agents[1].popart is None else lrn.agents[1].popart[0]  # critic_norm=popart's
         q = jnp.stack(
             [
-                learner.q_value(learner.specs[1], critic, obs, (msg, jnp.broadcast_to(jax.nn.one_hot(k, 5), (n, 1, 5))))
+                learner.q_value(
+                    learner.specs[1], critic, obs, (msg, jnp.broadcast_to(jax.nn.one_hot(k, 5), (n, 1, 5))), moments
+                )
                 for k in range(5)
             ],
             -1,

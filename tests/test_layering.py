@@ -181,6 +181,7 @@ FAMILIES = {
         "jaxmarl_pe.algos.maddpg_update",
         "jaxmarl_pe.algos.losses",
         "jaxmarl_pe.algos.infer",
+        "jaxmarl_pe.algos.popart",
     ),
     "dqn": ("jaxmarl_pe.algos.dqn",),
     "onpolicy": ("jaxmarl_pe.algos.onpolicy", "jaxmarl_pe.algos.ppo"),

@@ -164,7 +164,11 @@ def test_argmax_other_actions_feed_the_current_policies_mode(monkeypatch):
     learners = learner.init_agents(jax.random.key(0))
     seen = []
     original = learner.q_value
-    monkeypatch.setattr(learner, "q_value", lambda spec, p, obs, act: seen.append(act) or original(spec, p, obs, act))
+    monkeypatch.setattr(
+        learner,
+        "q_value",
+        lambda spec, p, obs, act, *moments: seen.append(act) or original(spec, p, obs, act, *moments),
+    )
     b = batch()
     learner.update_agent(jax.random.key(1), SPECS[1], learners, b)
     speaker = distributions.mode(learner.logits(0, learners[0].actor, b["obs"][0]), (3,))

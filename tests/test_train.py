@@ -146,7 +146,9 @@ def _final_learners(run_dir):
 
 
 @pytest.mark.parametrize(
-    "learner", [[], ["good=trpo", "algo.batch_episodes=10", "scenario.hidden=16"]], ids=["maddpg", "on_policy"]
+    "learner",
+    [[], ["algo.critic_norm=popart"], ["good=trpo", "algo.batch_episodes=10", "scenario.hidden=16"]],
+    ids=["maddpg", "maddpg_popart", "on_policy"],
 )
 def test_resume_is_bit_identical(tmp_path, learner, monkeypatch):
     straight, stopped = tmp_path / "straight", tmp_path / "stopped"

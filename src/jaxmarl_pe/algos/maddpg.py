@@ -33,6 +33,8 @@ y to [min(0, r_lo), max(0, r_hi)] / (1 - gamma), where [r_lo, r_hi] is the range
 learnt from so far (each minibatch widens it; `GroupLearner.reward_range`). No policy earns more per step than the
 largest reward, and the time limit bootstraps, so the bound never cuts a true value: it cuts only the runaway
 bootstrapped overestimates that value_drift.py measures (+89 per step implied against -0.34 realised).
+`critic_norm="popart"` (off by default, `algos.popart`): the critic learns (Q - mu) / sigma, mu and sigma running
+moments of its targets (`GroupLearner.popart`); every Q read (`q_values` given the moments) is sigma n + mu.
 Policy ensembles (Sec. 4.3, `AgentSpec.ensemble` = K > 1, chosen per team by the trainer): each agent of the
 team holds K sub-policies (actor leaves [n_g, K, ...]) and one critic. Acting takes `policy_index`, the episode's
 sub-policy of every group (drawn per episode by `on_reset`, shared by a team, and handed back by the trainer as
@@ -56,7 +58,7 @@ import optax
 from flax import struct
 
 from jaxmarl_pe import distributions
-from jaxmarl_pe.algos import infer, maddpg_switches, maddpg_update
+from jaxmarl_pe.algos import infer, maddpg_switches, maddpg_update, popart
 from jaxmarl_pe.algos.common import (
     AgentSpec,
     clip_per_tensor,
@@ -128,6 +130,8 @@ class GroupLearner:
     approx_opt: tuple | None = None
     # target_bound="reward_range": per agent [n_g, 2], the lowest and highest learnt reward seen (starting at 0, 0)
     reward_range: jax.Array | None = None
+    # critic_norm="popart": per agent [n_g, 2], the running (mu, nu) of its critic's targets (starting at 0, 1)
+    popart: jax.Array | None = None
 
 
 def critic_input(spec: AgentSpec, obs: tuple, act: tuple):
@@ -189,6 +193,7 @@ class MADDPG(ReplayLearner):
         # value_transform: the critics hold h(Q); y_h = h(bound(r + gamma h^-1(min_k Q'_h,k)))
         self.value_out, self.value_in = maddpg_switches.value_transform(cfg)
         self.bounded = cfg.target_bound == "reward_range"
+        self.popart = cfg.critic_norm == "popart"
         self.continuous = cfg.action_mode == "continuous"
         self.target_deterministic = self.continuous or cfg.target_actions == "argmax"
         # a' of the policy fits (Sec. 4.2): (key, logits, chunks) -> actions
@@ -259,6 +264,8 @@ class MADDPG(ReplayLearner):
             extra = infer.init_fits(self, jax.random.fold_in(k_actor, 2), n) if self._infers(gs[0]) else {}
             if self.bounded:
                 extra["reward_range"] = jnp.zeros((n, 2))
+            if self.popart:
+                extra["popart"] = popart.init_moments(n)
             init_opt = jax.vmap(self.actor_tx.init) if K == 1 else jax.vmap(jax.vmap(self.actor_tx.init))
             learners.append(
                 GroupLearner(
@@ -359,13 +366,16 @@ class MADDPG(ReplayLearner):
         )
 
     # --- learning ---------------------------------------------------------------------------------
-    def q_values(self, spec: AgentSpec, critic_params, obs, act):
-        """Q_i for a batch from each of the num_critics critics: [B, K]."""
-        return self.critics[spec.group].apply(critic_params, critic_input(spec, obs, act))
+    def q_values(self, spec: AgentSpec, critic_params, obs, act, moments=None):
+        """Q_i for a batch from each of the num_critics critics: [B, K]. moments: under critic_norm="popart" the
+        agent's [2] statistics (its row of `GroupLearner.popart`), for Q = sigma n + mu; None: the networks'
+        outputs as they are (Q under critic_norm="none", the normalised n under "popart")."""
+        q = self.critics[spec.group].apply(critic_params, critic_input(spec, obs, act))
+        return q if moments is None else popart.denormalise(q, moments)
 
-    def q_value(self, spec: AgentSpec, critic_params, obs, act):
-        """Q_i for a batch (the first critic): [B]."""
-        return self.q_values(spec, critic_params, obs, act)[:, 0]
+    def q_value(self, spec: AgentSpec, critic_params, obs, act, moments=None):
+        """Q_i for a batch (the first critic): [B]; moments as `q_values`'."""
+        return self.q_values(spec, critic_params, obs, act, moments)[:, 0]
 
     def critic_target(self, spec: AgentSpec, me: GroupLearner, batch, next_act):
         """y of agent `spec` for a minibatch, in the critics' units: [B]; and `me` with its reward range widened

@@ -111,6 +111,13 @@ class MADDPGConfig:
         "range so far",
         choices=("none", "reward_range"),
     )
+    critic_norm: str = field(
+        "none",
+        help="none | popart: the critic learns (Q - mu) / sigma, mu and sigma running moments of its targets, its "
+        "last layer rescaled to keep Q (van Hasselt et al. 2016)",
+        choices=("none", "popart"),
+    )
+    popart_beta: float = field(3e-4, help="step size of critic_norm=popart's running moments", range=RATE)
 
     def __post_init__(self):
         validate(self)

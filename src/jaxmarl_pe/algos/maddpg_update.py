@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import optax
 
 from jaxmarl_pe import distributions
-from jaxmarl_pe.algos import infer
+from jaxmarl_pe.algos import infer, popart
 from jaxmarl_pe.algos.common import AgentSpec, polyak, put, select, take
 from jaxmarl_pe.algos.losses import actor_loss_fn, bound_target, critic_loss_fn, td_target, widen_range
 
@@ -24,7 +24,7 @@ from jaxmarl_pe.algos.losses import actor_loss_fn, bound_target, critic_loss_fn,
 def critic_target(learner, spec: AgentSpec, me, batch, next_act):
     """y of agent `spec` for a minibatch, in the critics' units: [B]; and `me` with its reward range widened
     (`target_bound`). next_act: tuple of [B, n_g, act_dim], the next actions y is taken at."""
-    q_next = learner.q_values(spec, me.target_critic, batch["next_obs"], next_act)
+    q_next = learner.q_values(spec, me.target_critic, batch["next_obs"], next_act, me.popart)
     stats = tuple(x[spec.group][spec.slot] for x in batch["rew_stats"]) if learner.reward_moments else None
     reward = learner.learnt_reward(batch["rew"][spec.group][:, spec.slot], stats)
     not_done = 1.0 - batch["terminated"].astype(reward.dtype)
@@ -33,6 +33,17 @@ def critic_target(learner, spec: AgentSpec, me, batch, next_act):
         me = me.replace(reward_range=widen_range(me.reward_range, reward))
         y = bound_target(y, me.reward_range, learner.config.gamma)
     return learner.value_in(y), me
+
+
+def popart_step(learner, me, target):
+    """critic_norm="popart": the agent's moments moved towards this minibatch's y ([B], the critics' units), the last
+    layer of its critic and target critic rescaled so that both keep their Q = sigma n + mu under the new moments
+    (`popart.preserve_outputs`). Returns (`me` with them, the normalised target (y - mu') / sigma' [B])."""
+    moments = popart.update_moments(me.popart, target, learner.config.popart_beta)
+    last = f"Dense_{len(learner.config.hidden)}"  # every critic head's output layer (`networks.MLP`)
+    keep = lambda params: popart.preserve_outputs(params, me.popart, moments, last)  # noqa: E731
+    me = me.replace(critic=keep(me.critic), target_critic=keep(me.target_critic), popart=moments)
+    return me, popart.normalise(target, moments)
 
 
 def update_agent(
@@ -67,6 +78,8 @@ def update_agent(
         fit_metrics = {"approx_loss": jnp.zeros(()), "approx_kl": jnp.zeros(())} if learner._any_infers() else {}
         next_act = learner.target_actions(k_next, learners, batch["next_obs"], policy_index)
     target, me = learner.critic_target(spec, me, batch, next_act)
+    if learner.popart:  # the critics now regress their normalised outputs on the normalised y
+        me, target = popart_step(learner, me, target)
 
     def critic_loss(params):
         q = learner.q_values(spec, params, batch["obs"], batch["act"])
@@ -83,7 +96,7 @@ def update_agent(
         mine = distributions.squashed(logits) if learner.continuous else learner._gumbel(k_act, logits, spec.chunks)
         acts = list(others)
         acts[spec.group] = acts[spec.group].at[:, spec.slot].set(mine)
-        q = learner.q_value(spec, critic, batch["obs"], tuple(acts))
+        q = learner.q_value(spec, critic, batch["obs"], tuple(acts), me.popart)
         weight = cfg.message_logit_reg if message_weight is None else message_weight
         return actor_loss_fn(q, logits, cfg.logit_reg, weight, spec.message)
 
@@ -101,6 +114,7 @@ def update_agent(
             target_actor=put(whole.target_actor, sub, new.target_actor),
             actor_opt=put(whole.actor_opt, sub, new.actor_opt),
         )
+    q = q if me.popart is None else popart.denormalise(q, me.popart)  # the logged q: Q, not n
     return new, {"critic_loss": c_loss, "actor_loss": a_loss, "q": jnp.mean(q[:, 0]), **fit_metrics}
 
 

@@ -28,3 +28,5 @@ infer_policies: false           # Sec. 4.2: each MADDPG agent fits the others' p
 infer_entropy: 0.001            # lambda, the weight of the fits' entropy bonus (paper: 1e-3)
 infer_window: 100               # each fit step uses this many newest transitions (the pre-release code: 100)
 target_bound: none              # none | reward_range: y clipped to [min(0, r_lo), max(0, r_hi)] / (1 - gamma), the learnt rewards' range so far
+critic_norm: none                # none | popart: the critic learns (Q - mu) / sigma, running moments of its targets (van Hasselt et al. 2016)
+popart_beta: 0.0003             # step size of critic_norm=popart's running moments
