@@ -182,6 +182,11 @@ CANDIDATES = {
         "tuned_matd3_bound with each agent's rewards z-scored by its whole replay's running moments before the x10 "
         "and h(Q) (issue 30's running reward normalisation per team, h(Q) on top)",
     ),
+    "tuned_matd3_bound_popart": (
+        TUNED + TWIN + ["algo.policy_delay=2"] + BOUND + ["algo.critic_norm=popart"],
+        "tuned_matd3_bound with PopArt: each critic regresses its targets z-scored by running moments (beta 3e-4), "
+        "its last layer rescaled so Q is preserved (van Hasselt et al. 2016; issue 30's scale-free target)",
+    ),
     "tuned_matd3_lr1e-2": (
         TUNED + TWIN + ["algo.policy_delay=2", "algo.lr=0.01"],
         "tuned_matd3 at openai's Adam lr 1e-2: does tuned's lr 5e-3 cost navigation, and does the delay's halved "
