@@ -187,6 +187,11 @@ CANDIDATES = {
         "tuned_matd3_bound with PopArt: each critic regresses its targets z-scored by running moments (beta 3e-4), "
         "its last layer rescaled so Q is preserved (van Hasselt et al. 2016; issue 30's scale-free target)",
     ),
+    "tuned_delay_bound": (
+        TUNED + ["algo.policy_delay=2"] + BOUND,
+        "tuned + delayed actor and target updates + the reward-range bound, one critic: the delay fixed deception "
+        "and the twin critics cost navigation, so does the delay without the twins keep the first and not the second",
+    ),
     "tuned_matd3_lr1e-2": (
         TUNED + TWIN + ["algo.policy_delay=2", "algo.lr=0.01"],
         "tuned_matd3 at openai's Adam lr 1e-2: does tuned's lr 5e-3 cost navigation, and does the delay's halved "
