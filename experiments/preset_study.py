@@ -37,6 +37,8 @@ BASE = ["devices=1", "progress=false", "tensorboard=false", "checkpoint_async=fa
 TUNED = ["algo=tuned"]
 TWIN = ["algo.num_critics=2"]
 BOUND = ["algo.target_bound=reward_range"]
+DELAY = ["algo.policy_delay=2"]
+MATD3_BOUND = TUNED + TWIN + DELAY + BOUND  # the candidate tuned_matd3_bound, the base of its ablations
 
 
 @dataclasses.dataclass(frozen=True)
@@ -140,55 +142,47 @@ CANDIDATES = {
     "tuned": (TUNED, "the Table 1 preset (algo=tuned)"),
     "tuned_twin": (TUNED + TWIN, "tuned + twin critics, y from the smaller target critic (MATD3's clipped minimum)"),
     "tuned_matd3": (
-        TUNED + TWIN + ["algo.policy_delay=2"],
+        TUNED + TWIN + DELAY,
         "tuned + MATD3: twin critics and actor/target updates every 2nd round",
     ),
     "tuned_bound": (TUNED + BOUND, "tuned + y clipped to [r_min, r_max] / (1 - gamma), the range seen in the replay"),
     "tuned_twin_bound": (TUNED + TWIN + BOUND, "tuned + twin critics + the reward-range bound on y"),
     "tuned_matd3_bound": (
-        TUNED + TWIN + ["algo.policy_delay=2"] + BOUND,
+        MATD3_BOUND,
         "tuned + MATD3 (twin critics, actor/target updates every 2nd round) + the reward-range bound on y",
     ),
     "tuned_matd3_bound_lreg": (
-        TUNED + TWIN + ["algo.policy_delay=2"] + BOUND + ["algo.logit_reg=0.01"],
+        MATD3_BOUND + ["algo.logit_reg=0.01"],
         "tuned_matd3_bound with openai's actor penalty mean(logits^2) at 1e-2 instead of 1e-3: keeps the speaker's "
         "messages soft, so that two goals sharing a message (Table 1's stuck seeds, speaker_messages.md) stay apart",
     ),
     "tuned_matd3_bound_msgreg": (
-        TUNED + TWIN + ["algo.policy_delay=2"] + BOUND + ["algo.message_logit_reg=0.01"],
+        MATD3_BOUND + ["algo.message_logit_reg=0.01"],
         "tuned_matd3_bound with an extra 1e-2 mean(m^2) on the message logits of agents that speak: the speaker's "
         "messages kept as soft as under _lreg, the listener's moves as sharp as without it",
     ),
     "tuned_matd3_bound_msgdecay": (
-        TUNED
-        + TWIN
-        + ["algo.policy_delay=2"]
-        + BOUND
-        + ["algo.message_logit_reg=0.01", "algo.message_logit_decay=linear"],
+        MATD3_BOUND + ["algo.message_logit_reg=0.01", "algo.message_logit_decay=linear"],
         "tuned_matd3_bound_msgreg with the message penalty taken linearly to 0 at the last round: soft messages "
         "while the code forms (the stuck seeds pool by episode 9,000), sharp ones by the end",
     ),
     "tuned_matd3_bound_msgdecay3e-3": (
-        TUNED
-        + TWIN
-        + ["algo.policy_delay=2"]
-        + BOUND
-        + ["algo.message_logit_reg=0.003", "algo.message_logit_decay=linear"],
+        MATD3_BOUND + ["algo.message_logit_reg=0.003", "algo.message_logit_decay=linear"],
         "tuned_matd3_bound_msgdecay at a third of the weight (3e-3): enough to keep a pool soft, less cost to the "
         "listeners that never pool?",
     ),
     "tuned_matd3_bound_rnorm": (
-        TUNED + TWIN + ["algo.policy_delay=2"] + BOUND + ["algo.reward_norm=buffer"],
+        MATD3_BOUND + ["algo.reward_norm=buffer"],
         "tuned_matd3_bound with each agent's rewards z-scored by its whole replay's running moments before the x10 "
         "and h(Q) (issue 30's running reward normalisation per team, h(Q) on top)",
     ),
     "tuned_matd3_bound_popart": (
-        TUNED + TWIN + ["algo.policy_delay=2"] + BOUND + ["algo.critic_norm=popart"],
+        MATD3_BOUND + ["algo.critic_norm=popart"],
         "tuned_matd3_bound with PopArt: each critic regresses its targets z-scored by running moments (beta 3e-4), "
         "its last layer rescaled so Q is preserved (van Hasselt et al. 2016; issue 30's scale-free target)",
     ),
     "tuned_delay_bound": (
-        TUNED + ["algo.policy_delay=2"] + BOUND,
+        TUNED + DELAY + BOUND,
         "tuned + delayed actor and target updates + the reward-range bound, one critic: the delay fixed deception "
         "and the twin critics cost navigation, so does the delay without the twins keep the first and not the second",
     ),
@@ -198,7 +192,7 @@ CANDIDATES = {
         "actor steps want the larger step on Table 1",
     ),
     "matd3": (
-        TWIN + ["algo.policy_delay=2"],
+        TWIN + DELAY,
         "openai's recipe + MATD3 (twin critics, actor/target updates every 2nd round), without tuned's lr 5e-3, "
         "h(Q) and reward x10: does tuned's value transform cost navigation",
     ),
