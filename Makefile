@@ -21,8 +21,7 @@ test: $(STAMP)
 test-all: $(STAMP)
 	$(PY) -m pytest -q -n 2 --dist worksteal tests
 
-# ruff's rules and line length are in pyproject.toml ([tool.ruff]); `ruff format --check` is left out: the tree
-# is not in ruff's format.
+# ruff's rules and line length are in pyproject.toml ([tool.ruff]); the tree is kept in ruff's format (CI runs both).
 lint: $(STAMP)
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .

@@ -171,6 +171,12 @@ CANDIDATES = {
         "tuned_matd3_bound_msgdecay at a third of the weight (3e-3): enough to keep a pool soft, less cost to the "
         "listeners that never pool?",
     ),
+    "tuned_matd3_bound_lreg2e-4": (
+        MATD3_BOUND + ["algo.logit_reg=0.0002"],
+        "tuned_matd3_bound with openai's actor penalty mean(logits^2) at 2e-4 instead of 1e-3: the actor ascends h(Q) "
+        "of 10 r, whose slope h' = 1 / (2 sqrt(|10 Q| + 1)) is about 1/60 on navigation's Q of -100 per agent, so the "
+        "penalty weighs about 6x more against the value there than under openai's recipe; is that navigation's gap",
+    ),
     "tuned_matd3_bound_rnorm": (
         MATD3_BOUND + ["algo.reward_norm=buffer"],
         "tuned_matd3_bound with each agent's rewards z-scored by its whole replay's running moments before the x10 "
