@@ -27,7 +27,8 @@ The levers of the Table 1 study, each off by default (see `MADDPGConfig` and the
 `reward_scale`, `reward_norm` ("batch" | "buffer" z-score), `q_reg` (the pre-release 1e-3 mean(Q^2)),
 `num_critics=2` + `policy_delay=2` (MATD3), `gumbel_temp`, `lr_decay="linear"` to `lr_end_frac`,
 `value_transform="sqrt"` (the critic learns h(Q) of Pohlen et al. 2018, which spreads the values near 0, i.e. near
-the goal, and the actor ascends h(Q), the same argmax since h is increasing).
+the goal; the actor ascends h(Q), the same argmax per state since h is increasing, or with
+`actor_objective="q"` Q itself, in the reward's units, which keeps logit_reg's weight against the value openai's).
 The lever of the one-preset study (experiments/preset_study.py), off by default: `target_bound="reward_range"` clips
 y to [min(0, r_lo), max(0, r_hi)] / (1 - gamma), where [r_lo, r_hi] is the range of the rewards the critic has
 learnt from so far (each minibatch widens it; `GroupLearner.reward_range`). No policy earns more per step than the
@@ -192,6 +193,7 @@ class MADDPG(ReplayLearner):
         self.learnt_reward = reward_transform(cfg.reward_norm, cfg.reward_scale)  # (r [B], stats) -> [B]
         # value_transform: the critics hold h(Q); y_h = h(bound(r + gamma h^-1(min_k Q'_h,k)))
         self.value_out, self.value_in = maddpg_switches.value_transform(cfg)
+        self.actor_value = maddpg_switches.actor_value(cfg)  # critic output [B] -> the value the actor ascends
         self.bounded = cfg.target_bound == "reward_range"
         self.popart = cfg.critic_norm == "popart"
         self.continuous = cfg.action_mode == "continuous"

@@ -96,6 +96,13 @@ class MADDPGConfig:
         help="none | sqrt: the critic learns h(Q), h(x) = sign(x)(sqrt(|x|+1)-1)+1e-3 x (Pohlen et al. 2018)",
         choices=("none", "sqrt"),
     )
+    actor_objective: str = field(
+        "critic",
+        help="critic (openai) | q: the actor ascends the critic's output as it is (h(reward_scale Q) under "
+        "value_transform=sqrt), or Q in the learnt reward's own units, h^-1(output) / reward_scale, so that "
+        "logit_reg weighs against the same value whatever the critic's transform and scale",
+        choices=("critic", "q"),
+    )
     infer_policies: bool = field(
         False, help="Sec. 4.2: each MADDPG agent fits the others' policies and its target y uses the fits"
     )

@@ -79,3 +79,13 @@ def other_actions(learner) -> Callable:
             key, learners, batch["obs"], deterministic=True, context=index
         ),
     }[learner.config.actor_other_actions]
+
+
+def actor_value(cfg) -> Callable:
+    """The value a MADDPG actor ascends, from its critic's output q [B] (denormalised under critic_norm=popart):
+    the output as it is (`actor_objective="critic"`, openai), or (`"q"`) Q in the learnt reward's units,
+    value_out(q) / reward_scale (h^-1(q) / reward_scale under value_transform=sqrt; q / reward_scale otherwise)."""
+    if cfg.actor_objective == "critic":
+        return _identity
+    value_out, _ = value_transform(cfg)
+    return lambda q: value_out(q) / cfg.reward_scale

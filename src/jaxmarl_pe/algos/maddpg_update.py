@@ -96,7 +96,7 @@ def update_agent(
         mine = distributions.squashed(logits) if learner.continuous else learner._gumbel(k_act, logits, spec.chunks)
         acts = list(others)
         acts[spec.group] = acts[spec.group].at[:, spec.slot].set(mine)
-        q = learner.q_value(spec, critic, batch["obs"], tuple(acts), me.popart)
+        q = learner.actor_value(learner.q_value(spec, critic, batch["obs"], tuple(acts), me.popart))
         weight = cfg.message_logit_reg if message_weight is None else message_weight
         return actor_loss_fn(q, logits, cfg.logit_reg, weight, spec.message)
 

@@ -24,6 +24,7 @@ gumbel_temp: 1.0                # Gumbel-softmax temperature
 lr_decay: constant              # constant | linear (to lr * lr_end_frac at the last round)
 lr_end_frac: 0.1                # final lr of lr_decay=linear, as a fraction of lr
 value_transform: none           # none | sqrt (the critic learns h(Q), Pohlen et al. 2018)
+actor_objective: critic         # critic (openai: ascend the critic's output) | q (ascend h^-1(output) / reward_scale, Q in the reward's units)
 infer_policies: false           # Sec. 4.2: each MADDPG agent fits the others' policies and its target y uses the fits
 infer_entropy: 0.001            # lambda, the weight of the fits' entropy bonus (paper: 1e-3)
 infer_window: 100               # each fit step uses this many newest transitions (the pre-release code: 100)
