@@ -177,6 +177,12 @@ CANDIDATES = {
         "of 10 r, whose slope h' = 1 / (2 sqrt(|10 Q| + 1)) is about 1/60 on navigation's Q of -100 per agent, so the "
         "penalty weighs about 6x more against the value there than under openai's recipe; is that navigation's gap",
     ),
+    "tuned_matd3_bound_actorq": (
+        MATD3_BOUND + ["algo.actor_objective=q"],
+        "tuned_matd3_bound with each actor ascending Q in the reward's units, h^-1(critic) / 10, instead of h(10 Q): "
+        "logit_reg then weighs against the value as in openai's code on every task, and no state's gradient is "
+        "scaled by h'(Q)",
+    ),
     "tuned_matd3_bound_rnorm": (
         MATD3_BOUND + ["algo.reward_norm=buffer"],
         "tuned_matd3_bound with each agent's rewards z-scored by its whole replay's running moments before the x10 "
