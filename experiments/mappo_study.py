@@ -19,7 +19,9 @@ MADDPG about 0.3 h, 25 h and 0.5 h, scaled from the Table 1 and appendix runs (s
 
 Each cell trains `python -m jaxmarl_pe.train ... num_seeds=10` (seeds 0..9, in one program) and evaluates its last
 checkpoint over 1000 episodes per seed with stochastic and with deterministic actions (evaluation seed 12345). A
-cell whose evaluations exist is skipped, so `run` resumes where it stopped. `report` writes
+cell whose evaluations exist is skipped, so `run` resumes where it stopped. A spread cell (hours) also checkpoints
+every tenth of its budget, a MADDPG one with its replay, and resumes exactly from its last checkpoint; a shorter
+cell stopped mid-training starts again. `report` writes
 <results>/mappo_study.{json,md} and the figures mappo_study_curves.png (team return against episodes and against
 training wall time) and mappo_study_metrics.png: per cell every seed's value, the mean and a 95% bootstrap interval,
 the metrics of Tables 1 and 2 (`jaxmarl_pe.evaluate`), the paper values where there are any, and the wall time to
@@ -60,6 +62,7 @@ class Task:
     ppo_epochs: int  # on-policy's --ppo_epoch for the task
     metrics: tuple  # the evaluation metrics reported (Table 1 / Table 2 / the scenario's)
     table: str  # the MADDPG paper's table that reports the task, or ""
+    checkpoints: int = 1  # checkpoints over the budget; > 1: the cell resumes from its last one (see `command`)
 
 
 TASKS = {
@@ -78,6 +81,7 @@ TASKS = {
         10,
         ("avg_dist", "collisions_per_episode", "final_avg_dist", "occupied_landmarks"),
         "Table 2",
+        10,  # hours per cell: a stopped study resumes it from its last tenth
     ),
     "reference": Task("simple_reference", (), 120_000, 15, ("final_dist",), ""),
 }
@@ -90,7 +94,7 @@ PAPER_MADDPG = {
 # The MAPPO paper (Yu et al. 2022) gives its MPE results as learning curves of the episode reward (its Fig. 2); no
 # table of values was found, so nothing is transcribed. A value from it goes in as {task: {metric: value}}.
 PAPER_MAPPO: dict = {}
-BASE = ["progress=false", "tensorboard=false", "save_buffer=false", "seed=0"]
+BASE = ["progress=false", "tensorboard=false", "seed=0"]
 
 
 def cells() -> dict:
@@ -100,18 +104,22 @@ def cells() -> dict:
 
 def command(name: str, seeds: int, episodes: int | None, maddpg_episodes: int | None = None) -> list:
     """The trainer's arguments of a cell (no run_dir=). episodes: a cap on the task's budget (smoke tests);
-    maddpg_episodes: a cap on the MADDPG cells' alone."""
+    maddpg_episodes: a cap on the MADDPG cells' alone. A task of one checkpoint saves it at the end, without the
+    replay; one of `checkpoints` > 1 saves every budget / checkpoints episodes (whole PPO batches), a MADDPG cell
+    with its replay, so that `run_cell` resumes it exactly."""
     task_name, algo = cells()[name]
     task = TASKS[task_name]
     cap = min(c for c in (episodes, maddpg_episodes if algo == "maddpg" else None, task.episodes) if c)
     budget = min(task.episodes, cap)
     log_every = max(PPO_ENVS, budget // 100 // PPO_ENVS * PPO_ENVS)  # about 100 logged iterations
-    args = BASE + [
+    every = budget if task.checkpoints == 1 else max(PPO_ENVS, budget // task.checkpoints // PPO_ENVS * PPO_ENVS)
+    args = BASE[:2] + [f"save_buffer={str(task.checkpoints > 1).lower()}"] + BASE[2:]
+    args += [
         f"scenario={task.scenario}",
         *task.overrides,
         f"num_seeds={seeds}",
         f"episodes={budget}",
-        f"checkpoint_every={budget}",
+        f"checkpoint_every={every}",
         f"log_every={log_every}",
     ]
     if algo == "maddpg":
@@ -130,8 +138,10 @@ def is_done(runs: pathlib.Path, name: str) -> bool:
 
 
 def run_cell(runs: pathlib.Path, name: str, args: list, eval_episodes: int) -> None:
-    """Train (unless trained) and evaluate (what is missing) one cell in fresh processes; args: `command`'s."""
-    train_and_evaluate(runs / name, args, runner.evaluations(EVAL_ACTIONS, eval_episodes, EVAL_SEED))
+    """Train (unless trained) and evaluate (what is missing) one cell in fresh processes; args: `command`'s. A cell
+    of a task with `checkpoints` > 1 resumes from its last checkpoint; the others start again."""
+    resume = TASKS[cells()[name][0]].checkpoints > 1
+    train_and_evaluate(runs / name, args, runner.evaluations(EVAL_ACTIONS, eval_episodes, EVAL_SEED), resume=resume)
     print(f"[{name}] finished", flush=True)
 
 

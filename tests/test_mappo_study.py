@@ -1,0 +1,60 @@
+"""experiments/mappo_study.py (issue 33) without training: each cell's command, which cells resume, the curve
+helpers against hand numbers, and bad input."""
+
+from __future__ import annotations
+
+import pytest
+
+from experiments import mappo_study as ms
+
+
+def words(cmd: list) -> dict:
+    return dict(w.split("=", 1) for w in cmd)
+
+
+def test_cells_are_every_task_and_algorithm():
+    assert list(ms.cells()) == [
+        f"{t}_{a}" for t in ("comm", "spread", "reference") for a in ("mappo", "ippo", "maddpg")
+    ]
+
+
+@pytest.mark.parametrize("name", ["comm_mappo", "comm_maddpg", "reference_ippo", "reference_maddpg"])
+def test_short_tasks_checkpoint_once_without_the_replay(name):
+    w = words(ms.command(name, 10, None))
+    budget = ms.TASKS[ms.cells()[name][0]].episodes
+    assert w["episodes"] == w["checkpoint_every"] == str(budget)
+    assert w["save_buffer"] == "false"
+
+
+def test_spread_cells_checkpoint_every_tenth_in_whole_batches_and_keep_the_replay():
+    for algo in ms.ALGOS:
+        w = words(ms.command(f"spread_{algo}", 10, None))
+        assert (w["episodes"], w["checkpoint_every"], w["save_buffer"]) == ("800000", "80000", "true")
+    capped = words(ms.command("spread_maddpg", 10, None, maddpg_episodes=60_000))
+    assert (capped["episodes"], capped["checkpoint_every"]) == ("60000", "6000")  # 48 PPO batches of 125
+    assert words(ms.command("spread_mappo", 10, None, maddpg_episodes=60_000))["episodes"] == "800000"
+    smoke = words(ms.command("spread_ippo", 2, 1250))
+    assert (smoke["episodes"], smoke["checkpoint_every"]) == ("1250", "125")  # at least one batch
+
+
+@pytest.mark.parametrize("name,resume", [("spread_mappo", True), ("spread_maddpg", True), ("comm_ippo", False)])
+def test_only_the_long_task_resumes(name, resume, monkeypatch, tmp_path):
+    seen = {}
+    monkeypatch.setattr(ms, "train_and_evaluate", lambda d, args, evals, resume=False: seen.update(resume=resume))
+    ms.run_cell(tmp_path, name, ms.command(name, 2, 1250), 10)
+    assert seen == {"resume": resume}
+
+
+def test_final_return_and_time_to_hand_numbers():
+    c = {"episodes": [10, 20, 30, 40], "seconds": [1.0, 2.5, 4.0, 6.0], "good": [[-9, -6, -3, -1], [-7, -4, -1, -1]]}
+    assert ms.final_return(c) == pytest.approx(-1.0)  # the last row (10% of 4 rounds to 0, at least one)
+    assert ms.final_return(c, share=0.5) == pytest.approx((-3 - 1 - 1 - 1) / 4)
+    assert ms.time_to(c, -5.0) == {"episode": 20, "seconds": 2.5}  # means -8, -5, -2, -1
+    assert ms.time_to(c, 0.0) is None
+
+
+def test_bad_input_is_one_line_and_status_2(capsys):
+    assert ms.main(["list", "--only", "spread_qmix"]) == 2
+    assert "spread_qmix" in capsys.readouterr().err
+    assert ms.main(["list", "--episodes", "1001"]) == 2
+    assert "--episodes 1001" in capsys.readouterr().err
