@@ -255,10 +255,10 @@ def test_linear_lr_decay_reaches_the_end_fraction():
     cfg = MADDPGConfig(lr=1e-3, lr_decay="linear", lr_end_frac=0.1)
     learner = MADDPG(SPECS[:1], cfg, total_rounds=4)
     params = {"w": jnp.zeros(())}
-    state = learner.critic_tx.init(params)
+    state = learner.critic_txs[0].init(params)
     steps = []
     for _ in range(6):  # Adam's first steps move by about lr whatever the gradient's size
-        upd, state = learner.critic_tx.update({"w": jnp.array(0.3)}, state, params)
+        upd, state = learner.critic_txs[0].update({"w": jnp.array(0.3)}, state, params)
         steps.append(-float(upd["w"]))
     np.testing.assert_allclose(steps[0], 1e-3, rtol=1e-3)
     np.testing.assert_allclose(steps[4:], 1e-4, rtol=1e-3)  # held at lr * lr_end_frac after the last round

@@ -15,6 +15,7 @@ import pathlib
 
 from jaxmarl_pe import fields
 from jaxmarl_pe.algos.learner import FAMILIES, algo_names, family_of
+from jaxmarl_pe.algos.maddpg_config import TEAM_SWITCHES
 from jaxmarl_pe.envs import MAX_STEPS, SCENARIOS, VARIANTS, make
 from jaxmarl_pe.envs.registry import scenario_arguments, scenario_spec
 from jaxmarl_pe.fields import Range, count, field
@@ -22,6 +23,8 @@ from jaxmarl_pe.fields import Range, count, field
 CONF_DIR = pathlib.Path(__file__).parent / "conf"
 INT32_MAX = 2**31 - 1
 _REPLAY = " (replay learners; on-policy ones ignore it)"
+TEAMS = ("good", "adversary")
+_TEAM_WIDTHS = tuple(f"{team}_critic_hidden" for team in TEAMS)  # MADDPG's per-team critic widths, as hidden
 
 
 @dataclasses.dataclass(frozen=True)
@@ -164,17 +167,19 @@ def check_range(key: str, value, valid: Range | None = None) -> None:
         raise ValueError(f"config {key}={value!r} must be {valid}")
 
 
-def _hidden(value) -> tuple:
-    """scenario.hidden: an int (two layers of that width) or a non-empty list of widths -> tuple."""
-    widths = (value, value) if isinstance(value, int) and not isinstance(value, bool) else value
+def _hidden(value, key: str = "scenario.hidden", depth: int = 2) -> tuple:
+    """scenario.hidden: an int (two layers of that width) or a non-empty list of widths -> tuple. A team's critic
+    widths (`key` algo.good_critic_hidden / algo.adversary_critic_hidden, not null) the same, an int giving `depth`
+    layers (the actors')."""
+    widths = (value,) * depth if isinstance(value, int) and not isinstance(value, bool) else value
     if not isinstance(widths, (list, tuple)) or not widths:
+        null = "" if key == "scenario.hidden" else "null, "
         raise ValueError(
-            f"config scenario.hidden={value!r} must be a width or a non-empty list of widths, "
-            f"each {RANGES['scenario.hidden']}"
+            f"config {key}={value!r} must be {null}a width or a non-empty list of widths, each {RANGES[key]}"
         )
     for width in widths:
-        if not RANGES["scenario.hidden"].contains(width):
-            raise ValueError(f"config scenario.hidden={value!r}: every width must be {RANGES['scenario.hidden']}")
+        if not RANGES[key].contains(width):
+            raise ValueError(f"config {key}={value!r}: every width must be {RANGES[key]}")
     return tuple(widths)
 
 
@@ -194,7 +199,7 @@ def _divisors_near(value: int, near: int) -> list[int]:
 def run_family(raw: dict, env) -> str:
     """The algorithm family of a run: the one that implements the algorithms of the teams `env` has (a scenario
     without adversaries ignores `adversary=`). ValueError for two families."""
-    teams = [team for team in ("good", "adversary") if team in {g.team for g in env.groups}]
+    teams = [team for team in TEAMS if team in {g.team for g in env.groups}]
     return family_of(raw[team] for team in teams)
 
 
@@ -223,13 +228,24 @@ def from_dict(raw: dict) -> TrainConfig:
     if unknown:
         raise ValueError(f"unknown env argument(s) {unknown} for {raw['scenario']}; valid: {sorted(valid_env)}")
     # the teams a scenario has do not depend on its arguments (every team size is >= 1): its defaults tell them
-    family = run_family(raw, make(raw["scenario"], variant=raw["variant"]))
+    default_env = make(raw["scenario"], variant=raw["variant"])
+    family = run_family(raw, default_env)
     learner_cls = FAMILIES[family].config  # algo= fills this family's config
     fields_of = {f.name: f for f in dataclasses.fields(learner_cls)}
     unknown = sorted(set(learner_raw) - set(fields_of))
     if unknown:
         raise ValueError(f"unknown algo key(s) {unknown}; valid: {sorted(fields_of)}")
-    fields.check(learner_cls, {k: v for k, v in learner_raw.items() if k != "hidden"}, "config algo.")
+    written = dict(learner_raw)
+    widths = ("hidden",) + _TEAM_WIDTHS  # checked as they are converted (an int: that width at the actors' depth)
+    fields.check(learner_cls, {k: v for k, v in learner_raw.items() if k not in widths}, "config algo.")
+    learner_raw["hidden"] = _hidden(learner_raw.get("hidden"))
+    for key in _TEAM_WIDTHS:
+        if learner_raw.get(key) is not None:
+            learner_raw[key] = _hidden(learner_raw[key], f"algo.{key}", len(learner_raw["hidden"]))
+    for team in TEAMS:  # a team switch (MADDPG's good_lr, adversary_tau, ...) for a team the scenario lacks
+        for key in (f"{team}_{name}" for name in TEAM_SWITCHES):
+            if written.get(key) is not None and team not in {g.team for g in default_env.groups}:
+                raise ValueError(f"algo.{key}={written[key]!r} but {raw['scenario']} has no {team} team; valid: null")
     for key, valid in scenario_ranges(raw["scenario"]).items():  # the scenario's own argument ranges
         if key.removeprefix("scenario.env.") in raw["env"]:
             check_range(key, raw["env"][key.removeprefix("scenario.env.")], valid)
@@ -237,7 +253,6 @@ def from_dict(raw: dict) -> TrainConfig:
         raise ValueError(
             f"policy ensembles (Sec. 4.3) are MADDPG's: {family} teams take good_ensemble=1 and adversary_ensemble=1"
         )
-    learner_raw["hidden"] = _hidden(learner_raw.get("hidden"))
     if raw["seed"] + raw["num_seeds"] - 1 > INT32_MAX:
         raise ValueError(
             f"config seed={raw['seed']} + num_seeds={raw['num_seeds']} - 1 exceeds {INT32_MAX} (seeds are int32)"
@@ -267,13 +282,13 @@ def from_dict(raw: dict) -> TrainConfig:
     if not batch and raw["num_envs"] > raw["buffer_size"]:
         raise ValueError(f"num_envs={raw['num_envs']} exceeds buffer_size={raw['buffer_size']}")
     env = make(raw["scenario"], variant=raw["variant"], **raw["env"])  # the scenario's own checks (no tracing)
-    for team in ("good", "adversary"):
+    for team in TEAMS:
         if raw[f"{team}_ensemble"] > 1 and team not in {g.team for g in env.groups}:
             raise ValueError(
                 f"{team}_ensemble={raw[f'{team}_ensemble']} but {raw['scenario']} has no {team} team; valid: 1"
             )
     for name, f in fields_of.items():  # by the config class's annotations (strings, postponed evaluation)
-        if name in learner_raw and f.type == "float":
+        if name in learner_raw and f.type in ("float", "float | None") and learner_raw[name] is not None:
             learner_raw[name] = float(learner_raw[name])  # a number: range-checked above
     try:
         learner = learner_cls(**learner_raw)

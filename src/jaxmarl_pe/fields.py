@@ -54,6 +54,7 @@ POSITIVE = Range(float, 0.0, low_open=True)  # a rate, a bound, a scale
 NON_NEGATIVE = Range(float, 0.0)  # a weight that 0 switches off
 UNIT = Range(float, 0.0, 1.0)  # a probability, a discount, a mixing weight
 RATE = Range(float, 0.0, 1.0, low_open=True)  # a fraction that must move something: (0, 1]
+NULLABLE = (None,)  # the choices of a field whose null (None) means "as another key" (with a range)
 
 
 def field(
@@ -66,7 +67,8 @@ def field(
     """A dataclass field whose metadata holds its `help` (the meaning `--help` prints), its valid `range` (a
     `Range`) and/or its valid `choices` (a collection, or a function returning one when the choices are known
     only later, e.g. registered algorithms). A field with both accepts a choice or a number in the range (as
-    `devices`: 'auto' or a count). Without `default` the field is required."""
+    `devices`: 'auto' or a count; with choices `NULLABLE`, null or a number, null leaving the value to another
+    key). Without `default` the field is required."""
     return dataclasses.field(default=default, metadata={"help": help, "range": range, "choices": choices})
 
 
@@ -79,7 +81,8 @@ def choices_of(f: dataclasses.Field) -> tuple | None:
 def valid_text(f: dataclasses.Field) -> str:
     """What a field accepts, as `--help` and the errors write it: "a | b", "a number in (0, inf)", both, or ""."""
     choices, valid = choices_of(f), f.metadata.get("range")
-    parts = ([" | ".join(map(str, choices))] if choices else []) + ([str(valid)] if valid else [])
+    shown = [("null" if c is None else str(c)) for c in choices or ()]
+    parts = ([" | ".join(shown)] if choices else []) + ([str(valid)] if valid else [])
     return " or ".join(parts)
 
 
@@ -96,6 +99,8 @@ def check(cls, values: Mapping, prefix: str = "") -> None:
         if f.name not in values:
             continue
         value, choices, valid = values[f.name], choices_of(f), f.metadata.get("range")
+        if value is None and None in (choices or ()):
+            continue  # null, where it is a choice (`NULLABLE`: a team's learning rate left to the shared one)
         if f.type in ("bool", bool) and not isinstance(value, bool):
             raise ValueError(f"{prefix}{f.name}={value!r} must be of type bool")
         if choices is not None and valid is None and value not in choices:
@@ -105,7 +110,8 @@ def check(cls, values: Mapping, prefix: str = "") -> None:
                 raise ValueError(f"{prefix}{f.name}={value!r} must be a non-empty tuple, each item {valid}")
         elif valid is not None and not valid.contains(value) and not (choices and value in choices):
             if choices:
-                raise ValueError(f"{prefix}{f.name}={value!r} must be {' or '.join(map(repr, choices))} or {valid}")
+                listed = " or ".join("null" if c is None else repr(c) for c in choices)
+                raise ValueError(f"{prefix}{f.name}={value!r} must be {listed} or {valid}")
             raise ValueError(f"{prefix}{f.name}={value!r} must be {valid}")
 
 

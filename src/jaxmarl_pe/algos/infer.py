@@ -2,7 +2,9 @@
 its actions and builds its target y from those fits' target policies (`MADDPGConfig.infer_policies`).
 
 A group's fits are stacked per fitted group h, leaves [n_g, n_h, ...] (agent k's fit of agent j at [k, j]; its fit
-of itself is kept but never used or trained). These functions take the `MADDPG` learner that owns the networks.
+of itself is kept but never used or trained). An agent's fits learn at its team's learning rate and Polyak rate, as
+its critic (`good_lr` / `adversary_lr`, `good_tau` / `adversary_tau`; null: `lr`, `tau`). These functions take the
+`MADDPG` learner that owns the networks.
 """
 
 from __future__ import annotations
@@ -16,9 +18,9 @@ from jaxmarl_pe.algos.common import AgentSpec, polyak
 from jaxmarl_pe.algos.losses import approx_loss_fn
 
 
-def init_fits(learner, key, n: int) -> dict:
-    """approx, target_approx, approx_opt of a group of n agents: per group h, leaves [n, n_h, ...]."""
-    approx, target, opt = [], [], []
+def init_fits(learner, key, g: int) -> dict:
+    """approx, target_approx, approx_opt of group g's n agents: per group h, leaves [n, n_h, ...]."""
+    n, approx, target, opt = len(learner.group_specs[g]), [], [], []
     for h, hs in enumerate(learner.group_specs):
         k = jax.random.fold_in(key, h)
         init = jax.vmap(jax.vmap(lambda kk, h=h, hs=hs: learner.actors[h].init(kk, jnp.zeros((hs[0].obs_dim,)))))
@@ -26,7 +28,7 @@ def init_fits(learner, key, n: int) -> dict:
         params = init(keys(k))
         approx.append(params)
         target.append(params if learner.config.target_init == "copy" else init(keys(jax.random.fold_in(k, 1))))
-        opt.append(jax.vmap(jax.vmap(learner.critic_tx.init))(params))
+        opt.append(jax.vmap(jax.vmap(learner.critic_txs[g].init))(params))
     return {"approx": tuple(approx), "target_approx": tuple(target), "approx_opt": tuple(opt)}
 
 
@@ -49,9 +51,9 @@ def fit_policies(learner, spec: AgentSpec, me, learners, batch):
         loss, grads = jax.vmap(jax.value_and_grad(loss_one), in_axes=(0, 1, 1))(
             me.approx[h], recent["obs"][h], recent["act"][h]
         )
-        updates, new_opt = jax.vmap(learner.critic_tx.update)(grads, me.approx_opt[h], me.approx[h])
+        updates, new_opt = jax.vmap(learner.critic_txs[spec.group].update)(grads, me.approx_opt[h], me.approx[h])
         new_params = optax.apply_updates(me.approx[h], updates)
-        new_target = polyak(me.target_approx[h], new_params, cfg.tau)
+        new_target = polyak(me.target_approx[h], new_params, learner.taus[spec.group])
         other = jnp.arange(len(hs)) != spec.slot if h == spec.group else jnp.ones((len(hs),), bool)
         keep = lambda new, old: jax.tree.map(  # noqa: E731
             lambda a, b: jnp.where(other.reshape((-1,) + (1,) * (a.ndim - 1)), a, b), new, old

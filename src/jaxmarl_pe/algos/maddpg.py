@@ -16,6 +16,7 @@ Faithful defaults and the documented switches (`MADDPGConfig`):
   their current policies ("current", as EPyMARL / maddpg-pytorch).
 * Adam(1e-2), gradients clipped to norm 0.5 per tensor (`clip_mode="per_tensor"`, TF's
   clip_by_norm) or by global norm ("global"); Polyak tau 0.01 right after each agent's step.
+  Per team, `good_*` and `adversary_*` (null by default: the shared value): `*_lr`, `*_tau`, `*_critic_hidden`.
 * agents updated one after another within a round (`update_order="sequential"`, so later agents
   see earlier agents' new target actors, as openai) or all from the same snapshot ("simultaneous").
 * soft Gumbel-softmax at temperature 1 (`hard_gumbel=False`) or straight-through one-hot (True).
@@ -181,12 +182,11 @@ class MADDPG(ReplayLearner):
         if self.ensembles and cfg.reward_norm == "buffer":
             raise ValueError("reward_norm='buffer' with policy ensembles is not supported (whose replay's moments?)")
         self.actors = tuple(MLP(cfg.hidden, gs[0].act_dim) for gs in self.group_specs)
-        self.critics = tuple(maddpg_switches.critic(cfg) for _ in self.group_specs)
         joint = sum(s.obs_dim + s.act_dim for s in specs)
         self.critic_dims = tuple(
             (gs[0].obs_dim + gs[0].act_dim) if gs[0].algo == "ddpg" else joint for gs in self.group_specs
         )
-        self.critic_tx, self.actor_tx = maddpg_switches.optimizers(cfg, total_rounds)
+        self.critics, self.critic_txs, self.actor_txs, self.taus = maddpg_switches.per_group(self, total_rounds)
         self.message_weight = maddpg_switches.message_weight(cfg, total_rounds)  # round_index -> []
         # --- the switches, resolved into functions (`maddpg_switches`) -------------------------------------------
         self.learnt_reward = reward_transform(cfg.reward_norm, cfg.reward_scale)  # (r [B], stats) -> [B]
@@ -261,12 +261,12 @@ class MADDPG(ReplayLearner):
             else:
                 target_actor = init_actor(jax.random.split(jax.random.fold_in(k_actor, 1), n))
                 target_critic = init_critic(jax.random.split(jax.random.fold_in(k_critic, 1), n))
-            extra = infer.init_fits(self, jax.random.fold_in(k_actor, 2), n) if self._infers(gs[0]) else {}
+            extra = infer.init_fits(self, jax.random.fold_in(k_actor, 2), g) if self._infers(gs[0]) else {}
             if self.bounded:
                 extra["reward_range"] = jnp.zeros((n, 2))
             if self.popart:
                 extra["popart"] = popart.init_moments(n)
-            init_opt = jax.vmap(self.actor_tx.init) if K == 1 else jax.vmap(jax.vmap(self.actor_tx.init))
+            init_opt = jax.vmap(self.actor_txs[g].init) if K == 1 else jax.vmap(jax.vmap(self.actor_txs[g].init))
             learners.append(
                 GroupLearner(
                     actor=actor,
@@ -274,7 +274,7 @@ class MADDPG(ReplayLearner):
                     target_actor=target_actor,
                     target_critic=target_critic,
                     actor_opt=init_opt(actor),
-                    critic_opt=jax.vmap(self.critic_tx.init)(critic),
+                    critic_opt=jax.vmap(self.critic_txs[g].init)(critic),
                     **extra,
                 )
             )
@@ -389,10 +389,10 @@ class MADDPG(ReplayLearner):
         Returns (the agent's new GroupLearner slice, metrics dict of scalars)."""
         return maddpg_update.update_agent(self, key, spec, learners, batch, actor_step, sub, message_weight)
 
-    def soft_update(self, learner: GroupLearner, actor_step=True) -> GroupLearner:
-        """Polyak-average the targets of one agent (or a stacked group, sub-policies and all) towards its online
-        networks (`maddpg_update.soft_update`)."""
-        return maddpg_update.soft_update(self, learner, actor_step)
+    def soft_update(self, learner: GroupLearner, group: int, actor_step=True) -> GroupLearner:
+        """Polyak-average the targets of one agent (or a stacked group, sub-policies and all) of `group` towards its
+        online networks, at its team's tau (`maddpg_update.soft_update`)."""
+        return maddpg_update.soft_update(self, learner, group, actor_step)
 
     def update_round(self, key, learners, sample_batch: Callable, round_index=0):
         """One update round: every agent once, each on its own minibatch (`maddpg_update.update_round`).

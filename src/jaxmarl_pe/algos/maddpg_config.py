@@ -9,9 +9,26 @@ import dataclasses
 
 from jaxmarl_pe.algos.common import CLIP_MODES, hidden_field
 from jaxmarl_pe.algos.losses import REWARD_NORMS
-from jaxmarl_pe.fields import NON_NEGATIVE, POSITIVE, RATE, UNIT, count, field, validate
+from jaxmarl_pe.fields import NON_NEGATIVE, NULLABLE, POSITIVE, RATE, UNIT, count, field, validate
 
 ALGOS = ("maddpg", "ddpg")
+# The per-team switches, `good_<name>` and `adversary_<name>` (null, the default: the value every team shares, `lr`,
+# `tau` or `hidden`): {name: (help, with {team} for the team, valid range)}.
+TEAM_SWITCHES = {
+    "lr": ("Adam learning rate of the {team} team's actors and critics (and its policy fits); null: lr", POSITIVE),
+    "tau": ("Polyak rate of the {team} team's target actors and critics (and its fits' targets); null: tau", RATE),
+    "critic_hidden": (
+        "MLP widths of the {team} team's critics: a width (at the actors' depth) or a list of widths; null: "
+        "scenario.hidden",
+        count(),
+    ),
+}
+
+
+def _team_field(team: str, name: str):
+    """Field `<team>_<name>` of `TEAM_SWITCHES`: null or a value in its range."""
+    text, valid = TEAM_SWITCHES[name]
+    return field(None, help=text.format(team=team), range=valid, choices=NULLABLE)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -118,6 +135,12 @@ class MADDPGConfig:
         choices=("none", "popart"),
     )
     popart_beta: float = field(3e-4, help="step size of critic_norm=popart's running moments", range=RATE)
+    good_lr: float | None = _team_field("good", "lr")
+    adversary_lr: float | None = _team_field("adversary", "lr")
+    good_tau: float | None = _team_field("good", "tau")
+    adversary_tau: float | None = _team_field("adversary", "tau")
+    good_critic_hidden: tuple[int, ...] | None = _team_field("good", "critic_hidden")
+    adversary_critic_hidden: tuple[int, ...] | None = _team_field("adversary", "critic_hidden")
 
     def __post_init__(self):
         validate(self)

@@ -1,5 +1,7 @@
 """MADDPG's build-time switches (`jaxmarl_pe.algos.maddpg`): the network, optimizer or function that a field of
-`MADDPGConfig` selects, chosen once when the learner is built, so that the traced update only calls them.
+`MADDPGConfig` selects, chosen once when the learner is built, so that the traced update only calls them. The per-team
+switches (`good_lr`, `adversary_tau`, `good_critic_hidden`, ...) resolve here into one critic, optimizer pair and
+Polyak rate per group (`per_group`).
 
 The learner's other switches are one-line tests kept in its constructor (`bounded`, `continuous`,
 `target_deterministic`, `delayed`, `per_agent_targets`, `sequential`) or `losses.reward_transform`
@@ -19,21 +21,42 @@ from jaxmarl_pe.algos.losses import value_h, value_h_inv
 from jaxmarl_pe.networks import MLP, Ensemble
 
 
-def critic(cfg):
-    """A group's critic network (`num_critics`): one MLP head (openai), or an `Ensemble` of num_critics (MATD3's
-    twins); either returns [B, num_critics]."""
-    return MLP(cfg.hidden, 1) if cfg.num_critics == 1 else Ensemble(cfg.hidden, cfg.num_critics)
+def team_value(cfg, team: str, name: str, shared):
+    """Switch `<team>_<name>` of a group of `team` (`TEAM_SWITCHES`: the good team's `good_<name>`, any other team's
+    `adversary_<name>`, as the trainer picks `good=` and `adversary=`), or `shared` where it is null."""
+    value = getattr(cfg, f"{'good' if team == 'good' else 'adversary'}_{name}")
+    return shared if value is None else value
 
 
-def optimizers(cfg, total_rounds: int) -> tuple:
-    """(critic_tx, actor_tx): `clip_mode`'s gradient clip, then Adam at `lr`, constant or (`lr_decay="linear"`)
-    decayed over the critics' total_rounds steps and the actors' total_rounds // policy_delay."""
+def per_group(learner, total_rounds: int) -> tuple[tuple, tuple, tuple, tuple]:
+    """(critics, critic_txs, actor_txs, taus), each a tuple over the learner's groups, by the group's team: its
+    critic network of `<team>_critic_hidden` widths, its optimizers at `<team>_lr` and its Polyak rate `<team>_tau`
+    (each null: the shared `hidden`, `lr`, `tau`)."""
+    cfg, teams = learner.config, [gs[0].team for gs in learner.group_specs]
+    critics = tuple(critic(cfg, team_value(cfg, team, "critic_hidden", cfg.hidden)) for team in teams)
+    txs = [optimizers(cfg, total_rounds, team_value(cfg, team, "lr", cfg.lr)) for team in teams]
+    taus = tuple(team_value(cfg, team, "tau", cfg.tau) for team in teams)
+    return critics, tuple(c for c, _ in txs), tuple(a for _, a in txs), taus
+
+
+def critic(cfg, hidden=None):
+    """A group's critic network (`num_critics`) of `hidden` widths (None: `cfg.hidden`): one MLP head (openai), or an
+    `Ensemble` of num_critics (MATD3's twins); either returns [B, num_critics]."""
+    hidden = cfg.hidden if hidden is None else hidden
+    return MLP(hidden, 1) if cfg.num_critics == 1 else Ensemble(hidden, cfg.num_critics)
+
+
+def optimizers(cfg, total_rounds: int, rate: float | None = None) -> tuple:
+    """(critic_tx, actor_tx): `clip_mode`'s gradient clip, then Adam at `rate` (None: `lr`), constant or
+    (`lr_decay="linear"`) decayed to rate * lr_end_frac over the critics' total_rounds steps and the actors'
+    total_rounds // policy_delay."""
     clip = gradient_clip(cfg.clip_mode, cfg.grad_clip)
+    rate = cfg.lr if rate is None else rate
 
     def lr(steps):
         if cfg.lr_decay == "constant":
-            return cfg.lr
-        return optax.linear_schedule(cfg.lr, cfg.lr * cfg.lr_end_frac, max(1, steps))
+            return rate
+        return optax.linear_schedule(rate, rate * cfg.lr_end_frac, max(1, steps))
 
     return optax.chain(clip, optax.adam(lr(total_rounds))), optax.chain(
         clip, optax.adam(lr(total_rounds // cfg.policy_delay))

@@ -35,12 +35,12 @@ def critic_target(learner, spec: AgentSpec, me, batch, next_act):
     return learner.value_in(y), me
 
 
-def popart_step(learner, me, target):
+def popart_step(learner, me, target, group: int):
     """critic_norm="popart": the agent's moments moved towards this minibatch's y ([B], the critics' units), the last
     layer of its critic and target critic rescaled so that both keep their Q = sigma n + mu under the new moments
     (`popart.preserve_outputs`). Returns (`me` with them, the normalised target (y - mu') / sigma' [B])."""
     moments = popart.update_moments(me.popart, target, learner.config.popart_beta)
-    last = f"Dense_{len(learner.config.hidden)}"  # every critic head's output layer (`networks.MLP`)
+    last = f"Dense_{len(learner.critics[group].hidden)}"  # every critic head's output layer (`networks.MLP`)
     keep = lambda params: popart.preserve_outputs(params, me.popart, moments, last)  # noqa: E731
     me = me.replace(critic=keep(me.critic), target_critic=keep(me.target_critic), popart=moments)
     return me, popart.normalise(target, moments)
@@ -79,14 +79,14 @@ def update_agent(
         next_act = learner.target_actions(k_next, learners, batch["next_obs"], policy_index)
     target, me = learner.critic_target(spec, me, batch, next_act)
     if learner.popart:  # the critics now regress their normalised outputs on the normalised y
-        me, target = popart_step(learner, me, target)
+        me, target = popart_step(learner, me, target, spec.group)
 
     def critic_loss(params):
         q = learner.q_values(spec, params, batch["obs"], batch["act"])
         return critic_loss_fn(q, target, cfg.q_reg), q
 
     (c_loss, q), c_grad = jax.value_and_grad(critic_loss, has_aux=True)(me.critic)
-    c_upd, critic_opt = learner.critic_tx.update(c_grad, me.critic_opt, me.critic)
+    c_upd, critic_opt = learner.critic_txs[spec.group].update(c_grad, me.critic_opt, me.critic)
     critic = optax.apply_updates(me.critic, c_upd)
     others = learner.other_actions(k_other, learners, batch, policy_index)
 
@@ -101,13 +101,13 @@ def update_agent(
         return actor_loss_fn(q, logits, cfg.logit_reg, weight, spec.message)
 
     a_loss, a_grad = jax.value_and_grad(actor_loss)(me.actor)
-    a_upd, actor_opt = learner.actor_tx.update(a_grad, me.actor_opt, me.actor)
+    a_upd, actor_opt = learner.actor_txs[spec.group].update(a_grad, me.actor_opt, me.actor)
     actor = optax.apply_updates(me.actor, a_upd)
     if learner.delayed:
         actor, actor_opt = select(actor_step, (actor, actor_opt), (me.actor, me.actor_opt))
     new = me.replace(actor=actor, critic=critic, actor_opt=actor_opt, critic_opt=critic_opt)
     if learner.per_agent_targets:
-        new = learner.soft_update(new, actor_step)
+        new = learner.soft_update(new, spec.group, actor_step)
     if sub is not None:  # the stepped sub-policy back into the agent's ensemble
         new = new.replace(
             actor=put(whole.actor, sub, new.actor),
@@ -118,12 +118,13 @@ def update_agent(
     return new, {"critic_loss": c_loss, "actor_loss": a_loss, "q": jnp.mean(q[:, 0]), **fit_metrics}
 
 
-def soft_update(learner, group_learner, actor_step=True):
-    """Polyak-average the targets of one agent (or a stacked group, sub-policies and all) towards its online
-    networks."""
+def soft_update(learner, group_learner, group: int, actor_step=True):
+    """Polyak-average the targets of one agent (or a stacked group, sub-policies and all) of `group` towards its
+    online networks, at its team's tau (`learner.taus[group]`: `good_tau` / `adversary_tau`, null: `tau`)."""
+    tau = learner.taus[group]
     new = group_learner.replace(
-        target_actor=polyak(group_learner.target_actor, group_learner.actor, learner.config.tau),
-        target_critic=polyak(group_learner.target_critic, group_learner.critic, learner.config.tau),
+        target_actor=polyak(group_learner.target_actor, group_learner.actor, tau),
+        target_critic=polyak(group_learner.target_critic, group_learner.critic, tau),
     )
     return select(actor_step, new, group_learner) if learner.delayed else new
 
@@ -164,5 +165,5 @@ def update_round(learner, key, learners, sample_batch: Callable, round_index=0):
             steps.append(m)
         metrics.append({name: sum(m[name] for m in steps) / len(steps) for name in steps[0]})
     if not learner.per_agent_targets:
-        learners = tuple(learner.soft_update(lg, actor_step) for lg in learners)
+        learners = tuple(learner.soft_update(lg, g, actor_step) for g, lg in enumerate(learners))
     return learners, {k: jnp.stack([m[k] for m in metrics]) for k in metrics[0]}

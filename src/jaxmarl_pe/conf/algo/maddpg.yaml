@@ -30,3 +30,9 @@ infer_window: 100               # each fit step uses this many newest transition
 target_bound: none              # none | reward_range: y clipped to [min(0, r_lo), max(0, r_hi)] / (1 - gamma), the learnt rewards' range so far
 critic_norm: none                # none | popart: the critic learns (Q - mu) / sigma, running moments of its targets (van Hasselt et al. 2016)
 popart_beta: 0.0003             # step size of critic_norm=popart's running moments
+good_lr: null                   # Adam learning rate of the good team's actors and critics (and policy fits); null: lr
+adversary_lr: null              # the same for the adversary team; null: lr
+good_tau: null                  # Polyak rate of the good team's target networks (and fits' targets); null: tau
+adversary_tau: null             # the same for the adversary team; null: tau
+good_critic_hidden: null        # MLP widths of the good team's critics: a width (at the actors' depth) or a list; null: scenario.hidden
+adversary_critic_hidden: null   # the same for the adversary team's critics; null: scenario.hidden
