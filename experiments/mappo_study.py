@@ -45,6 +45,7 @@ from experiments.runner import ROOT, stat, train_and_evaluate
 from jaxmarl_pe.atomic import savefig_atomic, write_json_atomic, write_text_atomic
 
 RESULTS = runner.RESULTS
+BENCHMARK = ROOT / "benchmarks" / "results" / "mappo_wall_time.json"  # the cells' training rates side by side
 SEEDS, EVAL_EPISODES, EVAL_SEED = 10, 1000, 12345
 MADDPG_PRESET = "tuned"  # the MADDPG side: the current best preset (conf/algo/tuned.yaml)
 PPO_ENVS, PPO_HIDDEN = 125, 64  # a PPO cell's envs (= its preset's batch_episodes) and MLP width
@@ -209,6 +210,25 @@ def fmt(block: dict, digits: int = 3) -> str:
     return f"{block['mean']:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
 
 
+def benchmark_wall_time(common: dict, summaries: dict, path: pathlib.Path = BENCHMARK) -> dict | None:
+    """Wall time to each task's common return at the training rates `benchmarks/mappo_wall_time.py` measured side
+    by side (its results JSON at `path`; None without one): {source, commit, date, load_average, combined:
+    {task: {level, cells: {name: {episode, wall_s, compile_s, wall_ratio_to_maddpg, ...}}}}}, the episodes
+    reached taken from this report's own `common`."""
+    if not path.exists():
+        return None
+    from benchmarks.mappo_wall_time import combine  # it imports this module
+
+    bench = json.loads(path.read_text())
+    return {
+        "source": str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path),
+        "commit": bench["meta"]["git_commit"],
+        "date": bench["meta"]["date"],
+        "load_average": [bench.get("load_average_start"), bench.get("load_average_end")],
+        "combined": combine({"common_return": common, "cells": summaries}, bench["tasks"]),
+    }
+
+
 def report(runs: pathlib.Path, results: pathlib.Path, command_line: str) -> None:
     """mappo_study.{json,md} and its two figures from the finished cells' run directories."""
     plt = pyplot()
@@ -223,6 +243,7 @@ def report(runs: pathlib.Path, results: pathlib.Path, command_line: str) -> None
         if names:
             level = min(final_return(summaries[n]["curve"]) for n in names)
             common[t] = {"level": level, "cells": {n: time_to(summaries[n]["curve"], level) for n in names}}
+    bench = benchmark_wall_time(common, summaries)
     results.mkdir(parents=True, exist_ok=True)
     payload = {
         "command": command_line,
@@ -237,6 +258,7 @@ def report(runs: pathlib.Path, results: pathlib.Path, command_line: str) -> None
         "paper_maddpg": PAPER_MADDPG,
         "paper_mappo": PAPER_MAPPO,
         "common_return": common,
+        "benchmark_wall_time": bench,
         "cells": summaries,
     }
     write_json_atomic(results / "mappo_study.json", payload)
@@ -287,15 +309,26 @@ def report(runs: pathlib.Path, results: pathlib.Path, command_line: str) -> None
             f"Wall time to the common return {c['level']:.2f} (the lowest final training return of the "
             "task's cells, the mean over seeds of its last 10% of logged iterations). Seconds: the training "
             "iterations of all seeds together, from the logged throughput (the first iteration's includes its "
-            "compile, checkpoints are left out), on this shared machine:",
+            "compile, checkpoints are left out), on this shared machine, where the cells ran at different "
+            "times beside other jobs, so these seconds do not compare between cells. The benchmark's columns do: "
+            "the episode reached times the seconds per episode that `benchmarks/mappo_wall_time.py` measured for "
+            "every cell of the task side by side in one run (MADDPG's warm-up at its own rate), compile apart"
+            + (f" ({bench['source']}, commit {bench['commit']}, {bench['date']}):" if bench else "; not run yet:"),
             "",
-            "| cell | episode reached | seconds to it | training seconds in all | final training return |",
-            "|---|---:|---:|---:|---:|",
+            "| cell | episode reached | logged seconds to it | training seconds in all | final training return "
+            "| benchmark seconds to it (+ compile) | ratio to MADDPG |",
+            "|---|---:|---:|---:|---:|---:|---:|",
         ]
         for n in names:
             hit, cv = c["cells"][n], summaries[n]["curve"]
             reached = (f"{hit['episode']:,}", f"{hit['seconds']:.0f}") if hit else ("-", "-")
-            lines.append(f"| `{n}` | {reached[0]} | {reached[1]} | {cv['seconds'][-1]:.0f} | {final_return(cv):.2f} |")
+            b = (bench or {}).get("combined", {}).get(t, {}).get("cells", {}).get(n, {})
+            wall = f"{b['wall_s']:.0f} (+{b['compile_s']:.0f})" if b.get("wall_s") is not None else "-"
+            ratio = f"{b['wall_ratio_to_maddpg']:.1f}" if b.get("wall_ratio_to_maddpg") is not None else "-"
+            lines.append(
+                f"| `{n}` | {reached[0]} | {reached[1]} | {cv['seconds'][-1]:.0f} | {final_return(cv):.2f} "
+                f"| {wall} | {ratio} |"
+            )
         lines.append("")
     lines += ["Commands:", ""] + [
         f"- `{n}`: `{summaries[n]['provenance']['command']}` (commit {summaries[n]['provenance']['commit'][:7]})"

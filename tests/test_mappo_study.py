@@ -58,3 +58,48 @@ def test_bad_input_is_one_line_and_status_2(capsys):
     assert "spread_qmix" in capsys.readouterr().err
     assert ms.main(["list", "--episodes", "1001"]) == 2
     assert "--episodes 1001" in capsys.readouterr().err
+
+
+def test_benchmark_wall_time_uses_the_reports_own_episodes(tmp_path):
+    assert ms.benchmark_wall_time({}, {}, tmp_path / "absent.json") is None
+    cell = {
+        "compile_s": 40.0,
+        "num_seeds": 10,
+        "config": {},
+        "warmup_episodes": 0.0,
+        "warmup_seconds_per_episode": None,
+    }
+    bench = {
+        "meta": {"git_commit": "abc1234", "date": "2026-12-24"},
+        "tasks": {
+            "comm": {
+                "cells": {
+                    "mappo": dict(cell, seconds_per_episode={"median": 0.01}),
+                    "maddpg": dict(
+                        cell,
+                        seconds_per_episode={"median": 0.02},
+                        warmup_episodes=1000.0,
+                        warmup_seconds_per_episode=0.002,
+                    ),
+                }
+            }
+        },
+    }
+    path = tmp_path / "bench.json"
+    path.write_text(__import__("json").dumps(bench))
+    common = {
+        "comm": {
+            "level": -25.0,
+            "cells": {
+                "comm_mappo": {"episode": 30000, "seconds": 1.0},
+                "comm_maddpg": {"episode": 4000, "seconds": 1.0},
+                "comm_ippo": None,
+            },
+        }
+    }
+    out = ms.benchmark_wall_time(common, {}, path)
+    rows = out["combined"]["comm"]["cells"]
+    assert (out["commit"], rows["comm_mappo"]["wall_s"]) == ("abc1234", pytest.approx(300.0))  # 30,000 x 10 ms
+    assert rows["comm_maddpg"]["wall_s"] == pytest.approx(1000 * 0.002 + 3000 * 0.02)  # warm-up at its own rate
+    assert rows["comm_mappo"]["wall_ratio_to_maddpg"] == pytest.approx(300.0 / 62.0)
+    assert "comm_ippo" not in rows  # no benchmark of the cell's algorithm
