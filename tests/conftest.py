@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 import os
 import pathlib
+import shutil
 import socket
 import tempfile
 
@@ -62,6 +63,22 @@ TINY_RUN = [
     "progress=false",
     "tensorboard=false",
 ]
+# a tiny speaker-listener run (2 seeds, checkpoints at episodes 20 and 40): `tiny_sl_run`
+TINY_SL_RUN = [
+    "scenario=simple_speaker_listener",
+    "episodes=40",
+    "log_every=20",
+    "checkpoint_every=20",
+    "warmup=200",
+    "batch_size=32",
+    "buffer_size=2000",
+    "num_envs=2",
+    "num_seeds=2",
+    "seed=3",
+    "devices=1",
+    "progress=false",
+    "tensorboard=false",
+]
 FIXTURES = pathlib.Path(__file__).parent / "fixtures"
 SCENARIO_NAMES = [
     "simple",
@@ -88,8 +105,6 @@ def x64(request):
 def pytest_sessionfinish(session, exitstatus):
     """Delete this session's compilation cache (only in the process that created its name; see the top)."""
     if _OWN_CACHE and not hasattr(session.config, "workerinput"):
-        import shutil
-
         shutil.rmtree(os.environ["JAX_COMPILATION_CACHE_DIR"], ignore_errors=True)
 
 
@@ -182,6 +197,28 @@ def subprocess_env(devices: int) -> dict:
     )
     env.pop("JAX_NUM_CPU_DEVICES", None)
     return env
+
+
+@pytest.fixture(scope="session")
+def tiny_sl_run(tmp_path_factory):
+    """A finished TINY_SL_RUN (`python -m jaxmarl_pe.train`'s main) for the tests of evaluate and prune, which read
+    it or a copy of it (where each module trained its own before). Trained once per session: the first xdist worker
+    to ask trains it, under a file lock, in the session's temporary directory that the workers share; the other
+    waits for it and reads the same run."""
+    import fcntl
+
+    from jaxmarl_pe.train import main as train_main
+
+    root = tmp_path_factory.getbasetemp()
+    root = root.parent if "PYTEST_XDIST_WORKER" in os.environ else root  # the session's, above popen-gw<n>
+    path, done = root / "tiny_sl_run", root / "tiny_sl_run.done"
+    with open(root / "tiny_sl_run.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes, or when its process dies
+        if not done.exists():
+            shutil.rmtree(path, ignore_errors=True)  # what a worker that died while training it left
+            assert train_main(TINY_SL_RUN + [f"run_dir={path}"]) == 0
+            done.touch()
+    return path
 
 
 def free_port() -> int:

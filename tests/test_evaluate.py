@@ -3,36 +3,20 @@
 from __future__ import annotations
 
 import json
+import pathlib
+import shutil
 
 import numpy as np
 import pytest
 
 from jaxmarl_pe import evaluate
 from jaxmarl_pe.cli import ExitStatus
-from jaxmarl_pe.train import main as train_main
 
 
 @pytest.fixture(scope="module")
-def run_dir(tmp_path_factory):
-    path = tmp_path_factory.mktemp("eval") / "run"
-    code = train_main(
-        [
-            "scenario=simple_speaker_listener",
-            "episodes=40",
-            "log_every=20",
-            "warmup=200",
-            "batch_size=32",
-            "buffer_size=2000",
-            "num_envs=2",
-            "num_seeds=2",
-            "seed=3",
-            "progress=false",
-            "tensorboard=false",
-            f"run_dir={path}",
-        ]
-    )
-    assert code == 0
-    return path
+def run_dir(tiny_sl_run, tmp_path_factory):
+    """A copy of conftest's tiny speaker-listener run (seeds 3 and 4, 40 episodes), which these tests write into."""
+    return pathlib.Path(shutil.copytree(tiny_sl_run, tmp_path_factory.mktemp("eval") / "run"))
 
 
 def test_summaries_follow_their_definitions():

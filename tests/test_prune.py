@@ -12,28 +12,10 @@ from jaxmarl_pe import evaluate, prune
 from jaxmarl_pe.cli import ExitStatus
 from jaxmarl_pe.train import main as train_main
 
-TINY = [
-    "scenario=simple_speaker_listener",
-    "episodes=40",
-    "log_every=20",
-    "checkpoint_every=20",
-    "warmup=200",
-    "batch_size=32",
-    "buffer_size=2000",
-    "num_envs=2",
-    "num_seeds=2",
-    "seed=3",
-    "devices=1",
-    "progress=false",
-    "tensorboard=false",
-]
-
 
 @pytest.fixture(scope="module")
-def trained(tmp_path_factory):
-    path = tmp_path_factory.mktemp("prune") / "run"
-    assert train_main(TINY + [f"run_dir={path}"]) == 0
-    return path
+def trained(tiny_sl_run):
+    return tiny_sl_run  # conftest.TINY_SL_RUN: only read here, and copied where a test changes it
 
 
 def _copy(src, dst):

@@ -145,15 +145,31 @@ def _final_learners(run_dir):
     return step, state, meta
 
 
+# The uninterrupted MADDPG run that test_resume_is_bit_identical[maddpg] and the SIGTERM test compare their stopped
+# and resumed runs with: 80 episodes, 2 seeds, a checkpoint every 20 episodes. Trained once per xdist worker (the
+# tests only read it), where each test trained its own copy before.
+STRAIGHT = SMALL + ["num_seeds=2", "checkpoint_every=20", "episodes=80"]
+
+
+@pytest.fixture(scope="module")
+def straight_run(tmp_path_factory):
+    run = tmp_path_factory.mktemp("straight") / "run"
+    assert train_mod.main(STRAIGHT + [f"run_dir={run}"]) == 0
+    return run
+
+
 @pytest.mark.parametrize(
     "learner",
     [[], ["algo.critic_norm=popart"], ["good=trpo", "algo.batch_episodes=10", "scenario.hidden=16"]],
     ids=["maddpg", "maddpg_popart", "on_policy"],
 )
-def test_resume_is_bit_identical(tmp_path, learner, monkeypatch):
+def test_resume_is_bit_identical(tmp_path, learner, monkeypatch, request):
     straight, stopped = tmp_path / "straight", tmp_path / "stopped"
     common = SMALL + ["num_seeds=2", "checkpoint_every=20"] + learner
-    assert train_mod.main(common + ["episodes=80", f"run_dir={straight}"]) == 0
+    if learner:
+        assert train_mod.main(common + ["episodes=80", f"run_dir={straight}"]) == 0
+    else:  # common + episodes=80 is STRAIGHT
+        straight = request.getfixturevalue("straight_run")
     assert train_mod.main(common + ["episodes=40", f"run_dir={stopped}"]) == 0
     real, targets = Checkpointer.restore, []
     real_save, waits = Checkpointer.save, []
@@ -185,17 +201,18 @@ def test_resume_is_bit_identical(tmp_path, learner, monkeypatch):
     assert [r["episode/reward/agent_0"] for r in rows[1]] == [r["episode/reward/agent_0"] for r in ref[1]]
 
 
-def test_a_signal_stops_at_a_checkpoint_and_the_resume_is_exact(tmp_path, monkeypatch, capsys):
+def test_a_signal_stops_at_a_checkpoint_and_the_resume_is_exact(tmp_path, monkeypatch, capsys, straight_run):
     """SIGTERM during training: the run ends after the iteration in flight (episode 20 of 80, between the
-    40-episode checkpoints) with a checkpoint there and exit status 4; resume= continues it bit for bit."""
+    40-episode checkpoints) with a checkpoint there and exit status 4; resume= continues it bit for bit, equal to
+    the straight run (STRAIGHT: the same run with a checkpoint every 20 episodes; when checkpoints are written
+    changes no value of a run)."""
     import os
     import signal
 
     from jaxmarl_pe.logger import RunLogger
 
-    straight, stopped = tmp_path / "straight", tmp_path / "stopped"
+    straight, stopped = straight_run, tmp_path / "stopped"
     common = SMALL + ["num_seeds=2", "checkpoint_every=40", "episodes=80"]
-    assert train_mod.main(common + [f"run_dir={straight}"]) == 0
     real_log, calls = RunLogger.log, []
 
     def log(self, episode, logs, sps):
