@@ -69,15 +69,15 @@ def test_rollout_runs_on_past_the_time_limit_without_a_reset():
     from jaxmarl_pe.train import make_train
 
     tr = make_train(compose(["scenario=simple_spread", "scenario.env.N=2", "progress=false"]))
-    learners = tr.init_learners(jax.random.key(0))
+    learners = jax.jit(tr.init_learners)(jax.random.key(0))  # jitted: one compile, not one per op
     steps, episodes = 40, 3
     obs, act, rew, pos = jax.jit(ch.make_rollout(tr, episodes, steps))(learners, jax.random.key(1))
     assert rew.shape == (steps, episodes, 2) and pos.shape[:2] == (steps, episodes)
     # the same episodes replayed by hand with env.step_env from the same reset: every step, past 25, matches
     _, state = jax.vmap(tr.env.reset_arrays)(jax.random.split(jax.random.split(jax.random.key(1))[0], episodes))
-    mine = []
+    mine, step_env = [], jax.jit(jax.vmap(tr.env.step_env))  # one step at a time, compiled once
     for t in range(steps):
-        _, state, r, _ = jax.vmap(tr.env.step_env)(state, tuple(a[t] for a in act))
+        _, state, r, _ = step_env(state, tuple(a[t] for a in act))
         mine.append(state.p_pos)
     np.testing.assert_allclose(np.stack(mine), pos, atol=1e-5)
     landmarks = np.asarray(pos[:, :, 2:])  # simple_spread's landmarks never move: a reset would draw new ones

@@ -60,7 +60,7 @@ def test_each_row_acts_with_its_episodes_sub_policy_and_the_critic_is_one_per_ag
 
 def test_a_round_steps_every_sub_policy_on_its_own_replay_and_the_shared_critic_each_time():
     learner = MADDPG(SPECS, MADDPGConfig(hidden=(16,)))
-    learners = learner.init_agents(jax.random.key(0))
+    learners = jax.jit(learner.init_agents)(jax.random.key(0))  # jitted: one compile, not one per op
     asked = []
 
     def sample_batch(key, policy=None):
@@ -76,7 +76,7 @@ def test_a_round_steps_every_sub_policy_on_its_own_replay_and_the_shared_critic_
             "policy_index": (jnp.full((b,), 0 if policy is None else policy[1], jnp.int32), jnp.zeros((b,), jnp.int32)),
         }
 
-    new, metrics = learner.update_round(jax.random.key(5), learners, sample_batch)
+    new, metrics = jax.jit(lambda k, lg: learner.update_round(k, lg, sample_batch))(jax.random.key(5), learners)
     # agents 0 and 1 (ensemble group 0) ask for D^(0), D^(1), D^(2) in turn; agent 2 for every transition
     assert asked == [(0, 0), (0, 1), (0, 2)] * 2 + [None]
     for k in range(3):

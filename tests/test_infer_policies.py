@@ -67,7 +67,7 @@ def test_fit_loss_hand_numbers():
 # --- the fit step and the target ------------------------------------------------------------------------------
 def test_fit_steps_move_each_fit_to_its_agents_actions_and_never_fit_oneself():
     learner = MADDPG(SPECS, MADDPGConfig(infer_policies=True))
-    learners, b = learner.init_agents(jax.random.key(0)), _batch()
+    learners, b = jax.jit(learner.init_agents)(jax.random.key(0)), _batch()  # jitted: one compile, not one per op
     spec = SPECS[1]  # agent 1 fits agents 0 and 2
     me0 = take(learners[1], spec.slot)
     fit = jax.jit(lambda me: infer.fit_policies(learner, spec, me, learners, b))

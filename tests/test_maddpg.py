@@ -110,7 +110,7 @@ def test_switches_run_one_update(overrides):
 
     specs = (AgentSpec(0, 0, 3, (3,), "maddpg"), AgentSpec(1, 0, 11, (5,), "ddpg"))
     learner = MADDPG(specs, MADDPGConfig(**overrides))
-    learners = learner.init_agents(jax.random.key(0))
+    learners = jax.jit(learner.init_agents)(jax.random.key(0))  # jitted: one compile, not one per op
     b = 64
     k = jax.random.split(jax.random.key(1), 4)
     batch = {
@@ -120,7 +120,7 @@ def test_switches_run_one_update(overrides):
         "rew": (jnp.ones((b, 1)), jnp.ones((b, 1))),
         "terminated": jnp.zeros((b,), bool),
     }
-    acts = learner.act(jax.random.key(2), learners, batch["obs"])
+    acts = jax.jit(learner.act)(jax.random.key(2), learners, batch["obs"])
     assert [a.shape for a in acts] == [(b, 1, 3), (b, 1, 5)]
     assert all(float(a.min()) >= 0.0 and float(a.max()) <= 1.0 for a in acts)
     new, metrics = jax.jit(lambda ls, key: learner.update_round(key, ls, lambda _: batch))(learners, jax.random.key(3))

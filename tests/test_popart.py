@@ -74,7 +74,8 @@ def test_the_critic_regresses_normalised_outputs_on_normalised_targets():
     for norm in ("none", "popart"):
         learner = MADDPG(SPECS, MADDPGConfig(critic_norm=norm, popart_beta=0.5, target_actions="argmax"))
         learners = _inflate_target_critics(learner.init_agents(jax.random.key(0)), 100.0)  # y near 95
-        out[norm] = learner.update_round(jax.random.key(1), learners, lambda k: b)
+        round_ = jax.jit(lambda k, lg, ln=learner: ln.update_round(k, lg, lambda _: b))  # one compile, not one per op
+        out[norm] = round_(jax.random.key(1), learners)
     assert out["none"][0][0].popart is None  # off by default: no state
     # agent 0 steps first, from the same networks: y is the same under both (moments (0, 1) read Q = n)
     none = MADDPG(SPECS, MADDPGConfig(target_actions="argmax"))
