@@ -20,8 +20,11 @@ and two matmul fractions:
 Also the full paper protocol of simple_speaker_listener (25,000 episodes) timed end to end.
 
 `run(tiny=True)` (`python -m benchmarks.run --tiny`, tests/test_benchmarks.py) runs every measurement on
-simple_spread with TINY's overrides (8x8 networks, batch 32), two grid rows, and a 40-episode "protocol": the
-plumbing, not the speed. The PyTorch peer is not run then.
+simple_spread with TINY's overrides (8x8 networks, batch 32, a 4,096-transition replay), two grid rows, and a
+40-episode "protocol": the plumbing, not the speed. The PyTorch peer is not run then. The replay is the profile's
+size, so the rows' update round is the profile's program (one compile; the compilation cache serves the rows), and
+no row allocates the 1e6-transition replay of the full rows: its test took 43 s and 49 s of CPU instead of 51 s and
+52 s (two alternating runs).
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ from jaxmarl_pe.config import compose
 from jaxmarl_pe.train import make_train, seed_keys, update_schedule
 
 SCENARIOS = ("simple_spread", "simple_speaker_listener", "simple_tag")
-TINY = ["scenario.hidden=[8,8]", "batch_size=32", "warmup=100"]
+TINY = ["scenario.hidden=[8,8]", "batch_size=32", "warmup=100", "buffer_size=4096"]
 
 
 def matmul_rate(repeats: int = 10, width: int = 64, batch: int = 1024, chain: int = 200) -> float:
