@@ -27,8 +27,21 @@ os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(tempfile.gettemp
 # cases and the learners' init identity compile with DEFAULT_COMPILE explicitly, and JAXMARL_PE_TEST_COMPILE=default
 # runs the whole suite at XLA's defaults. Set before jax is imported (XLA reads XLA_FLAGS when the backend
 # starts); the xdist workers and the subprocesses inherit it.
-CHEAP_COMPILE = "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true"
-DEFAULT_COMPILE = {"xla_backend_optimization_level": 3, "xla_llvm_disable_expensive_passes": False}
+# The cheap build also turns XLA's MLIR fusion emitters off (`--xla_cpu_use_fusion_emitters=false`): XLA's classic
+# CPU path fuses and emits the same HLO programs (into fewer fusions: 589 instead of 793 in one MADDPG update round).
+# A simple_spread training iteration (8x8 networks) compiled in 4.2 s of CPU instead of 11.4 s, and
+# tests/test_onpolicy.py, test_maddpg.py and test_physics.py took 62 s of CPU instead of 103 s (68 passed both ways),
+# back to back on this machine. Its results too differ from the default build's only by rounding (a tanh/exp/log1p
+# kernel gives the same bits; a training run's Adam steps do not), so DEFAULT_COMPILE names XLA's default emitters as
+# well, and the programs whose exact bits a test compares with another build's or another program's compile with
+# FUSION_EMITTERS: tests/learner_pin.py (bits pinned with the default emitters) and test_levers' two message-penalty
+# rounds (the two programs round a target network's update alike with the fusion emitters; with the classic ones 38
+# target weights are 1 ulp apart).
+CHEAP_COMPILE = (
+    "--xla_backend_optimization_level=0 --xla_llvm_disable_expensive_passes=true --xla_cpu_use_fusion_emitters=false"
+)
+FUSION_EMITTERS = {"xla_cpu_use_fusion_emitters": True}  # XLA's default, over CHEAP_COMPILE's
+DEFAULT_COMPILE = {"xla_backend_optimization_level": 3, "xla_llvm_disable_expensive_passes": False, **FUSION_EMITTERS}
 TEST_COMPILE = os.environ.get("JAXMARL_PE_TEST_COMPILE", "cheap")
 SESSION_XLA_FLAGS = CHEAP_COMPILE if TEST_COMPILE == "cheap" else ""
 if SESSION_XLA_FLAGS and SESSION_XLA_FLAGS not in os.environ.get("XLA_FLAGS", ""):  # xdist workers inherit it

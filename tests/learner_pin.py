@@ -56,6 +56,13 @@ OVERRIDES = [
     "tensorboard=false",
 ]
 SEEDS = (3, 4)
+# The pin was made with XLA's fusion emitters; the suite's cheap build turns them off (conftest.CHEAP_COMPILE). The
+# pinned run compiles with them on again (compiler options override XLA_FLAGS), so its build is the one listed, and
+# the fingerprint leaves that flag out of XLA_FLAGS. With the flag in XLA_FLAGS and these options, run_pin gives
+# the bits of a process without the flag (all 106 arrays, checked when the flag was added); without the options,
+# 100 of them differ. (conftest.FUSION_EMITTERS, written out: `--add-machine` runs this file beside an older conftest.)
+PIN_COMPILE = {"xla_cpu_use_fusion_emitters": True}
+EMITTERS_OFF = "--xla_cpu_use_fusion_emitters=false"
 
 
 def fingerprint() -> str:
@@ -72,7 +79,7 @@ def fingerprint() -> str:
     isa = hashlib.sha256(" ".join(sorted(flags.split())).encode()).hexdigest()[:12]
     return (
         f"{cpu} (isa {isa}) | jax {jax.__version__} jaxlib {jaxlib.__version__} | "
-        f"XLA_FLAGS={os.environ.get('XLA_FLAGS', '')}"
+        f"XLA_FLAGS={' '.join(f for f in os.environ.get('XLA_FLAGS', '').split() if f != EMITTERS_OFF)}"
     )
 
 
@@ -80,8 +87,8 @@ def run_pin() -> dict[str, np.ndarray]:
     """{name: array}: every leaf of the final learners' networks ([2 seeds, ...]) and of the per-iteration outputs."""
     tr = make_train(compose(OVERRIDES))
     keys = jax.vmap(jax.random.key)(jnp.asarray(SEEDS))
-    learners = jax.jit(jax.vmap(tr.init_learners), compiler_options=INIT_COMPILER_OPTIONS)(keys)
-    runner, out = jax.jit(jax.vmap(tr.run))(keys, learners)
+    learners = jax.jit(jax.vmap(tr.init_learners), compiler_options={**INIT_COMPILER_OPTIONS, **PIN_COMPILE})(keys)
+    runner, out = jax.jit(jax.vmap(tr.run), compiler_options=PIN_COMPILE)(keys, learners)
     arrays = {}
     for prefix, tree in (("learners", runner.learners.agents), ("out", out)):  # the networks, not the replay
         for path, leaf in jax.tree_util.tree_leaves_with_path(jax.device_get(tree)):

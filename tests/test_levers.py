@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import jaxmarl_pe
+from conftest import FUSION_EMITTERS
 from jaxmarl_pe import buffer, distributions
 from jaxmarl_pe.algos.maddpg import (
     MADDPG,
@@ -240,10 +241,11 @@ def test_the_message_penalty_decays_to_zero_at_the_last_round():
     out = {}
     for decay, w in (("linear", 0.1), ("constant", 0.1), ("constant", 0.0)):
         learner = MADDPG(speaking, MADDPGConfig(message_logit_reg=w, message_logit_decay=decay), total_rounds=11)
-        round_at = jax.jit(
+        round_at = jax.jit(  # bits of two programs compared: XLA's fusion emitters, as users build (conftest)
             lambda r, ln=learner: ln.update_round(
                 jax.random.key(5), ln.init_agents(jax.random.key(0)), lambda k: b, round_index=r
-            )[0]
+            )[0],
+            compiler_options=FUSION_EMITTERS,
         )
         out[decay, w] = {r: round_at(jnp.asarray(r)) for r in (0, 10)}
     assert leaves_equal(out["linear", 0.1][0], out["constant", 0.1][0])  # round 0: the full weight
