@@ -18,6 +18,14 @@ import tempfile
 _RUN = os.environ.get("PYTEST_XDIST_TESTRUNUID") or f"pid{os.getpid()}"
 _OWN_CACHE = "JAX_COMPILATION_CACHE_DIR" not in os.environ
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(tempfile.gettempdir(), f"jaxmarl_pe_test_xla_{_RUN}"))
+# The session's cache keeps every program, not only those that took JAX's default 1 s to compile: with the cheap build
+# below most of the suite's programs compile in less, and many are compiled again, by the other worker, a subprocess,
+# or the same worker after the `x64` fixture has cleared its caches (`pytest_runtest_setup`). A 419-test subset of
+# env, physics, scenario, reset and buffer tests (-n 2) took 99 s of CPU instead of 116 s with it (mean of two runs
+# each, back to back); without CHEAP_COMPILE's fusion-emitter flag it made no difference there (182 s both ways).
+# Only for the session's own cache: a user's cache directory keeps the user's threshold.
+if _OWN_CACHE:
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 
 # The suite's programs are small and run for milliseconds, so its time is XLA's compile. It therefore compiles
 # with XLA's cheapest CPU backend settings (LLVM at -O0, no expensive passes): the same HLO programs, built
