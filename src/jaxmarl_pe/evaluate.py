@@ -153,6 +153,22 @@ def require_single_maddpg(tr, config, key: str, run_dir, what: str) -> None:
         )
 
 
+def score(config, tr, learners, episodes: int = 1000, actions: str = "stochastic", seed: int = 12345) -> dict:
+    """{str(training seed): the scenario's summary metrics and each agent's mean episode return `reward/<agent>`}
+    of `learners` (any learners of `tr`, with a leading [config.num_seeds] axis: a checkpoint's, or a run's
+    untrained networks `jax.vmap(tr.init_learners)(train.seed_keys(config))`), `episodes` fresh episodes per seed
+    with evaluation keys `eval_keys(seed, num_seeds)`: what `evaluate` writes per seed."""
+    rollout = jax.jit(jax.vmap(make_rollout(tr, episodes, ACTIONS[actions])))
+    metrics, rewards = jax.device_get(rollout(learners, eval_keys(seed, config.num_seeds)))
+    per_seed = {}
+    for k in range(config.num_seeds):
+        s = summarize(config.scenario, {n: np.asarray(v[k]) for n, v in metrics.items()})
+        ret = np.asarray(rewards[k]).sum(0).mean(0)  # mean episode return per agent
+        s.update({f"reward/{a}": float(ret[i]) for i, a in enumerate(tr.env.agents)})
+        per_seed[str(config.seed + k)] = s
+    return per_seed
+
+
 def evaluate(
     run_dir, episodes: int = 1000, actions: str = "stochastic", seed: int = 12345, out: str = "eval.json"
 ) -> dict:
@@ -168,15 +184,7 @@ def evaluate(
         raise ValueError(f"out={out!r} must be a file name ending in .json (written inside the run directory)")
     run_dir = pathlib.Path(run_dir)
     config, tr, runner, meta = load_run(run_dir)
-    rollout = jax.jit(jax.vmap(make_rollout(tr, episodes, ACTIONS[actions])))
-    keys = eval_keys(seed, config.num_seeds)
-    metrics, rewards = jax.device_get(rollout(runner.learners, keys))
-    per_seed = {}
-    for k in range(config.num_seeds):
-        s = summarize(config.scenario, {n: np.asarray(v[k]) for n, v in metrics.items()})
-        ret = np.asarray(rewards[k]).sum(0).mean(0)  # mean episode return per agent
-        s.update({f"reward/{a}": float(ret[i]) for i, a in enumerate(tr.env.agents)})
-        per_seed[str(config.seed + k)] = s
+    per_seed = score(config, tr, runner.learners, episodes, actions, seed)
     mean = {name: float(np.mean([s[name] for s in per_seed.values()])) for name in next(iter(per_seed.values()))}
     result = {
         "scenario": config.scenario,
