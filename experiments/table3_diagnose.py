@@ -18,7 +18,7 @@ runs of one environment (same scenario, variant, sizes and seeds; the algorithms
 `scenario.env.shaped` may differ, since touches do not depend on the rewards), seed k against seed k. Its row
 means rank the prey by how hard they are to catch for every predator team, its column means the predators by
 how often they catch every prey, apart from the partner each was trained with.
-Writes experiments/results/table3_diagnosis.{json,md}.
+Writes experiments/results/table3_diagnosis.{json,md} (`--out <name>`: <name>.{json,md}).
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import pathlib
+import re
 import subprocess
 import sys
 
@@ -156,7 +157,8 @@ def mean(rows, key):
     return float(np.mean([r[key] for r in rows]))
 
 
-def write(result: dict, command: str) -> None:
+def write(result: dict, command: str, out: str = "table3_diagnosis") -> None:
+    """<RESULTS>/<out>.{json,md}: the per-run measures, the round robin and the touches by step."""
     commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=ROOT).stdout.strip()
     robin = result["round_robin"]
     payload = {
@@ -167,7 +169,7 @@ def write(result: dict, command: str) -> None:
         "runs": result["runs"],
         "round_robin": [{"prey_of": n, "predators_of": m, "seeds": rows} for (n, m), rows in robin.items()],
     }
-    write_json_atomic(RESULTS / "table3_diagnosis.json", payload)
+    write_json_atomic(RESULTS / f"{out}.json", payload)
     lines = [
         "# Table 3 diagnosis: what the predator-prey teams do",
         "",
@@ -227,8 +229,8 @@ def write(result: dict, command: str) -> None:
     for n, r in result["runs"].items():
         by = np.mean([x["touches_by_step"] for x in r["trained"]], 0)
         lines.append(f"| `{n}` | " + " | ".join(f"{by[s - 1]:.3f}" for s in STEPS_SHOWN) + " |")
-    write_text_atomic(RESULTS / "table3_diagnosis.md", "\n".join(lines) + "\n")
-    print(f"wrote {RESULTS}/table3_diagnosis.{{json,md}}")
+    write_text_atomic(RESULTS / f"{out}.md", "\n".join(lines) + "\n")
+    print(f"wrote {RESULTS}/{out}.{{json,md}}")
 
 
 def main(argv=None) -> int:
@@ -237,7 +239,13 @@ def main(argv=None) -> int:
     parser.add_argument("--runs", default=str(ROOT / "runs" / "appendix_study"))
     parser.add_argument("--names", default="", help="comma-separated run names (default: every finished t3_ run)")
     parser.add_argument("--episodes", type=int, default=EPISODES, help="episodes per seed (a smoke test: fewer)")
+    parser.add_argument(
+        "--out", default="table3_diagnosis", help="results file name, without .json / .md (another set of runs)"
+    )
     args = parser.parse_args(argv)
+    if not re.fullmatch(r"[A-Za-z0-9_.+-]+", args.out):
+        print(f"error: --out {args.out!r} must be a file name (letters, digits, _ . + -)", file=sys.stderr)
+        return 2
     EPISODES = args.episodes
     runs_dir = pathlib.Path(args.runs)
     names = [n for n in args.names.split(",") if n] or sorted(
@@ -252,7 +260,7 @@ def main(argv=None) -> int:
         )
         return 2
     command = "python -m experiments.table3_diagnose " + " ".join(argv if argv is not None else sys.argv[1:])
-    write(diagnose(runs_dir, names), command.strip())
+    write(diagnose(runs_dir, names), command.strip(), args.out)
     return 0
 
 

@@ -41,3 +41,10 @@ def test_runs_meet_when_their_worlds_differ_only_by_listed_defaults_or_reward_sw
     assert diag.world_key(shaped) == diag.world_key(new)
     fast = compose(["scenario=simple_tag", "num_seeds=3", "scenario.env.num_obstacles=3", "scenario.env.good_accel=5"])
     assert diag.world_key(fast) != diag.world_key(new)
+
+
+def test_a_bad_out_name_is_one_line_and_status_2(tmp_path, capsys):
+    assert diag.main(["--runs", str(tmp_path), "--out", "../elsewhere"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "'../elsewhere'" in err[0]
+    assert not any(tmp_path.iterdir())
