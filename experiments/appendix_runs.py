@@ -26,8 +26,10 @@ BASE = ["seed=0", "devices=1", "progress=false", "tensorboard=false", "checkpoin
 # agents.
 PROCESS_GIB = 1.5
 ALGOS = ("maddpg", "ddpg")
+# Each preset names its `algo=` group: conf/train.yaml's default preset is to change (issue 30), and a run keeps its
+# configuration. A lever names none: it goes on top of the faithful run's `algo=maddpg` (`Run.command`).
 PRESETS = {
-    "faithful": [],
+    "faithful": [runner.OPENAI_RECIPE],
     "tuned": ["algo=tuned"],
     # A candidate general preset (issue 30; screened in experiments/preset_study.py): `tuned` with MATD3's twin
     # critics and delayed actor updates, y bounded by the rewards' range (conf/algo/tuned_matd3_bound.yaml).
@@ -120,7 +122,7 @@ class Run:
     agent: str  # the paper's agent column (maddpg | ddpg)
     adversary: str | None  # the paper's adversary column; None for cooperative navigation
     seeds: int
-    overrides: tuple  # CLI overrides of jaxmarl_pe.train, the preset's excluded
+    overrides: tuple  # CLI overrides of jaxmarl_pe.train, the preset's or lever's excluded
     preset: str = "faithful"
 
     @property
@@ -136,15 +138,17 @@ class Run:
         return EPISODES if own is None else min(own, EPISODES)
 
     def command(self) -> list:
-        """The run's `python -m jaxmarl_pe.train ...` command line, as a list."""
+        """The run's `python -m jaxmarl_pe.train ...` command line, as a list: one `algo=` preset each, a lever's
+        the faithful run's (`runner.explicit_algo`)."""
         every = max(min(10000, self.episodes // 2), 1)
-        return (
+        head = (
             ["python", "-m", "jaxmarl_pe.train", f"num_seeds={self.seeds}", f"episodes={self.episodes}"]
             + BASE
             + [f"checkpoint_every={every}", f"log_every={min(1000, every)}"]
             + list(self.overrides)
-            + [o for o in OVERRIDES[self.preset] if not o.startswith("episodes=")]
         )
+        own = [o for o in OVERRIDES[self.preset] if not o.startswith("episodes=")]
+        return head + runner.explicit_algo(head + own) + own
 
 
 def _runs() -> dict:

@@ -20,7 +20,9 @@ from typing import Callable
 
 import numpy as np
 
+from jaxmarl_pe.algos.learner import family_of
 from jaxmarl_pe.atomic import write_json_atomic
+from jaxmarl_pe.cli import parse_pairs
 from jaxmarl_pe.envs import MAX_STEPS
 from jaxmarl_pe.stats import bootstrap_ci  # the studies' 95% interval over seeds: one definition
 from jaxmarl_pe.train import STOPPED  # a trainer stopped by SIGTERM/SIGINT at a checkpoint
@@ -28,6 +30,7 @@ from jaxmarl_pe.train import STOPPED  # a trainer stopped by SIGTERM/SIGINT at a
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "experiments" / "results"
 DISK_MARGIN_GIB = 2.0  # room left on the disk beside a run's checkpoints
+OPENAI_RECIPE = "algo=maddpg"  # conf/algo/maddpg.yaml: openai/maddpg's released hyperparameters
 
 __all__ = ["ROOT", "RESULTS", "STOPPED"]
 
@@ -35,6 +38,17 @@ __all__ = ["ROOT", "RESULTS", "STOPPED"]
 def command_line(study: str, argv: list | None) -> str:
     """The command a report names: `python -m experiments.<study> <argv>` (argv: sys.argv[1:] when None)."""
     return " ".join([f"python -m experiments.{study}"] + (argv if argv is not None else sys.argv[1:]))
+
+
+def explicit_algo(args: list) -> list:
+    """The preset word to add to the trainer arguments `args`: [OPENAI_RECIPE] where they select no `algo=` and
+    their teams (`good=`, `adversary=`; maddpg where unnamed) are MADDPG or DDPG, else []. Such a run takes
+    conf/train.yaml's default preset, openai's recipe today; naming it keeps the run's configuration when that
+    default changes (issue 30). A run of another family takes its family's preset from its teams (`config.compose`)."""
+    pairs, _ = parse_pairs(list(args), ("algo", "good", "adversary"))
+    if any(key == "algo" for key, _ in pairs):
+        return []
+    return [OPENAI_RECIPE] if family_of([value for _, value in pairs] or ["maddpg"]) == "maddpg" else []
 
 
 def git_head() -> str:

@@ -33,7 +33,8 @@ def test_the_candidate_general_preset_runs_every_faithful_cell_with_its_override
             r.seeds,
             r.overrides,
         )
-        assert c.command() == r.command() + ["algo=tuned_matd3_bound"] and c.episodes == spec.EPISODES
+        assert r.command()[-1] == "algo=maddpg"  # the faithful run names openai's recipe; the candidate, its own
+        assert c.command() == r.command()[:-1] + ["algo=tuned_matd3_bound"] and c.episodes == spec.EPISODES
     assert sorted({spec.RUNS[n].seeds for n in candidate if spec.RUNS[n].table in ("4", "5")}) == [10]
     assert sorted({spec.RUNS[n].seeds for n in candidate if spec.RUNS[n].table in ("2", "3")}) == [3]
     lever, base = (
