@@ -34,6 +34,9 @@ RESULTS = runner.RESULTS
 EVAL_EPISODES, EVAL_SEED = 1000, 12345
 EVAL_ACTIONS = ("stochastic", "deterministic")
 BASE = ["devices=1", "progress=false", "tensorboard=false", "checkpoint_async=false"]
+# Every candidate names its `algo=` preset: conf/train.yaml's default is to change (issue 30), and a run keeps its
+# configuration.
+FAITHFUL = [runner.OPENAI_RECIPE]  # openai/maddpg's released recipe, conf/algo/maddpg.yaml
 TUNED = ["algo=tuned"]
 TWIN = ["algo.num_critics=2"]
 BOUND = ["algo.target_bound=reward_range"]
@@ -135,10 +138,10 @@ CASES["t1_s10"] = dataclasses.replace(CASES["t1"], seed=10)
 # value overestimate.
 CANDIDATES = {
     "untrained": (
-        ["warmup=1000000000", "buffer_size=25000"],
+        FAITHFUL + ["warmup=1000000000", "buffer_size=25000"],
         "no update round in 1,000 episodes: each seed's own initial networks, the floor of issue 30's no-collapse test",
     ),
-    "faithful": ([], "openai/maddpg's released recipe (algo=maddpg)"),
+    "faithful": (FAITHFUL, "openai/maddpg's released recipe (algo=maddpg)"),
     "tuned": (TUNED, "the Table 1 preset (algo=tuned)"),
     "tuned_twin": (TUNED + TWIN, "tuned + twin critics, y from the smaller target critic (MATD3's clipped minimum)"),
     "tuned_matd3": (
@@ -204,7 +207,7 @@ CANDIDATES = {
         "actor steps want the larger step on Table 1",
     ),
     "matd3": (
-        TWIN + DELAY,
+        FAITHFUL + TWIN + DELAY,
         "openai's recipe + MATD3 (twin critics, actor/target updates every 2nd round), without tuned's lr 5e-3, "
         "h(Q) and reward x10: does tuned's value transform cost navigation",
     ),

@@ -60,7 +60,8 @@ LR3 = ["algo.lr=0.001"]
 HARD = ["algo.hard_gumbel=true", "algo.target_actions=argmax"]
 H10 = ["algo.value_transform=sqrt", "algo.reward_scale=10.0"]
 
-# name -> (overrides, what it tests). Every lever is on MADDPG unless it says DDPG.
+# name -> (overrides, what it tests). Every lever is on MADDPG unless it says DDPG. A MADDPG or DDPG lever without a
+# preset of its own trains on top of openai's recipe, which `train_args` names (`algo=maddpg`).
 LEVERS = {
     "faithful": ([], "openai/maddpg's released defaults (lr 1e-2)"),
     "ddpg_faithful": (["good=ddpg"], "DDPG, openai defaults"),
@@ -223,10 +224,18 @@ def committed() -> dict:
     return json.loads(path.read_text())["levers"] if path.exists() else {}
 
 
+def train_args(name: str) -> list:
+    """The trainer's arguments of lever `name` (without run_dir=): BASE, the lever's overrides and, for a MADDPG or
+    DDPG lever that selects no preset, `algo=maddpg` (`runner.explicit_algo`: it keeps its configuration when
+    conf/train.yaml's default preset changes). The other learners' levers take their family's preset."""
+    args = BASE + LEVERS[name][0]
+    return args + runner.explicit_algo(args)
+
+
 def run_lever(runs: pathlib.Path, name: str) -> None:
     """Train (unless trained) and evaluate (what is missing) one lever in fresh processes, with this checkout's code."""
     train_and_evaluate(
-        lever_dir(runs, name), BASE + LEVERS[name][0], runner.evaluations(EVAL_ACTIONS, EVAL_EPISODES, EVAL_SEED)
+        lever_dir(runs, name), train_args(name), runner.evaluations(EVAL_ACTIONS, EVAL_EPISODES, EVAL_SEED)
     )
     print(f"[{name}] finished", flush=True)
 
@@ -484,7 +493,7 @@ def main(argv=None) -> int:
     runs = pathlib.Path(args.runs)
     if args.action == "list":
         for n in names:
-            print(f"{n}: {LEVERS[n][1]} :: {' '.join(LEVERS[n][0])}")
+            print(f"{n}: {LEVERS[n][1]} :: {' '.join(train_args(n)[len(BASE) :])}")
     elif args.action == "queue":  # run the first unfinished lever named in a file, re-read after each lever
         return runner.run_queue(
             pathlib.Path(args.only),
