@@ -72,11 +72,13 @@ DEFAULTS = (EPISODES, SEEDS)
 
 
 def base_args(setting: str) -> list:
-    """The training arguments both runs of `setting` share."""
+    """The training arguments both runs of `setting` share: MADDPG against MADDPG (the default teams) under openai's
+    recipe, named (`algo=maddpg`) so that a change of conf/train.yaml's default preset leaves the runs as they are."""
     s = SETTINGS[setting]
     return [
         f"scenario={s['scenario']}",
         *s["env"],
+        runner.OPENAI_RECIPE,
         f"num_seeds={SEEDS}",
         "seed=0",
         f"episodes={EPISODES}",

@@ -33,15 +33,16 @@ import time
 
 import numpy as np
 
-from experiments.runner import ROOT, train_and_evaluate
+from experiments.runner import OPENAI_RECIPE, ROOT, train_and_evaluate
 from jaxmarl_pe.atomic import write_text_atomic
 from jaxmarl_pe.stats import bootstrap_ci, bootstrap_diff_ci
 
-# run name -> (scenario, mpe2 module, extra training overrides)
+# run name -> (scenario, mpe2 module, extra training overrides); each names its preset (`algo=`), so that a change of
+# conf/train.yaml's default preset leaves the runs as they are
 TASKS = {
-    "sl": ("simple_speaker_listener", "simple_speaker_listener_v4", []),
+    "sl": ("simple_speaker_listener", "simple_speaker_listener_v4", [OPENAI_RECIPE]),
     "sl_tuned": ("simple_speaker_listener", "simple_speaker_listener_v4", ["algo=tuned"]),
-    "spread": ("simple_spread", "simple_spread_v3", []),
+    "spread": ("simple_spread", "simple_spread_v3", [OPENAI_RECIPE]),
 }
 COMMON = ["variant=mpe2", "num_seeds=1", "seed=0", "progress=false", "tensorboard=false"]
 MODES = {"stochastic / Box": (False, True, "stochastic"), "argmax / Discrete": (True, False, "deterministic")}

@@ -17,16 +17,18 @@ import pathlib
 import subprocess
 import sys
 
-from experiments.runner import ROOT, child_env, train_and_evaluate
+from experiments.runner import OPENAI_RECIPE, ROOT, child_env, train_and_evaluate
 from jaxmarl_pe.atomic import write_json_atomic
 
 OUT = ROOT / "experiments" / "results" / "gifs"
 BASE = ["seed=0", "num_seeds=1", "devices=1", "progress=false", "tensorboard=false", "save_buffer=false"]
-EXAMPLES = {  # name -> jaxmarl_pe.train overrides
-    "speaker_listener_faithful": ["scenario=simple_speaker_listener"],
+# name -> jaxmarl_pe.train overrides; each names its preset (`algo=`), so that a change of conf/train.yaml's default
+# preset leaves the runs as they are
+EXAMPLES = {
+    "speaker_listener_faithful": ["scenario=simple_speaker_listener", OPENAI_RECIPE],
     "speaker_listener_tuned": ["scenario=simple_speaker_listener", "algo=tuned"],
-    "spread": ["scenario=simple_spread"],
-    "tag": ["scenario=simple_tag"],
+    "spread": ["scenario=simple_spread", OPENAI_RECIPE],
+    "tag": ["scenario=simple_tag", OPENAI_RECIPE],
 }
 RENDER = ["episodes=2", "size=300", "seed=12345", "actions=stochastic"]
 

@@ -20,23 +20,25 @@ import pathlib
 import sys
 
 from experiments.make_gifs import BASE, git_commit
-from experiments.runner import ROOT, train_and_evaluate
+from experiments.runner import OPENAI_RECIPE, ROOT, train_and_evaluate
 from jaxmarl_pe.atomic import savefig_atomic, write_json_atomic
 
 OUT = ROOT / "experiments" / "results"
 TIMES = (0, 5, 25)
-ROWS = {  # row label -> {algorithm: (run name, jaxmarl_pe.train overrides)}
+# row label -> {algorithm: (run name, jaxmarl_pe.train overrides)}; each names its preset (`algo=`), so that a change
+# of conf/train.yaml's default preset leaves the runs as they are
+ROWS = {
     "cooperative communication\nfaithful": {
-        "MADDPG": ("speaker_listener_faithful", ["scenario=simple_speaker_listener"]),
-        "DDPG": ("speaker_listener_ddpg", ["scenario=simple_speaker_listener", "good=ddpg"]),
+        "MADDPG": ("speaker_listener_faithful", ["scenario=simple_speaker_listener", OPENAI_RECIPE]),
+        "DDPG": ("speaker_listener_ddpg", ["scenario=simple_speaker_listener", OPENAI_RECIPE, "good=ddpg"]),
     },
     "cooperative communication\nTable 1 preset (algo=tuned)": {
         "MADDPG": ("speaker_listener_tuned", ["scenario=simple_speaker_listener", "algo=tuned"]),
         "DDPG": ("speaker_listener_tuned_ddpg", ["scenario=simple_speaker_listener", "algo=tuned", "good=ddpg"]),
     },
     "physical deception": {
-        "MADDPG": ("adversary_maddpg", ["scenario=simple_adversary"]),
-        "DDPG": ("adversary_ddpg", ["scenario=simple_adversary", "good=ddpg", "adversary=ddpg"]),
+        "MADDPG": ("adversary_maddpg", ["scenario=simple_adversary", OPENAI_RECIPE]),
+        "DDPG": ("adversary_ddpg", ["scenario=simple_adversary", OPENAI_RECIPE, "good=ddpg", "adversary=ddpg"]),
     },
 }
 
