@@ -75,8 +75,10 @@ replay = sum(x.size * x.dtype.itemsize for x in jax.tree.leaves(runner.learners.
 print(json.dumps({"code": 0, "peak_rss_gib": peak, "replay_gib": replay}))
 """
 )
+# Both name openai's recipe (`algo=maddpg`): a change of conf/train.yaml's default preset leaves the cases as they are.
 BASE = [
     "scenario=simple_spread",
+    "algo=maddpg",
     "num_seeds=3",
     "devices=1",
     "log_every=1000",
@@ -87,6 +89,7 @@ BASE = [
 EPISODES = (2000, 3000)  # trained, then resumed to
 TINY = [
     "scenario=simple",
+    "algo=maddpg",
     "num_seeds=2",
     "devices=1",
     "log_every=20",

@@ -34,7 +34,7 @@ jaxmarl_pe.runtime.apply_defaults()  # as the command lines (the cache directory
 from jaxmarl_pe.config import compose
 from jaxmarl_pe.placement import place
 from jaxmarl_pe.train import make_train, seed_keys, update_schedule
-cfg = compose([f"scenario={sys.argv[1]}", "devices=1"] + json.loads(sys.argv[2]))
+cfg = compose([f"scenario={sys.argv[1]}", "algo=maddpg", "devices=1"] + json.loads(sys.argv[2]))
 tr = make_train(cfg)
 p = place(tr, 1)
 runner = jax.eval_shape(p.init, p.seeds)

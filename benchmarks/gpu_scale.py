@@ -86,6 +86,7 @@ def seeds_scale(
     cfg = compose(
         [
             f"scenario={scenario}",
+            "algo=maddpg",  # openai's recipe, named: a change of conf/train.yaml's default preset leaves the rows
             f"num_seeds={num_seeds}",
             f"buffer_size={buffer_size}",
             f"batch_size={batch_size}",

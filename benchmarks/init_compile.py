@@ -49,7 +49,7 @@ from jaxmarl_pe.config import compose
 from jaxmarl_pe.placement import place
 from jaxmarl_pe.train import make_train
 scenario, seeds, way, out, extra = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4], json.loads(sys.argv[5])
-tr = make_train(compose([f"scenario={scenario}", "devices=1", f"num_seeds={seeds}"] + extra))
+tr = make_train(compose([f"scenario={scenario}", "algo=maddpg", "devices=1", f"num_seeds={seeds}"] + extra))
 p = place(tr, 1)
 init = p.init if way == "place" else jax.jit(jax.vmap(lambda s: tr.init(jax.random.key(s))))
 tic = time.perf_counter()

@@ -7,7 +7,10 @@ collecting), and one update round alone. Traced: update rounds alone (their ops 
 tracer's fixed cost per op matters little) and the collect-only iteration (thousands of tiny ops per env step,
 so its traced wall is inflated; its op count per step is the useful number). Ops are grouped by kind: dot
 (XLA dots and YNNPACK `ynn_fusion`s), random bits (threefry), scatter/gather, copy, control flow, other
-fusions. Results: `benchmarks/results/profile_<scenario>.{json,md}` with the command, XLA_FLAGS and commit.
+fusions. Overrides of a MADDPG or DDPG run that name no preset get openai's recipe, `algo=maddpg`
+(`experiments.runner.explicit_algo`), so that a change of conf/train.yaml's default preset leaves a profile's
+command as it was. Results: `benchmarks/results/profile_<scenario>.{json,md}` with the command, the overrides
+profiled, XLA_FLAGS and commit.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from benchmarks import machine_info, write_results
+from experiments.runner import explicit_algo
 from jaxmarl_pe.config import compose
 from jaxmarl_pe.train import make_train, update_schedule
 
@@ -188,12 +192,13 @@ def main(argv=None) -> dict:
         out = pathlib.Path(argv[i + 1])
         del argv[i : i + 2]
     overrides = argv or ["scenario=simple_speaker_listener"]
-    cfg = compose(overrides)
+    profiled = overrides + explicit_algo(overrides)
+    cfg = compose(profiled)
     result = {
-        "overrides": overrides,
+        "overrides": profiled,
         "machine": machine_info(),
         "xla_flags": os.environ.get("XLA_FLAGS", ""),
-        "profile": profile(overrides),
+        "profile": profile(profiled),
         "command": "python -m benchmarks.profile_train " + " ".join(overrides),
     }
     name = (

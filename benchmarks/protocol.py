@@ -65,14 +65,17 @@ TINY_EXTRA = (
     "tensorboard=false",
 )
 
-# name -> (overrides, target): a target is ("wall", seconds) or ("ratio", seeds10 case, seeds1 case, factor).
+# name -> (overrides, target): a target is ("wall", seconds) or ("ratio", seeds10 case, seeds1 case, factor). Every
+# case names openai's recipe (`algo=maddpg`, the baseline's default too): a change of conf/train.yaml's default preset
+# leaves the cases as they are.
+SL, SPREAD = ["scenario=simple_speaker_listener", "algo=maddpg"], ["scenario=simple_spread", "algo=maddpg"]
 CASES = {
-    "sl_protocol": (["scenario=simple_speaker_listener"], ("wall", 20.0)),
-    "spread_protocol": (["scenario=simple_spread"], ("wall", 60.0)),
-    "sl_seeds1": (["scenario=simple_speaker_listener", "episodes=10000", "num_seeds=1"], None),
-    "sl_seeds10": (["scenario=simple_speaker_listener", "episodes=10000", "num_seeds=10"], None),
-    "spread_seeds1": (["scenario=simple_spread", f"episodes={SPREAD_SEED_EPISODES}", "num_seeds=1"], None),
-    "spread_seeds10": (["scenario=simple_spread", f"episodes={SPREAD_SEED_EPISODES}", "num_seeds=10"], None),
+    "sl_protocol": (SL, ("wall", 20.0)),
+    "spread_protocol": (SPREAD, ("wall", 60.0)),
+    "sl_seeds1": (SL + ["episodes=10000", "num_seeds=1"], None),
+    "sl_seeds10": (SL + ["episodes=10000", "num_seeds=10"], None),
+    "spread_seeds1": (SPREAD + [f"episodes={SPREAD_SEED_EPISODES}", "num_seeds=1"], None),
+    "spread_seeds10": (SPREAD + [f"episodes={SPREAD_SEED_EPISODES}", "num_seeds=10"], None),
 }
 RATIOS = {
     "sl_seeds10_over_1": ("sl_seeds10", "sl_seeds1", 4.0),
@@ -82,8 +85,11 @@ RATIOS = {
 
 def case_overrides(name: str, quick: bool = False, episodes: int | None = None, extra=()) -> list[str]:
     """The CLI overrides of case `name`: quick replaces the episode count and buffer size (QUICK_OVERRIDES),
-    `episodes` forces an episode count, `extra` is appended (later overrides win)."""
+    `episodes` forces an episode count, `extra` is appended (later overrides win; a preset `algo=` of `extra`
+    replaces the case's)."""
     overrides = list(CASES[name][0])
+    if any(o.startswith("algo=") for o in extra):
+        overrides = [o for o in overrides if not o.startswith("algo=")]
     if quick:
         overrides = [o for o in overrides if not o.startswith("episodes=")] + list(QUICK_OVERRIDES)
     if episodes is not None:

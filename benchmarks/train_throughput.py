@@ -41,6 +41,8 @@ from jaxmarl_pe.config import compose
 from jaxmarl_pe.train import make_train, seed_keys, update_schedule
 
 SCENARIOS = ("simple_spread", "simple_speaker_listener", "simple_tag")
+# openai's recipe, the learner every row measures, named: a change of conf/train.yaml's default preset leaves the rows
+OPENAI_RECIPE = "algo=maddpg"
 TINY = ["scenario.hidden=[8,8]", "batch_size=32", "warmup=100", "buffer_size=4096"]
 
 
@@ -344,6 +346,7 @@ def measure(
     cfg = compose(
         [
             f"scenario={scenario}",
+            OPENAI_RECIPE,
             f"num_envs={num_envs}",
             f"num_seeds={num_seeds}",
             f"log_every={episodes_per_iter}",
@@ -390,9 +393,9 @@ def measure(
 
 
 def paper_protocol(scenario: str = "simple_speaker_listener", algo: str = "maddpg", extra=()) -> dict:
-    """Wall time of the whole paper protocol (25,000 episodes, num_envs 1, one seed; `extra` overrides on top),
-    compile included."""
-    cfg = compose([f"scenario={scenario}", f"good={algo}", f"adversary={algo}", *extra])
+    """Wall time of the whole paper protocol (25,000 episodes, num_envs 1, one seed; algo: maddpg or ddpg, under
+    openai's recipe; `extra` overrides on top), compile included."""
+    cfg = compose([f"scenario={scenario}", OPENAI_RECIPE, f"good={algo}", f"adversary={algo}", *extra])
     tic = time.perf_counter()
     tr = make_train(cfg)
     runner, out = jax.jit(tr.run)(jax.random.key(0))
@@ -412,7 +415,7 @@ def scenario_profile(scenario: str, quick: bool = False, extra=()) -> dict:
     """`update_dot_profile` of `scenario`'s default learner (batch 1024, its scenario width; `extra` overrides on
     top); the update's shapes do not depend on num_envs, num_seeds or the buffer capacity, so one profile serves
     every row."""
-    cfg = compose([f"scenario={scenario}", "buffer_size=4096", "episodes=1000", *extra])
+    cfg = compose([f"scenario={scenario}", OPENAI_RECIPE, "buffer_size=4096", "episodes=1000", *extra])
     prof = update_dot_profile(make_train(cfg), repeats=3 if quick else 5, standalone_rounds=5 if quick else 10)
     prof["hidden"] = list(getattr(cfg.learner, "hidden", ()))
     return prof

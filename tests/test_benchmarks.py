@@ -47,7 +47,7 @@ def _section_checks(name: str, result: dict) -> None:
         assert result["paper_protocol"][0]["episodes"] == 40 and result["dot_profiles"]["simple_spread"]["dots"]
     elif name == "protocol":
         case = result["cases"]["sl_protocol"]
-        assert result["tiny"] and result["baseline"] is None and case["overrides"][1] == "episodes=40"
+        assert result["tiny"] and result["baseline"] is None and case["overrides"][2] == "episodes=40"
         assert case["today"]["rc"] == 0 and case["today_warm"]["rc"] == 0, case["today"]["output_tail"]
     elif name == "compile_cache":  # the two children: eval_shape of the placed init, then the iteration's compile
         case = result["cases"]["simple"]
@@ -144,20 +144,34 @@ def test_protocol_commands():
         "-m",
         "jaxmarl_pe.train",
         "scenario=simple_speaker_listener",
+        "algo=maddpg",
         "run_dir=/tmp/r",
         "progress=false",
     ]
-    assert protocol.case_overrides("spread_protocol") == ["scenario=simple_spread"]  # the scenario's own 2x128
+    # the scenario's own 2x128, openai's recipe
+    assert protocol.case_overrides("spread_protocol") == ["scenario=simple_spread", "algo=maddpg"]
     assert protocol.case_overrides("sl_seeds10") == [
         "scenario=simple_speaker_listener",
+        "algo=maddpg",
         "episodes=10000",
         "num_seeds=10",
     ]
-    assert protocol.case_overrides("spread_seeds1")[1:] == [f"episodes={protocol.SPREAD_SEED_EPISODES}", "num_seeds=1"]
+    assert protocol.case_overrides("spread_seeds1")[2:] == [f"episodes={protocol.SPREAD_SEED_EPISODES}", "num_seeds=1"]
     quick = protocol.case_overrides("sl_seeds10", quick=True)
-    assert quick == ["scenario=simple_speaker_listener", "num_seeds=10", "episodes=2000", "buffer_size=100000"]
+    assert quick == [
+        "scenario=simple_speaker_listener",
+        "algo=maddpg",
+        "num_seeds=10",
+        "episodes=2000",
+        "buffer_size=100000",
+    ]
     short = protocol.case_overrides("sl_protocol", episodes=100, extra=["buffer_size=10"])
-    assert short == ["scenario=simple_speaker_listener", "episodes=100", "buffer_size=10"]
+    assert short == ["scenario=simple_speaker_listener", "algo=maddpg", "episodes=100", "buffer_size=10"]
+    # a preset among the extra overrides replaces the case's: one `algo=` each
+    assert protocol.case_overrides("sl_protocol", extra=["algo=tuned"]) == [
+        "scenario=simple_speaker_listener",
+        "algo=tuned",
+    ]
     from jaxmarl_pe.config import compose
 
     for name in protocol.CASES:  # every case composes into a valid config (what the child process will run)
