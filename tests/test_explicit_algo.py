@@ -1,0 +1,183 @@
+"""Every committed study and benchmark names the `algo=` preset of its MADDPG and DDPG runs, and naming it changes no
+configuration.
+
+conf/train.yaml's default preset, openai's recipe (`algo=maddpg`), is to become issue 30's general preset; the runs
+behind the committed results must regenerate unchanged after that. So each MADDPG / DDPG command selects exactly
+one preset (a second `algo=` would silently win over the first: Hydra keeps the last), and composing it gives today
+the same config as composing it without its `algo=maddpg`. The runs of other families (DQN, the on-policy
+learners) take their family's preset from their teams and name none. Composing is cheap (about 0.05 s, no
+compile); each study's commands are all checked for their preset, and one per preset or lever is composed.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+import learner_pin  # tests/ is on sys.path (pytest's rootdir-relative import)
+from benchmarks import checkpoint_memory, compile_cache, gpu_scale, init_compile, profile_train, protocol
+from benchmarks import train_throughput as tt
+from experiments import (
+    appendix_runs,
+    ensembles,
+    infer_policies,
+    interop_transfer,
+    make_gifs,
+    mappo_study,
+    preset_study,
+    runner,
+    snapshot_figure,
+    table1_study,
+)
+from jaxmarl_pe.algos.learner import family_of
+from jaxmarl_pe.cli import parse_pairs
+from jaxmarl_pe.config import compose
+
+RECIPE = "algo=maddpg"
+
+
+def family(args: list) -> str:
+    """The learner family of a command's teams (maddpg where it names none: conf/train.yaml's teams)."""
+    pairs, _ = parse_pairs(args, ("good", "adversary"))
+    return family_of([v for _, v in pairs] or ["maddpg"])
+
+
+def presets(args: list) -> list:
+    return [a for a in args if a.startswith("algo=")]
+
+
+def study_commands() -> dict:
+    """{study: {run name: trainer arguments}}, as each study builds them (without run_dir=)."""
+    gifs = {n: make_gifs.BASE + o for n, o in make_gifs.EXAMPLES.items()}
+    snapshots = {n: make_gifs.BASE + o for row in snapshot_figure.ROWS.values() for n, o in row.values()}
+    return {
+        "appendix_runs": {n: r.command()[3:] for n, r in appendix_runs.RUNS.items()},
+        "preset_study": {n: preset_study.train_args(n) for n in preset_study.run_names()},
+        "table1_study": {n: table1_study.train_args(n) for n in table1_study.LEVERS},
+        "ensembles": {f"{s}_{k}": ensembles.run_args(s, k) for s in ensembles.SETTINGS for k in ("S", "E")},
+        "infer_policies": {n: infer_policies.BASE + o for n, (o, _) in infer_policies.ROWS.items()},
+        "interop_transfer": {
+            n: [f"scenario={s}"] + extra + interop_transfer.COMMON
+            for n, (s, _, extra) in interop_transfer.TASKS.items()
+        },
+        "make_gifs": gifs,
+        "snapshot_figure": snapshots,
+        "mappo_study": {n: mappo_study.command(n, 10, None) for n in mappo_study.cells()},
+        "benchmarks.protocol": {n: protocol.case_overrides(n) for n in protocol.CASES},
+        "benchmarks.checkpoint_memory": {"full": checkpoint_memory.BASE, "tiny": checkpoint_memory.TINY},
+    }
+
+
+class Composed(Exception):
+    """Raised by `capture` in place of composing: the arguments a benchmark would compose."""
+
+
+def capture(monkeypatch, module) -> list:
+    """Make `module.compose` record its arguments and raise Composed; returns the record."""
+    seen = []
+
+    def record(args):
+        seen.append(list(args))
+        raise Composed
+
+    monkeypatch.setattr(module, "compose", record)
+    return seen
+
+
+def benchmark_commands(monkeypatch) -> dict:
+    """{name: the arguments the in-process benchmarks compose}, each caught at its compose call."""
+    calls = {
+        "train_throughput.measure": (tt, lambda: tt.measure("simple_spread", 1, 1, 40)),
+        "train_throughput.paper_protocol": (tt, lambda: tt.paper_protocol("simple_speaker_listener", "ddpg")),
+        "train_throughput.scenario_profile": (tt, lambda: tt.scenario_profile("simple_tag")),
+        "gpu_scale.seeds_scale": (gpu_scale, lambda: gpu_scale.seeds_scale(4, 4096, 8)),
+        "profile_train.main": (profile_train, lambda: profile_train.main(["--out", "/nonexistent"])),
+    }
+    out = {}
+    for name, (module, call) in calls.items():
+        seen = capture(monkeypatch, module)
+        with pytest.raises(Composed):
+            call()
+        out[name] = seen[0]
+    return out
+
+
+def check_presets(commands: dict) -> None:
+    for name, args in commands.items():
+        if family(args) == "maddpg":
+            assert len(presets(args)) == 1, (name, presets(args))
+        else:  # the family's own preset, from its teams (`config.compose`)
+            assert RECIPE not in args and len(presets(args)) <= 1, (name, args)
+
+
+def same_config(args: list) -> None:
+    """Composing `args` gives the config of `args` without its `algo=maddpg`: today's default preset."""
+    bare = [a for a in args if a != RECIPE]
+    assert len(bare) == len(args) - 1, args
+    assert compose(args).to_dict() == compose(bare).to_dict(), args
+
+
+@pytest.mark.parametrize("study", list(study_commands()))
+def test_every_maddpg_run_of_a_study_names_one_preset(study):
+    commands = study_commands()[study]
+    assert commands
+    check_presets(commands)
+
+
+def test_the_benchmarks_name_openais_recipe(monkeypatch):
+    commands = benchmark_commands(monkeypatch)
+    check_presets(commands)
+    assert all(RECIPE in args for args in commands.values()), commands
+    for args in commands.values():
+        same_config(args)
+    # the child processes' scripts compose a list of their own
+    assert f'"{RECIPE}"' in compile_cache.CHILD and f'"{RECIPE}"' in init_compile.CHILD
+
+
+def sample(commands: dict, key) -> list:
+    """One command per `key(name)` among those that name openai's recipe, the first in the study's order."""
+    picked = {}
+    for name, args in commands.items():
+        if RECIPE in args:
+            picked.setdefault(key(name), args)
+    return list(picked.values())
+
+
+def test_naming_openais_recipe_changes_no_configuration():
+    commands = study_commands()
+    runs = appendix_runs.RUNS
+    picked = sample(commands["appendix_runs"], lambda n: (runs[n].preset, runs[n].table))  # a lever's too
+    assert {runs[n].preset for n, a in commands["appendix_runs"].items() if RECIPE in a} == {
+        "faithful",
+        *appendix_runs.LEVERS,
+    }
+    picked += sample(commands["preset_study"], lambda n: n.split("+", 1)[1])  # untrained, faithful, matd3
+    picked += sample(commands["preset_study"], lambda n: n.split("+", 1)[0])  # every case
+    # Table 1: a lever per kind, its learner switches (`algo.<key>=`, on the recipe) alone or beside each other key
+    kind = {
+        n: tuple(sorted({"algo." if w.startswith("algo.") else w.split("=", 1)[0] for w in o}))
+        for n, (o, _) in table1_study.LEVERS.items()
+    }
+    picked += sample(commands["table1_study"], kind.get)
+    for study in set(commands) - {"appendix_runs", "preset_study", "table1_study"}:
+        picked += sample(commands[study], lambda n: n)
+    assert len(picked) <= 60  # about 0.1 s a pair on a busy machine: the file stays well under 30 s
+    for args in picked:
+        same_config(args)
+
+
+def test_the_command_builder_names_the_recipe_of_maddpg_and_ddpg_runs_only():
+    assert runner.explicit_algo([]) == runner.explicit_algo(["scenario=simple_tag", "good=ddpg"]) == [RECIPE]
+    assert runner.explicit_algo(["good=maddpg", "adversary=ddpg", "algo.lr=0.005"]) == [RECIPE]
+    assert runner.explicit_algo(["algo=tuned", "good=ddpg"]) == runner.explicit_algo(["algo=maddpg"]) == []
+    assert runner.explicit_algo(["good=dqn"]) == runner.explicit_algo(["good=mappo", "num_envs=125"]) == []
+    # the levers of Table 1 and the appendix: their switches on top of the recipe; the other learners', none
+    assert table1_study.train_args("lr1e-3_hsqrt")[-3:] == ["algo.lr=0.001", "algo.value_transform=sqrt", RECIPE]
+    assert presets(table1_study.train_args("actor_critic")) == []
+    assert presets(table1_study.train_args("tuned")) == ["algo=tuned"]
+    cmd = appendix_runs.RUNS["t4_n2_ddpg_ddpg+lr5e3"].command()
+    assert cmd[-2:] == [RECIPE, "algo.lr=0.005"]
+
+
+def test_the_learner_pin_names_openais_recipe():
+    assert presets(learner_pin.OVERRIDES) == [RECIPE]
+    same_config(learner_pin.OVERRIDES)
