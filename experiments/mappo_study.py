@@ -20,8 +20,8 @@ MADDPG about 0.3 h, 25 h and 0.5 h, scaled from the Table 1 and appendix runs (s
 Each cell trains `python -m jaxmarl_pe.train ... num_seeds=10` (seeds 0..9, in one program) and evaluates its last
 checkpoint over 1000 episodes per seed with stochastic and with deterministic actions (evaluation seed 12345). A
 cell whose evaluations exist is skipped, so `run` resumes where it stopped. A spread cell (hours) also checkpoints
-every tenth of its budget, a MADDPG one with its replay, and resumes exactly from its last checkpoint; a shorter
-cell stopped mid-training starts again. `report` writes
+every tenth of its budget, a reference cell every sixth, a MADDPG one with its replay, and resumes exactly from its
+last checkpoint; a communication cell stopped mid-training starts again. `report` writes
 <results>/mappo_study.{json,md} and the figures mappo_study_curves.png (team return against episodes and against
 training wall time) and mappo_study_metrics.png: per cell every seed's value, the mean and a 95% bootstrap interval,
 the metrics of Tables 1 and 2 (`jaxmarl_pe.evaluate`), the paper values where there are any, and the wall time to
@@ -84,7 +84,9 @@ TASKS = {
         "Table 2",
         10,  # hours per cell: a stopped study resumes it from its last tenth
     ),
-    "reference": Task("simple_reference", (), 120_000, 15, ("final_dist",), ""),
+    # MADDPG's 10 seeds take 30-40 min on 2 quiet cores, and a stopped cell of one checkpoint starts again: a
+    # study stopped mid-cell resumes it from its last sixth (the PPO cells, finished, keep their records' commands)
+    "reference": Task("simple_reference", (), 120_000, 15, ("final_dist",), "", 6),
 }
 # The MADDPG paper's values (Lowe et al. 2017, Tables 1 and 2), beside our MADDPG cells. Table 1's "average distance"
 # is most likely the mean final d^2 (see jaxmarl_pe.evaluate), so it stands beside avg_dist_sq.

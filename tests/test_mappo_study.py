@@ -18,7 +18,7 @@ def test_cells_are_every_task_and_algorithm():
     ]
 
 
-@pytest.mark.parametrize("name", ["comm_mappo", "comm_maddpg", "reference_ippo", "reference_maddpg"])
+@pytest.mark.parametrize("name", ["comm_mappo", "comm_ippo", "comm_maddpg"])
 def test_short_tasks_checkpoint_once_without_the_replay(name):
     w = words(ms.command(name, 10, None))
     budget = ms.TASKS[ms.cells()[name][0]].episodes
@@ -37,7 +37,17 @@ def test_spread_cells_checkpoint_every_tenth_in_whole_batches_and_keep_the_repla
     assert (smoke["episodes"], smoke["checkpoint_every"]) == ("1250", "125")  # at least one batch
 
 
-@pytest.mark.parametrize("name,resume", [("spread_mappo", True), ("spread_maddpg", True), ("comm_ippo", False)])
+def test_reference_cells_checkpoint_every_sixth_in_whole_batches_and_keep_the_replay():
+    for algo in ms.ALGOS:
+        w = words(ms.command(f"reference_{algo}", 10, None))
+        assert (w["episodes"], w["checkpoint_every"], w["save_buffer"]) == ("120000", "20000", "true")
+    assert 20000 % ms.PPO_ENVS == 0
+
+
+@pytest.mark.parametrize(
+    "name,resume",
+    [("spread_mappo", True), ("spread_maddpg", True), ("reference_maddpg", True), ("comm_ippo", False)],
+)
 def test_only_the_long_task_resumes(name, resume, monkeypatch, tmp_path):
     seen = {}
     monkeypatch.setattr(ms, "train_and_evaluate", lambda d, args, evals, resume=False: seen.update(resume=resume))
