@@ -1,10 +1,11 @@
 """experiments/mappo_study.py (issue 33) without training: each cell's command, which cells resume, the curve
-helpers against hand numbers, and bad input."""
+helpers of experiments/mappo_report.py against hand numbers, and bad input."""
 
 from __future__ import annotations
 
 import pytest
 
+from experiments import mappo_report as mr
 from experiments import mappo_study as ms
 
 
@@ -57,10 +58,10 @@ def test_only_the_long_task_resumes(name, resume, monkeypatch, tmp_path):
 
 def test_final_return_and_time_to_hand_numbers():
     c = {"episodes": [10, 20, 30, 40], "seconds": [1.0, 2.5, 4.0, 6.0], "good": [[-9, -6, -3, -1], [-7, -4, -1, -1]]}
-    assert ms.final_return(c) == pytest.approx(-1.0)  # the last row (10% of 4 rounds to 0, at least one)
-    assert ms.final_return(c, share=0.5) == pytest.approx((-3 - 1 - 1 - 1) / 4)
-    assert ms.time_to(c, -5.0) == {"episode": 20, "seconds": 2.5}  # means -8, -5, -2, -1
-    assert ms.time_to(c, 0.0) is None
+    assert mr.final_return(c) == pytest.approx(-1.0)  # the last row (10% of 4 rounds to 0, at least one)
+    assert mr.final_return(c, share=0.5) == pytest.approx((-3 - 1 - 1 - 1) / 4)
+    assert mr.time_to(c, -5.0) == {"episode": 20, "seconds": 2.5}  # means -8, -5, -2, -1
+    assert mr.time_to(c, 0.0) is None
 
 
 def test_bad_input_is_one_line_and_status_2(capsys):
@@ -71,7 +72,7 @@ def test_bad_input_is_one_line_and_status_2(capsys):
 
 
 def test_benchmark_wall_time_uses_the_reports_own_episodes(tmp_path):
-    assert ms.benchmark_wall_time({}, {}, tmp_path / "absent.json") is None
+    assert mr.benchmark_wall_time({}, {}, tmp_path / "absent.json") is None
     cell = {
         "compile_s": 40.0,
         "num_seeds": 10,
@@ -107,7 +108,7 @@ def test_benchmark_wall_time_uses_the_reports_own_episodes(tmp_path):
             },
         }
     }
-    out = ms.benchmark_wall_time(common, {}, path)
+    out = mr.benchmark_wall_time(common, {}, path)
     rows = out["combined"]["comm"]["cells"]
     assert (out["commit"], rows["comm_mappo"]["wall_s"]) == ("abc1234", pytest.approx(300.0))  # 30,000 x 10 ms
     assert rows["comm_maddpg"]["wall_s"] == pytest.approx(1000 * 0.002 + 3000 * 0.02)  # warm-up at its own rate

@@ -23,7 +23,7 @@ def positive(x) -> bool:
     return isinstance(x, (int, float)) and math.isfinite(x) and x > 0
 
 
-# A study's results as `mappo_study.report` writes them, by hand: MAPPO reaches the level at episode 250, IPPO never,
+# A study's results as `mappo_report.report` writes them, by hand: MAPPO reaches the level at episode 250, IPPO never,
 # MADDPG at 100 (past its tiny warm-up of 50 episodes).
 STUDY = {
     "common_return": {
