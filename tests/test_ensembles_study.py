@@ -79,7 +79,7 @@ def test_a_finished_setting_is_recorded_and_reported_without_its_run_directories
     shutil.rmtree(runs)  # the report and a rerun need only the record
     assert study.run_setting(runs, "pp") is True  # skipped: recorded
     assert not runs.exists() and study.load_record("pp") == rec
-    cells = study._cells(rec)
+    cells = settings._cells(rec)
     assert cells[("E", "S")] == [3.0, 3.1, 3.2]  # E prey (good run E) v S predators (adversary run S)
     mem = {"streams": 1, "capacity": 1, "bytes_per_seed": 1}  # the replay sizes are not what this test checks
     monkeypatch.setattr(
@@ -91,7 +91,7 @@ def test_a_finished_setting_is_recorded_and_reported_without_its_run_directories
     assert out["settings"]["pp"]["cells"]["E.Adv v S.AG"]["per_seed"] == [3.0, 3.1, 3.2]
     bars = out["fig3_right"]["pp"]  # Fig. 3 (right): touches are the predators' score (the paper's AG.)
     cells_mean = {k: v["mean"] for k, v in out["settings"]["pp"]["cells"].items()}
-    assert bars["ours"] == [cells_mean[f"{a}.Adv v {g}.AG"] for a, g in study.FIG3_ORDER]
+    assert bars["ours"] == [cells_mean[f"{a}.Adv v {g}.AG"] for a, g in settings.FIG3_ORDER]
     lo, hi = min(bars["ours"]), max(bars["ours"])
     assert np.allclose(bars["ours_norm"], [(v - lo) / (hi - lo) for v in bars["ours"]])
     assert np.allclose(bars["paper_norm"], [0.076 / 0.086, 0.0, 1.0, 0.045 / 0.086])  # 0.201, 0.125, 0.211, 0.17
@@ -186,13 +186,13 @@ def test_sub_policies_are_scored_apart_against_the_single_opponent():
             "E_v_E": {"per_seed": {"0/0": seed(1.0), "1/1": seed(1.0)}},
         },
     }
-    adv, ag = study.sub_policies(rec)
+    adv, ag = settings.sub_policies(rec)
     assert (adv["role"], adv["team"], ag["role"], ag["team"]) == ("Adv.", "adversary", "AG.", "good")
     assert adv["per_seed"][0] == {"sub_policies": [4.0, 7.0], "ensemble": 5.5, "single": 5.0}
     assert adv["seeds_best_sub_policy_beats_single"] == 1  # seed 0's sub-policy 0: 4.0 < 5.0
     assert ag["seeds_best_sub_policy_beats_single"] == 0  # the predators want more catches: 5.0 is not > 5.0
     del rec["cross_play"]["S_v_E"]["per_seed"]["1/1"]["by_sub_policy/adversary"]
-    assert study.sub_policies(rec) == []  # a cross-play without the split (the pilot's records)
+    assert settings.sub_policies(rec) == []  # a cross-play without the split (the pilot's records)
 
 
 def test_fig3_right_scores_the_papers_agent_and_normalises_ours_and_the_papers_apart():
@@ -201,7 +201,7 @@ def test_fig3_right_scores_the_papers_agent_and_normalises_ours_and_the_papers_a
         f"{a}.Adv v {g}.AG": {"mean": v}
         for (a, g), v in ((("S", "S"), 10.0), (("E", "S"), 6.0), (("S", "E"), 12.0), (("E", "E"), 8.0))
     }
-    bars = study.fig3_scores({"ka": {"cells": cells}})["ka"]
+    bars = settings.fig3_scores({"ka": {"cells": cells}})["ka"]
     assert bars["order"] == [["S", "S"], ["E", "S"], ["S", "E"], ["E", "E"]]
     assert bars["ours"] == [10.0, 6.0, 12.0, 8.0] and np.allclose(bars["ours_norm"], [1 / 3, 1.0, 0.0, 2 / 3])
     # the paper's 7.94, 8.35, 7.74, 8.11 (S.Adv v S.AG, E v S, S v E, E v E): max 8.35 scores 0, min 7.74 scores 1
@@ -221,11 +221,11 @@ def test_the_claim_is_tallied_over_every_setting_by_role_with_significance_both_
         ],
         "b": [row("Adv.", 0.1, -0.1, 0.3), row("AG.", 0.1, 0.05, 0.2)],
     }
-    t = study.tally(rows)
+    t = settings.tally(rows)
     assert t["all"] == {"comparisons": 6, "ensemble_sign": 4, "significant_for": 3, "significant_against": 1}
     assert t["Adv."] == {"comparisons": 3, "ensemble_sign": 2, "significant_for": 1, "significant_against": 0}
     assert t["AG."] == {"comparisons": 3, "ensemble_sign": 2, "significant_for": 2, "significant_against": 1}
     assert t["verdict"] == "mixed"  # three significant for the ensemble, one against it
-    assert study.tally({"b": rows["b"]})["verdict"] == "in direction"
-    assert study.tally({"c": [row("AG.", 0.1, 0.05, 0.2)] * 2})["verdict"] == "reproduced"
-    assert study.tally({"d": [row("AG.", 0.1, -0.05, 0.2)]})["verdict"] == "not reproduced"  # none significant
+    assert settings.tally({"b": rows["b"]})["verdict"] == "in direction"
+    assert settings.tally({"c": [row("AG.", 0.1, 0.05, 0.2)] * 2})["verdict"] == "reproduced"
+    assert settings.tally({"d": [row("AG.", 0.1, -0.05, 0.2)]})["verdict"] == "not reproduced"  # none significant
