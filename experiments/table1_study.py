@@ -276,7 +276,8 @@ def loop_seconds(runs, name) -> float:
 
 
 def learning_curve(runs, name):
-    """(episodes [T], mean final-step-free episode distance per seed [S, T]) from the training logs."""
+    """(episodes [T], the logged episode distance `episode/dist` per seed [S, T], the listener's episode return per
+    seed [S, T]) from the training logs."""
     from jaxmarl_pe.logger import read_metrics
 
     rows = read_metrics(lever_dir(runs, name))
