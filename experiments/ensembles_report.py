@@ -31,7 +31,8 @@ def report(
     """Write results/<stem>.{json,md,png} (and <stem>_curves.png) at a budget of `episodes` x `num_seeds` (each pairing
     over `eval_episodes` episodes per seed, evaluation seed `eval_seed`) from `records`: {setting: its durable
     record, or None where it has not finished}, every setting of SETTINGS; `memory`: {setting: replay bytes per
-    seed, `ensembles.replay_memory`'s}. Returns 0."""
+    seed, `ensembles.replay_memory`'s}. Creates `results` where it is missing. Returns 0."""
+    results.mkdir(parents=True, exist_ok=True)
     plt = pyplot()
     commit = runner.git_head()
     out = {

@@ -229,3 +229,14 @@ def test_the_claim_is_tallied_over_every_setting_by_role_with_significance_both_
     assert settings.tally({"b": rows["b"]})["verdict"] == "in direction"
     assert settings.tally({"c": [row("AG.", 0.1, 0.05, 0.2)] * 2})["verdict"] == "reproduced"
     assert settings.tally({"d": [row("AG.", 0.1, -0.05, 0.2)]})["verdict"] == "not reproduced"  # none significant
+
+
+def test_the_report_creates_a_missing_results_directory(tmp_path, monkeypatch):
+    results = tmp_path / "not" / "there"
+    monkeypatch.setattr(study, "RESULTS", results)
+    mem = {"streams": 1, "capacity": 1, "bytes_per_seed": 1}
+    monkeypatch.setattr(
+        study, "replay_memory", lambda setting: {"S": mem, "E": mem, "E, 1e6 per sub-policy": mem, "K": 2}
+    )
+    assert study.report("cmd") == 0  # no setting has finished: every one is listed as not finished
+    assert "not finished yet" in (results / "ensembles.md").read_text()
