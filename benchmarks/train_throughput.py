@@ -23,8 +23,7 @@ Also the full paper protocol of simple_speaker_listener (25,000 episodes) timed 
 simple_spread with TINY's overrides (8x8 networks, batch 32, a 4,096-transition replay), two grid rows, and a
 40-episode "protocol": the plumbing, not the speed. The PyTorch peer is not run then. The replay is the profile's
 size, so the rows' update round is the profile's program (one compile; the compilation cache serves the rows), and
-no row allocates the 1e6-transition replay of the full rows: its test took 43 s and 49 s of CPU instead of 51 s and
-52 s (two alternating runs).
+no row allocates the 1e6-transition replay of the full rows.
 """
 
 from __future__ import annotations
@@ -37,12 +36,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from experiments.runner import OPENAI_RECIPE  # the rows' learner, named: a new default preset leaves them as they are
 from jaxmarl_pe.config import compose
 from jaxmarl_pe.train import make_train, seed_keys, update_schedule
 
 SCENARIOS = ("simple_spread", "simple_speaker_listener", "simple_tag")
-# openai's recipe, the learner every row measures, named: a change of conf/train.yaml's default preset leaves the rows
-OPENAI_RECIPE = "algo=maddpg"
 TINY = ["scenario.hidden=[8,8]", "batch_size=32", "warmup=100", "buffer_size=4096"]
 
 

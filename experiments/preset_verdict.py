@@ -165,9 +165,8 @@ def table1(preset: str, results: pathlib.Path) -> dict | None:
         return None
     reach = lambda rec: runner.seed_block(rec["evals"]["stochastic"]["per_seed"])["target_reach_pct"]  # noqa: E731
     out = {"maddpg": reach(m), "ddpg": reach(d) if d else None, "maddpg_seeds_10_19": reach(s10) if s10 else None}
-    out["holds"] = (
-        None if d is None else out["maddpg"]["mean"] >= TABLE1_TARGET and reach(d)["ci95"][1] < reach(m)["ci95"][0]
-    )
+    ddpg, maddpg = out["ddpg"], out["maddpg"]
+    out["holds"] = None if d is None else maddpg["mean"] >= TABLE1_TARGET and ddpg["ci95"][1] < maddpg["ci95"][0]
     return out
 
 
@@ -199,10 +198,7 @@ def checklist(rows: list, t1: dict | None, order: dict) -> list:
     lower = [f"{r['name']} ({', '.join(r['lower_than_faithful'])})" for r in done if r.get("lower_than_faithful")]
     dishonest = [f"{r['name']} {team}" for r in measured for team, d in r["drift"].items() if not d["honest"]]
     mc_bad = [f"{r['name']} {team}" for r in measured for team, c in r["monte_carlo"].items() if not c["honest"]]
-    reproduced = sum(o["reproduced"] for o in order.values())
-    decided = sum(o["decided"] for o in order.values())
-    total = sum(o["all"] for o in order.values())
-    t3 = order["3"]["reproduced"]
+    every = summed(order)
 
     def state(bad, finished):
         return False if bad else (True if finished else None)
@@ -249,8 +245,9 @@ def checklist(rows: list, t1: dict | None, order: dict) -> list:
         ),
         (
             "6. the paper's orderings",
-            f">= {ORDERINGS_TARGET} of {total}, >= {TABLE3_TARGET} from Table 3",
-            f"{reproduced} of {decided} decided ({total} in all), Table 3: {t3} of {order['3']['decided']} decided",
+            f">= {ORDERINGS_TARGET} of {every['all']}, >= {TABLE3_TARGET} from Table 3",
+            f"{every['reproduced']} of {every['decided']} decided ({every['all']} in all), "
+            f"Table 3: {order['3']['reproduced']} of {order['3']['decided']} decided",
             orderings_hold(order),
         ),
     ]
@@ -258,13 +255,16 @@ def checklist(rows: list, t1: dict | None, order: dict) -> list:
 
 def orderings_hold(order: dict) -> bool | None:
     """Target 6: True once enough claims hold, False once too many have failed to reach it, else None."""
-    ok = sum(o["reproduced"] for o in order.values())
-    failed = sum(o["decided"] - o["reproduced"] for o in order.values())
-    total = sum(o["all"] for o in order.values())
-    t3 = order["3"]
-    if failed > total - ORDERINGS_TARGET or t3["decided"] - t3["reproduced"] > t3["all"] - TABLE3_TARGET:
+    every, t3 = summed(order), order["3"]
+    failed = lambda t: t["decided"] - t["reproduced"]  # noqa: E731
+    if failed(every) > every["all"] - ORDERINGS_TARGET or failed(t3) > t3["all"] - TABLE3_TARGET:
         return False
-    return True if ok >= ORDERINGS_TARGET and t3["reproduced"] >= TABLE3_TARGET else None
+    return True if every["reproduced"] >= ORDERINGS_TARGET and t3["reproduced"] >= TABLE3_TARGET else None
+
+
+def summed(order: dict) -> dict:
+    """The tallies of `orderings` over every table: {"reproduced", "decided", "all"}."""
+    return {k: sum(o[k] for o in order.values()) for k in ("reproduced", "decided", "all")}
 
 
 def fmt(c: dict | None, digits: int = 3) -> str:

@@ -160,13 +160,19 @@ def score(config, tr, learners, episodes: int = 1000, actions: str = "stochastic
     with evaluation keys `eval_keys(seed, num_seeds)`: what `evaluate` writes per seed."""
     rollout = jax.jit(jax.vmap(make_rollout(tr, episodes, ACTIONS[actions])))
     metrics, rewards = jax.device_get(rollout(learners, eval_keys(seed, config.num_seeds)))
-    per_seed = {}
-    for k in range(config.num_seeds):
-        s = summarize(config.scenario, {n: np.asarray(v[k]) for n, v in metrics.items()})
-        ret = np.asarray(rewards[k]).sum(0).mean(0)  # mean episode return per agent
-        s.update({f"reward/{a}": float(ret[i]) for i, a in enumerate(tr.env.agents)})
-        per_seed[str(config.seed + k)] = s
-    return per_seed
+    return {
+        str(config.seed + k): seed_summary(config.scenario, tr.env.agents, metrics, rewards, k)
+        for k in range(config.num_seeds)
+    }
+
+
+def seed_summary(scenario: str, agents, metrics: dict, rewards, k: int) -> dict:
+    """Seed k's summary of a vmapped rollout: the scenario's metrics (`summarize`) and each agent's mean episode
+    return `reward/<agent>`. metrics: {name: [S, T, E, ...]}; rewards: [S, T, E, num_agents], host arrays."""
+    s = summarize(scenario, {n: np.asarray(v[k]) for n, v in metrics.items()})
+    ret = np.asarray(rewards[k]).sum(0).mean(0)  # mean episode return per agent
+    s.update({f"reward/{a}": float(ret[i]) for i, a in enumerate(agents)})
+    return s
 
 
 def evaluate(
@@ -234,9 +240,7 @@ def cross_play(good_run, adversary_run, episodes: int = 1000, actions: str = "st
     per_seed = {}
     for k in range(n):
         m = {name: np.asarray(v[k]) for name, v in metrics.items()}
-        out = summarize(cfg_g.scenario, m)
-        ret = np.asarray(rewards[k]).sum(0).mean(0)
-        out.update({f"reward/{a}": float(ret[i]) for i, a in enumerate(tr_g.env.agents)})
+        out = seed_summary(cfg_g.scenario, tr_g.env.agents, metrics, rewards, k)
         for team, draws, size in (
             ("good", draws_g, cfg_g.good_ensemble),
             ("adversary", draws_a, cfg_a.adversary_ensemble),
