@@ -17,8 +17,11 @@ episode's 25th state is. Here, per seed of a run's last checkpoint (`evaluate.lo
 4. per team (means over its agents, the 25 steps and the episodes): Q, G, G^25, Q / G, the per-step forms
    (1 - gamma) x . / reward_scale beside the realised reward per step, Q and G at t = 0, 5, 10, 24, and the
    Jensen check h^-1(mean h(Q)) (what value_drift reads, head 0) against mean Q. Means over seeds, 95% bootstrap.
-Honest (issue 30's rule, `preset_study.end_drift`): within a factor 2, or within 0.5 per step where the reference
-is under 0.5 in size. Writes <results>/critic_honesty.{json,md}, merged by run name with what is there.
+Honest (issue 30's rule, `honest`): within a factor 2 of the reference, or, for a team whose reward crosses 0
+(its scenario's `reward_signs`: both signs possible), within 0.5 per step. The verdicts are computed again from
+the stored numbers and each run's config whenever the report is written (`judge`), so every record is read under
+the same rule. Writes <results>/critic_honesty.{json,md}, merged by run name with what is there; `--names ''`
+rewrites them from the JSON alone.
 """
 
 from __future__ import annotations
@@ -59,9 +62,49 @@ def undo(q: np.ndarray, learner: dict) -> np.ndarray:
     return h_inv(q) if learner["value_transform"] == "sqrt" else q
 
 
-def honest(implied: float, ref: float) -> bool:
-    """Issue 30's test: implied within a factor 2 of ref, or within 0.5 where |ref| < 0.5 (per-step units)."""
-    return bool(abs(implied - ref) <= 0.5 if abs(ref) < 0.5 else (implied / ref > 0 and 0.5 <= implied / ref <= 2))
+def honest(implied: float, ref: float, crosses_zero: bool) -> bool:
+    """Issue 30's test, per-step units: implied within 0.5 of ref where the team's reward crosses 0 (a ratio means
+    nothing there), else within a factor 2 of ref (the same sign, 0.5 <= implied / ref <= 2; a ref of 0 only
+    matches an implied 0)."""
+    if crosses_zero:
+        return bool(abs(implied - ref) <= 0.5)
+    if ref == 0:
+        return bool(implied == 0)
+    return bool(0.5 <= implied / ref <= 2)
+
+
+def crosses_zero(config: dict) -> dict:
+    """{team: whether its per-step reward takes both signs} of a run's resolved config (its scenario's
+    `reward_signs`, built from the config's scenario, variant and env arguments; nothing is compiled)."""
+    from jaxmarl_pe.envs.registry import make
+
+    env = make(config["scenario"], config["variant"], **config["env"])
+    return {team: lo < 0 < hi for team, (lo, hi) in env.reward_signs().items()}
+
+
+def judge(team: dict, crosses: bool) -> dict:
+    """A team's measured stats (`measure`'s per-team dict) with its verdicts set under `honest`:
+    honest_vs_G, honest_vs_realised (on the means over seeds), honest_seeds_vs_G ('k/n' seeds) and crosses_zero."""
+    mean = {k: team[k]["mean"] for k in ("step_q", "step_G", "realised")}
+    each = [honest(q, g, crosses) for q, g in zip(team["step_q"]["per_seed"], team["step_G"]["per_seed"])]
+    return {
+        **team,
+        "crosses_zero": bool(crosses),
+        "honest_vs_G": honest(mean["step_q"], mean["step_G"], crosses),
+        "honest_vs_realised": honest(mean["step_q"], mean["realised"], crosses),
+        "honest_seeds_vs_G": f"{sum(each)}/{len(each)}",
+    }
+
+
+def judged(results: dict) -> dict:
+    """`results` (run name -> entry) with every measured team judged again under `honest` from its entry's config."""
+    out = {}
+    for n, e in results.items():
+        if "teams" in e:
+            cross = crosses_zero(e["config"])
+            e = {**e, "teams": {t: judge(c, cross[t]) for t, c in e["teams"].items()}}
+        out[n] = e
+    return out
 
 
 def make_rollout(tr, episodes: int, steps: int):
@@ -160,16 +203,13 @@ def measure(run_dir: pathlib.Path, episodes: int, eval_seed: int) -> dict:
     q_h = np.asarray(q_h, np.float64).reshape(q_h.shape[:2] + (T, episodes, -1))  # [S, A, T, E, K]
     rew = np.asarray(rew, np.float64)  # [S, steps, E, A]
     teams, _ = team_agents(json.loads((run_dir / "config.json").read_text()))
+    cross = {team: lo < 0 < hi for team, (lo, hi) in tr.env.reward_signs().items()}
     out = {}
     for team, agents in teams.items():
         rows = team_rows(q_h, rew, [tr.env.agent_index[a] for a in agents], L)
         out[team] = {k: runner.stat(float(x) for x in v) for k, v in rows.items()}
         out[team]["seeds"] = [config.seed + k for k in range(config.num_seeds)]
-        mean = {k: v["mean"] for k, v in out[team].items() if isinstance(v, dict)}
-        out[team]["honest_vs_G"] = honest(mean["step_q"], mean["step_G"])
-        out[team]["honest_vs_realised"] = honest(mean["step_q"], mean["realised"])
-        each = [honest(q, g) for q, g in zip(rows["step_q"], rows["step_G"])]
-        out[team]["honest_seeds_vs_G"] = f"{sum(each)}/{len(each)}"
+        out[team] = judge(out[team], cross[team])
     return {"teams": out, "checkpoint_episode": meta["episode"], "horizon": H, "episodes": episodes}
 
 
@@ -191,7 +231,7 @@ def what_it_says(results: dict) -> str:
     ]
     text = [
         f"Against the return of the continuing task it learns, {len(rows) - len(bad)} of {len(rows)} team critics "
-        f"are honest (per-step Q within a factor 2 of per-step G, or 0.5 near 0)"
+        f"are honest (per-step Q within a factor 2 of per-step G, or within 0.5 where the reward crosses 0)"
         + (f"; not: {', '.join(bad)}." if bad else ".")
         + f" Against the realised reward per step, {sum(c['honest_vs_realised'] for *_, c in rows)} are."
     ]
@@ -212,7 +252,9 @@ def what_it_says(results: dict) -> str:
 
 
 def markdown(results: dict) -> str:
-    """The report: the summary, Q against G by within-episode step, the Jensen check, the findings."""
+    """The report: the summary, Q against G by within-episode step, the Jensen check, the findings (every verdict
+    judged again under `honest`)."""
+    results = judged(results)
     L = [
         "# Critic honesty: Q(s_t, a_t) against the Monte-Carlo return of the continuing task",
         "",
@@ -266,7 +308,9 @@ def markdown(results: dict) -> str:
 def main(argv=None) -> int:
     """The command line: measure --names' runs into <results>/critic_honesty.{json,md}."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--names", required=True, help="comma-separated run directories under --runs")
+    p.add_argument(
+        "--names", required=True, help="comma-separated run directories under --runs ('': rewrite from the JSON)"
+    )
     p.add_argument("--runs", default=str(runner.ROOT / "runs" / "preset_study"))
     p.add_argument("--episodes", type=int, default=200)
     p.add_argument("--eval-seed", type=int, default=12345)
@@ -297,6 +341,7 @@ def main(argv=None) -> int:
         if "error" in entry:
             print(f"{n}: {entry['error']}", file=sys.stderr, flush=True)
     out_dir.mkdir(parents=True, exist_ok=True)
+    results = judged(results)
     write_json_atomic(path, results)
     write_text_atomic(out_dir / "critic_honesty.md", markdown(results))
     print(f"wrote {out_dir}/critic_honesty.{{json,md}}")

@@ -11,6 +11,7 @@ import pathlib
 
 from experiments import preset_study as ps
 from experiments import runner
+from experiments.critic_honesty import crosses_zero, honest
 from jaxmarl_pe.atomic import write_text_atomic
 
 
@@ -21,14 +22,15 @@ def cells(evals: dict, metrics: tuple, seeds=None) -> dict:
     return {m: {"seeds": [int(s) for s in keep], **runner.stat(ev[s][m] for s in keep)} for m in metrics}
 
 
-def end_drift(drift: dict) -> dict:
+def end_drift(drift: dict, crosses: dict) -> dict:
     """Per team at the last logged point: realised and implied per-step reward, the gap, and whether the critic is
-    honest (implied within a factor 2 of realised, or within 0.5 where the reward is near 0: issue 30's test)."""
+    honest (`critic_honesty.honest`, issue 30's test: implied within a factor 2 of realised, or within 0.5 where
+    the team's reward crosses 0). crosses: {team: bool}, `critic_honesty.crosses_zero` of the run's config."""
     out = {}
     for team, c in drift.items():
         r, i = c["realised"][-1], c["implied"][-1]
-        honest = abs(i - r) <= 0.5 if abs(r) < 0.5 else (i / r > 0 and 0.5 <= i / r <= 2.0)
-        out[team] = {"episode": c["episodes"][-1], "realised": r, "implied": i, "gap": i - r, "honest": bool(honest)}
+        out[team] = {"episode": c["episodes"][-1], "realised": r, "implied": i, "gap": i - r}
+        out[team]["honest"] = honest(i, r, crosses[team])
     return out
 
 
@@ -84,7 +86,7 @@ def report(command: str, results: pathlib.Path = ps.RESULTS) -> dict:
                 rec = json.loads(path.read_text())
                 rows[cand] = {
                     "cells": cells(rec["evals"], case.metrics),
-                    "drift": end_drift(rec["drift"]),
+                    "drift": end_drift(rec["drift"], crosses_zero(rec["config"])),
                     "collapsed_seeds": None
                     if floor is None or cand == "untrained"
                     else collapsed(rec["evals"], floor, case.teams),
@@ -159,8 +161,8 @@ def report(command: str, results: pathlib.Path = ps.RESULTS) -> dict:
         "Each cell: the mean over seeds [95% bootstrap interval] (every seed, in order), stochastic evaluation "
         "over 1000 episodes per seed. 'Seeds collapsed': the seeds at which every team scores below the same "
         "seed's untrained networks (the `untrained` row). The critic is honest when its implied per-step value "
-        "is within a factor 2 of the realised one, or within 0.5 where the realised value is under 0.5 in size "
-        "(issue 30's absolute gap where the reward crosses 0).",
+        "is within a factor 2 of the realised one, or within 0.5 where the team's reward crosses 0 (issue 30's "
+        "rule; the scenario's `reward_signs` say whether it does).",
         "",
         "Candidates:",
         "",

@@ -24,8 +24,8 @@ section 3 and writes experiments/results/preset_verdict_<p>.{json,md}:
 4. competitive cells (Tables 3-5): each team's score beside the faithful row's; a team lower than there is listed
    for explaining (the issue asks for an explanation, not a pass);
 5. honest critics: each team's implied per-step value within a factor 2 of what it realises, or within 0.5 where
-   the realised value is under 0.5 in size (value_drift, the issue's rule), and the same against the Monte-Carlo
-   return;
+   the team's reward crosses 0 (value_drift, the issue's rule, `critic_honesty.honest`, judged again from the
+   stored numbers whenever the report is written), and the same against the Monte-Carlo return;
 6. the paper's orderings: at least 15 of the 16 of Tables 2-5 on the preset's rows, 2 of them from Table 3.
 A target is `open` while a run it needs has not finished or been measured.
 """
@@ -41,6 +41,7 @@ from experiments import appendix_runs as spec
 from experiments import runner
 from experiments.appendix_claims import CLAIMS, tally, verdict
 from experiments.appendix_paper import TITLES
+from experiments.critic_honesty import crosses_zero, honest
 from experiments.preset_report import collapsed, end_drift
 from jaxmarl_pe.atomic import write_text_atomic
 
@@ -105,7 +106,7 @@ def measure(name: str, run_dir: pathlib.Path, honesty_episodes: int = HONESTY_EP
         "floor": floor(run_dir, spec.EVAL_EPISODES, spec.EVAL_SEED),
         "eval_episodes": spec.EVAL_EPISODES,
         "eval_seed": spec.EVAL_SEED,
-        "drift": end_drift(drift(run_dir)),
+        "drift": end_drift(drift(run_dir), crosses_zero(runner.read_record(run_dir / "config.json"))),
         "monte_carlo": {
             "episodes": honesty_episodes,
             "checkpoint_episode": honesty["checkpoint_episode"],
@@ -152,8 +153,14 @@ def run_row(name: str, results: pathlib.Path) -> dict:
     if meas is not None:
         row["collapsed_seeds"] = collapsed(rec["evals"], meas["floor"], TEAMS[r.table])
         row["floor"] = {m: runner.stat(s[m] for s in meas["floor"]["stochastic"]["per_seed"].values()) for m in metrics}
-        row["drift"] = meas["drift"]
-        row["monte_carlo"] = meas["monte_carlo"]["teams"]
+        cross = crosses_zero(rec["config"])  # every verdict judged again under today's rule
+        row["drift"] = {
+            t: {**d, "honest": honest(d["implied"], d["realised"], cross[t])} for t, d in meas["drift"].items()
+        }
+        row["monte_carlo"] = {
+            t: {**c, "honest": honest(c["step_q"]["mean"], c["step_G"]["mean"], cross[t])}
+            for t, c in meas["monte_carlo"]["teams"].items()
+        }
     return row
 
 
@@ -238,7 +245,7 @@ def checklist(rows: list, t1: dict | None, order: dict) -> list:
         ),
         (
             "5. honest critics",
-            "implied per-step value within 2x (or 0.5) of realised, every team of every run",
+            "implied per-step value within 2x of realised (0.5 where the reward crosses 0), every team of every run",
             f"{len(measured)} of {len(rows)} runs measured; not honest (value_drift): "
             f"{', '.join(dishonest) or 'none'}; against the Monte-Carlo return: {', '.join(mc_bad) or 'none'}",
             state(dishonest, complete),

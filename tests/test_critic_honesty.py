@@ -61,7 +61,28 @@ def test_team_rows_by_hand():
     assert rows["jensen_mean_q"][0] == pytest.approx(-20.0, abs=1e-3)  # head 0, one value: no Jensen gap
     with pytest.raises(ValueError, match="T \\+ H - 1"):
         ch.team_rows(q_h, rew[:, :T], [0, 1], SQRT)
-    assert ch.honest(-0.2, -0.1) and not ch.honest(-0.12, -0.51) and ch.honest(0.3, -0.1)
+    assert ch.honest(-0.2, -0.1, False) and not ch.honest(-0.12, -0.51, False)  # a factor 2: 2.0 in, 0.24 out
+    assert ch.honest(0.3, -0.1, True) and not ch.honest(0.3, -0.1, False)  # the absolute arm only where r crosses 0
+    # a small one-signed reward keeps the factor 2 (predators: implied 0.37 per step against a realised 0.12)
+    assert not ch.honest(0.37, 0.12, False) and ch.honest(0.37, 0.12, True) and not ch.honest(-0.61, 0.0, True)
+    assert ch.honest(0.0, 0.0, False) and not ch.honest(0.1, 0.0, False)
+
+
+def test_the_rule_follows_the_scenario_and_is_judged_again_from_the_numbers():
+    tag = {"scenario": "simple_tag", "variant": "paper", "env": {"num_obstacles": 3}}
+    assert ch.crosses_zero(tag) == {"adversary": False, "good": False}
+    assert ch.crosses_zero({**tag, "env": {"shaped": True}}) == {"adversary": True, "good": True}
+    deception = {"scenario": "simple_adversary", "variant": "mpe2", "env": {"N": 2}}
+    assert ch.crosses_zero(deception) == {"adversary": False, "good": True}
+    stat = lambda *v: {"per_seed": list(v), "mean": sum(v) / len(v)}  # noqa: E731
+    team = {"step_q": stat(0.3, 0.15), "step_G": stat(0.1, 0.1), "realised": stat(0.12, 0.12)}  # Q/G 2.25
+    team["honest_vs_G"] = True  # a stale verdict is replaced
+    entry = {"config": tag, "teams": {"adversary": team, "good": team}}
+    judged = ch.judged({"run": entry})["run"]["teams"]["adversary"]
+    assert judged["honest_vs_G"] is False and judged["honest_seeds_vs_G"] == "1/2" and not judged["crosses_zero"]
+    assert judged["honest_vs_realised"] is True  # 0.225 / 0.12
+    again = ch.judged({"run": {**entry, "config": {**tag, "env": {"shaped": True}}}})["run"]["teams"]["adversary"]
+    assert again["honest_vs_G"] is True and again["honest_seeds_vs_G"] == "2/2"
 
 
 def test_rollout_runs_on_past_the_time_limit_without_a_reset():

@@ -31,13 +31,15 @@ def test_a_seed_collapses_only_when_every_team_is_below_its_floor():
     assert pr.collapsed(evals({0: {"touches_per_episode": 0.5}}), evals({0: {"touches_per_episode": 1.0}}), prey) == []
 
 
-def test_a_critic_is_honest_within_a_factor_2_or_an_absolute_half_near_0():
-    def one(realised, implied):
-        return pr.end_drift({"good": {"episodes": [60000], "realised": [realised], "implied": [implied]}})["good"]
+def test_a_critic_is_honest_within_a_factor_2_or_an_absolute_half_where_the_reward_crosses_0():
+    def one(realised, implied, crosses=False):
+        drift = {"good": {"episodes": [60000], "realised": [realised], "implied": [implied]}}
+        return pr.end_drift(drift, {"good": crosses})["good"]
 
-    assert one(-0.6, -1.2)["honest"] and not one(-0.6, -1.3)["honest"]  # factor 2 on a reward of size >= 0.5
-    assert not one(0.6, -0.6)["honest"]  # the wrong sign
-    assert one(0.3, 0.7)["honest"] and not one(-0.34, 0.2)["honest"]  # |r| < 0.5: an absolute gap of 0.5
+    assert one(-0.6, -1.2)["honest"] and not one(-0.6, -1.3)["honest"]  # a factor 2
+    assert not one(0.6, -0.6)["honest"] and not one(0.6, -0.6, True)["honest"]  # the wrong sign; a gap of 1.2
+    assert one(0.3, 0.7, True)["honest"] and not one(-0.34, 0.2, True)["honest"]  # crossing 0: a gap of 0.5
+    assert not one(0.12, 0.37)["honest"]  # one-signed and small: still a factor 2 (3.1 here)
     np_gap = one(0.333, 0.237)["gap"]
     assert abs(np_gap - (0.237 - 0.333)) < 1e-12
 

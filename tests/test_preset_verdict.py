@@ -79,18 +79,23 @@ def test_the_report_names_the_collapsed_seed_the_short_cell_and_the_dishonest_cr
         0: {"good_success_pct": 1.0, "adversary_success_pct": 0.5},
         1: {"good_success_pct": 90.0, "adversary_success_pct": 20.0},
     }
-    write(results, "appendix_runs", name, {"evals": evals(trained)})
+    deception = {"scenario": "simple_adversary", "variant": "paper", "env": {"N": 2}}  # good crosses 0, adversary not
+    write(results, "appendix_runs", name, {"evals": evals(trained), "config": deception})
     faithful = {
         0: {"good_success_pct": 30.0, "adversary_success_pct": 10.0},
         1: {"good_success_pct": 30.0, "adversary_success_pct": 10.0},
     }
     write(results, "appendix_runs", "t4_n2_ddpg_ddpg", {"evals": evals(faithful)})
     floor = {s: {"good_success_pct": 6.0, "adversary_success_pct": 2.0} for s in (0, 1)}
-    drift = {
-        "good": {"realised": 0.3, "implied": 0.2, "honest": True},
-        "adversary": {"realised": -0.6, "implied": -1.5, "honest": False},
+    drift = {  # the stored verdicts are stale on purpose: the report judges the numbers again
+        "good": {"realised": 0.3, "implied": -0.1, "honest": False},  # crosses 0: a gap of 0.4, honest
+        "adversary": {"realised": -0.6, "implied": -1.5, "honest": True},  # a factor 2.5: not
     }
-    mc = {t: {"q_over_G": {"mean": 1.1}, "honest": True} for t in ("good", "adversary")}
+    mc = {
+        "good": {"q_over_G": {"mean": 1.1}, "step_q": {"mean": 0.3}, "step_G": {"mean": 0.25}, "honest": False},
+        # a small one-signed reward: a factor 3 is out, though within 0.5 (the old rule's absolute arm)
+        "adversary": {"q_over_G": {"mean": 3.0}, "step_q": {"mean": -0.3}, "step_G": {"mean": -0.1}, "honest": True},
+    }
     write(results, "preset_verdict_runs", name, {"floor": evals(floor), "drift": drift, "monte_carlo": {"teams": mc}})
     dist = {s: {"avg_dist": v, "collisions_per_episode": 1.0} for s, v in enumerate((0.70, 0.71, 0.72))}
     write(results, "appendix_runs", coop, {"evals": evals(dist)})
@@ -104,7 +109,10 @@ def test_the_report_names_the_collapsed_seed_the_short_cell_and_the_dishonest_cr
     check = {t.split(".")[0]: (r, h) for t, _, r, h in out["checklist"]}
     assert check["2"][1] is False and f"'{name}': [0]" in check["2"][0]
     assert check["3"][1] is False and f"{coop} avg_dist" in check["3"][0]
-    assert check["5"][1] is False and f"{name} adversary" in check["5"][0]
+    assert check["5"][1] is False
+    value_drift, monte_carlo = check["5"][0].split("against the Monte-Carlo return")
+    assert f"{name} adversary" in value_drift and f"{name} good" not in value_drift
+    assert f"{name} adversary" in monte_carlo and f"{name} good" not in monte_carlo
     assert check["1"][1] is None and check["6"][1] is None  # no Table 1 record; one claim decided at most
     md = (results / f"preset_verdict_{PRESET}.md").read_text()
     assert "| 2. no collapse |" in md and "not finished" in md

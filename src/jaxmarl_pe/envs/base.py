@@ -38,6 +38,11 @@ from jaxmarl_pe.envs.spec import Spec
 VARIANTS = ("paper", "mpe2")
 MAX_STEPS = 25
 
+# A team's per-step reward signs (`MPEEnv.reward_signs`): never above 0, never below 0, or either sign.
+NONPOSITIVE = (-np.inf, 0.0)
+NONNEGATIVE = (0.0, np.inf)
+EITHER_SIGN = (-np.inf, np.inf)
+
 
 @struct.dataclass
 class State:
@@ -174,6 +179,13 @@ class MPEEnv:
     def metrics(self, state: State) -> dict:
         """The paper's per-step evaluation quantities (see each scenario's docstring)."""
         return {}
+
+    def reward_signs(self) -> dict[str, tuple[float, float]]:
+        """{team: (lo, hi)}: the signs each per-step reward of the team's agents can take, as a range: lo is 0 where
+        the reward is never below 0, else -inf; hi is 0 where it is never above 0, else inf (`NONPOSITIVE`,
+        `NONNEGATIVE`, `EITHER_SIGN`). The base declares nothing, so every team gets `EITHER_SIGN`; each scenario
+        states its own (tests/test_reward_signs.py checks them on rollouts)."""
+        return {g.team: EITHER_SIGN for g in self.groups}
 
     # --- spaces -------------------------------------------------------------------------------
     def observation_space(self, agent: str) -> Box:

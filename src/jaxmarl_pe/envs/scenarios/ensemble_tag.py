@@ -34,7 +34,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxmarl_pe.envs.base import Group, MPEEnv, State, bound_penalty, others_index, uniform
+from jaxmarl_pe.envs.base import EITHER_SIGN, Group, MPEEnv, State, bound_penalty, others_index, uniform
 from jaxmarl_pe.envs.spec import Spec, Style, count, grey, shared_ranges
 
 PREY_SIZE, PREDATOR_SIZE, OBSTACLE_SIZE = 0.05, 0.075, 0.2
@@ -194,6 +194,11 @@ class EnsembleTag(MPEEnv):
         predator = -jnp.sum(d) + CATCH_REWARD * jnp.sum(caught).astype(dtype)
         prey = nearest - CATCH_REWARD * caught.astype(dtype) - jnp.sum(bound_penalty(jnp.abs(state.p_pos[:y])), axis=-1)
         return jnp.concatenate([prey, jnp.full((self.num_predators,), predator, dtype)])
+
+    def reward_signs(self) -> dict:
+        """The per-step reward's signs per team (`MPEEnv.reward_signs`): the predators' -sum d + 5 per catch and
+        the prey's min d - 5 per catch both take either sign."""
+        return {"adversary": EITHER_SIGN, "good": EITHER_SIGN}
 
     def metrics(self, state: State) -> dict:
         d = self._distances(state)

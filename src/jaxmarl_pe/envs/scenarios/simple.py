@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxmarl_pe.envs.base import Group, MPEEnv, State, uniform
+from jaxmarl_pe.envs.base import NONPOSITIVE, Group, MPEEnv, State, uniform
 from jaxmarl_pe.envs.spec import Spec, Style, grey
 
 
@@ -65,6 +65,10 @@ class Simple(MPEEnv):
 
     def rewards(self, state: State) -> jax.Array:
         return -jnp.sum(jnp.square(state.p_pos[:1] - state.p_pos[1]), axis=-1)
+
+    def reward_signs(self) -> dict:
+        """The per-step reward's signs per team (`MPEEnv.reward_signs`): -d^2 is never above 0."""
+        return {"good": NONPOSITIVE}
 
     def metrics(self, state: State) -> dict:
         return {"dist": jnp.sqrt(jnp.sum(jnp.square(state.p_pos[0] - state.p_pos[1])))}

@@ -24,7 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxmarl_pe.envs.base import Group, MPEEnv, State, others_index, uniform
+from jaxmarl_pe.envs.base import EITHER_SIGN, NONPOSITIVE, Group, MPEEnv, State, others_index, uniform
 from jaxmarl_pe.envs.spec import Spec, Style, grey, shared_ranges
 
 SUCCESS_RADIUS = 0.23  # agent + landmark radii, 0.15 + 0.08
@@ -153,6 +153,12 @@ class SimpleAdversary(MPEEnv):
         good = (d[0] if self.adversary_term else 0.0) - jnp.min(d[1:])
         adversary = -sq[0] if self.variant == "paper" else -d[0]
         return jnp.concatenate([adversary[None], jnp.full((self.n,), good)])
+
+    def reward_signs(self) -> dict:
+        """The per-step reward's signs per team (`MPEEnv.reward_signs`): the adversary's -d (or -d^2) is never
+        above 0; the good team's d_adv - min_i d_i takes either sign, and without the d_adv term is never
+        above 0."""
+        return {"adversary": NONPOSITIVE, "good": EITHER_SIGN if self.adversary_term else NONPOSITIVE}
 
     def metrics(self, state: State) -> dict:
         d = jnp.sqrt(self._goal_dist_sq(state))

@@ -26,7 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxmarl_pe.envs.base import Group, MPEEnv, State, uniform
+from jaxmarl_pe.envs.base import EITHER_SIGN, NONPOSITIVE, Group, MPEEnv, State, uniform
 from jaxmarl_pe.envs.spec import LETTERS, Spec, Style, grey
 
 EVE, BOB, ALICE = 0, 1, 2
@@ -127,6 +127,11 @@ class SimpleCrypto(MPEEnv):
         term = jnp.where(spoke, self._squared_errors(state), 0.0)
         good = term[EVE] - term[BOB]
         return jnp.stack([-term[EVE], good, good])
+
+    def reward_signs(self) -> dict:
+        """The per-step reward's signs per team (`MPEEnv.reward_signs`): eve's -sq(eve) is never above 0; bob
+        and alice's -sq(bob) + sq(eve) takes either sign."""
+        return {"adversary": NONPOSITIVE, "good": EITHER_SIGN}
 
     def metrics(self, state: State) -> dict:
         sq = self._squared_errors(state)

@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxmarl_pe.envs.base import Group, MPEEnv, State, uniform
+from jaxmarl_pe.envs.base import EITHER_SIGN, NONPOSITIVE, Group, MPEEnv, State, uniform
 from jaxmarl_pe.envs.spec import Spec, Style
 
 NUM_LANDMARKS = 2
@@ -125,6 +125,11 @@ class SimplePush(MPEEnv):
     def rewards(self, state: State) -> jax.Array:
         d = self._goal_dists(state)
         return jnp.stack([d[1] - d[0], -d[1]])
+
+    def reward_signs(self) -> dict:
+        """The per-step reward's signs per team (`MPEEnv.reward_signs`): the adversary's d_agent - d_adv takes
+        either sign; the good agent's -d_agent is never above 0."""
+        return {"adversary": EITHER_SIGN, "good": NONPOSITIVE}
 
     def metrics(self, state: State) -> dict:
         d = self._goal_dists(state)

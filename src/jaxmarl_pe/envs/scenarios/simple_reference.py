@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxmarl_pe.envs.base import Group, MPEEnv, State, uniform
+from jaxmarl_pe.envs.base import NONPOSITIVE, Group, MPEEnv, State, uniform
 from jaxmarl_pe.envs.spec import Spec, Style, shared_ranges
 
 NUM_AGENTS = 2
@@ -118,6 +118,11 @@ class SimpleReference(MPEEnv):
             return jnp.full((NUM_AGENTS,), -jnp.sum(self._squared_distances(state)))
         local = -self._distances(state)
         return jnp.mean(local) * (1 - self.local_ratio) + local * self.local_ratio
+
+    def reward_signs(self) -> dict:
+        """The per-step reward's signs per team (`MPEEnv.reward_signs`): minus (squared) distances is never
+        above 0."""
+        return {"good": NONPOSITIVE}
 
     def metrics(self, state: State) -> dict:
         return {"dist": self._distances(state)}

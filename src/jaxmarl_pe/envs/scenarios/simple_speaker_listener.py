@@ -27,7 +27,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxmarl_pe.envs.base import Group, MPEEnv, State, uniform
+from jaxmarl_pe.envs.base import NONPOSITIVE, Group, MPEEnv, State, uniform
 from jaxmarl_pe.envs.spec import Spec, Style, grey
 
 NUM_LANDMARKS = 3
@@ -156,6 +156,11 @@ class SimpleSpeakerListener(MPEEnv):
         if self.shared_reward:
             r = r + r  # the collaborative sum of the two agents' identical rewards
         return jnp.full((2,), r)
+
+    def reward_signs(self) -> dict:
+        """The per-step reward's signs per team (`MPEEnv.reward_signs`): -d^2 (or -d), shared or not, is never
+        above 0."""
+        return {"good": NONPOSITIVE}
 
     def metrics(self, state: State) -> dict:
         to_landmarks = jnp.sum(jnp.square(state.p_pos[2:] - state.p_pos[1]), -1)  # [L]

@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxmarl_pe.envs import physics
-from jaxmarl_pe.envs.base import Group, MPEEnv, State, others_index, uniform, unrolled
+from jaxmarl_pe.envs.base import NONPOSITIVE, Group, MPEEnv, State, others_index, uniform, unrolled
 from jaxmarl_pe.envs.spec import Spec, Style, grey, shared_ranges
 
 DEFINITIONS = {
@@ -128,6 +128,11 @@ class SimpleSpread(MPEEnv):
             return jnp.full((self.n,), unrolled(jnp.add, r))
         local = -unrolled(jnp.add, (coll & ~np.eye(self.n, dtype=bool)).astype(g.dtype), 1)
         return g * (1 - self.local_ratio) + local * self.local_ratio
+
+    def reward_signs(self) -> dict:
+        """The per-step reward's signs per team (`MPEEnv.reward_signs`): minus distances and collisions is never
+        above 0."""
+        return {"good": NONPOSITIVE}
 
     def metrics(self, state: State) -> dict:
         min_dist, coll = self._distances(state)

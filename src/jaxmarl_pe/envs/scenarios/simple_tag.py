@@ -40,7 +40,17 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxmarl_pe.envs.base import Group, MPEEnv, State, bound_penalty, others_index, uniform
+from jaxmarl_pe.envs.base import (
+    EITHER_SIGN,
+    NONNEGATIVE,
+    NONPOSITIVE,
+    Group,
+    MPEEnv,
+    State,
+    bound_penalty,
+    others_index,
+    uniform,
+)
 from jaxmarl_pe.envs.spec import (
     TOUCH_DEFINITIONS,
     Spec,
@@ -213,6 +223,16 @@ class SimpleTag(MPEEnv):
             adversary = adversary - SHAPE_WEIGHT * jnp.sum(jnp.min(dist, axis=1))
             good = good + SHAPE_WEIGHT * jnp.sum(dist, axis=0)
         return jnp.concatenate([adversary, good])
+
+    def reward_signs(self) -> dict:
+        """The per-step reward's signs per team (`MPEEnv.reward_signs`): released (unshaped): the predators' +10
+        per touch is never below 0 and the prey's touches and boundary penalty never above 0; `shaped=True`
+        adds distance terms of the other sign to both."""
+        return (
+            {"adversary": EITHER_SIGN, "good": EITHER_SIGN}
+            if self.shaped
+            else {"adversary": NONNEGATIVE, "good": NONPOSITIVE}
+        )
 
     def metrics(self, state: State) -> dict:
         return {"touches": jnp.sum(self._touches(state), axis=1, dtype=jnp.int32)}

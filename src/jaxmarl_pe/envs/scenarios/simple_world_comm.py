@@ -40,7 +40,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxmarl_pe.envs.base import Group, MPEEnv, State, bound_penalty, others_index, uniform
+from jaxmarl_pe.envs.base import EITHER_SIGN, Group, MPEEnv, State, bound_penalty, others_index, uniform
 from jaxmarl_pe.envs.spec import TOUCH_DEFINITIONS, Spec, Style, count, grey, pursue_flee, shared_ranges, touch_summary
 
 ADVERSARY_SIZE = 0.075
@@ -220,6 +220,11 @@ class SimpleWorldComm(MPEEnv):
         nearest_good = jnp.min(_dist(state.p_pos[:a], state.p_pos[a:n]), axis=-1)  # [A]
         adversary = -CHASE_SHAPING * nearest_good + TOUCH_REWARD * jnp.sum(touch).astype(dtype)
         return jnp.concatenate([adversary, good])
+
+    def reward_signs(self) -> dict:
+        """The per-step reward's signs per team (`MPEEnv.reward_signs`): the adversaries' -0.1 min d + 5 per
+        touch and the good agents' food bonus against touches and the boundary both take either sign."""
+        return {"adversary": EITHER_SIGN, "good": EITHER_SIGN}
 
     def metrics(self, state: State) -> dict:
         on_food = jnp.any(self._food_dist(state) < GOOD_SIZE + FOOD_SIZE, axis=-1)
