@@ -1,7 +1,7 @@
 """The benchmark tooling itself, at tiny sizes: every section of `make bench` end to end in its tiny mode
 (`python -m benchmarks.run --tiny`, the compile-cache and other child processes included), gpu_scale's tiny mode,
 the protocol section's commands and baseline import, and the HLO dot parser behind train_throughput's shape
-fraction."""
+fraction (benchmarks/update_dots.py)."""
 
 from __future__ import annotations
 
@@ -21,9 +21,8 @@ if str(REPO) not in sys.path:  # `benchmarks` is a top-level folder of the repo,
     sys.path.insert(0, str(REPO))
 
 import benchmarks  # noqa: E402  (it notes XLA_FLAGS as launched; here conftest has applied the defaults already)
-from benchmarks import protocol  # noqa: E402
+from benchmarks import protocol, update_dots  # noqa: E402
 from benchmarks import run as bench_run  # noqa: E402
-from benchmarks import train_throughput as tt  # noqa: E402
 from conftest import CHEAP_COMPILE  # noqa: E402  (tests/ is on sys.path)
 
 
@@ -303,7 +302,7 @@ lhs_contracting_dims={2}, rhs_batch_dims={0}, rhs_contracting_dims={1}
 
 
 def test_parse_hlo_dots_synthetic():
-    parsed = tt.parse_hlo_dots(SYNTHETIC_HLO)
+    parsed = update_dots.parse_hlo_dots(SYNTHETIC_HLO)
     assert parsed["unresolved"] == 0 and parsed["unknown_trip_counts"] == 0 and parsed["conditional_branches"] == 0
     by_lhs = {d["lhs"]: d for d in parsed["dots"]}
     plain, batched = by_lhs[(8, 4)], by_lhs[(2, 8, 4)]
@@ -316,12 +315,12 @@ def test_parse_hlo_dots_synthetic():
 def test_parse_hlo_dots_real_programs():
     x, w = jnp.ones((32, 16)), jnp.ones((16, 8))
     loop = jax.jit(lambda x, w: jax.lax.fori_loop(0, 7, lambda i, a: a.at[0, 0].set((a @ w)[0, 0]), x))
-    (d,) = tt.parse_hlo_dots(loop.lower(x, w).compile().as_text())["dots"]
+    (d,) = update_dots.parse_hlo_dots(loop.lower(x, w).compile().as_text())["dots"]
     assert d["count"] == 7 and d["lhs"] == (32, 16) and d["rhs"] == (16, 8)
-    pre = tt.parse_hlo_dots(loop.lower(x, w).as_text(dialect="hlo"))  # pre-optimisation: no trip count
+    pre = update_dots.parse_hlo_dots(loop.lower(x, w).as_text(dialect="hlo"))  # pre-optimisation: no trip count
     assert pre["dots"][0]["count"] == 1 and pre["unknown_trip_counts"] == 1
     branches = jax.jit(lambda x, w, p: jax.lax.cond(p, lambda: x @ w, lambda: (x @ w) * 2))
-    assert tt.parse_hlo_dots(branches.lower(x, w, True).compile().as_text())["conditional_branches"] >= 1
+    assert update_dots.parse_hlo_dots(branches.lower(x, w, True).compile().as_text())["conditional_branches"] >= 1
 
 
 def test_update_round_dots_on_a_tiny_config():
@@ -340,21 +339,21 @@ def test_update_round_dots_on_a_tiny_config():
     )
     tr = make_train(cfg)
     # XLA's lowest backend optimisation compiles twice as fast; the dots are the same (checked by hand)
-    _, compiled = tt.compile_update_round(
+    _, compiled = update_dots.compile_update_round(
         tr, {"xla_backend_optimization_level": 0, "xla_llvm_disable_expensive_passes": True}
     )
-    parsed = tt.parse_hlo_dots(compiled.as_text())
+    parsed = update_dots.parse_hlo_dots(compiled.as_text())
     assert parsed["unresolved"] == 0 and parsed["dots"]
     for d in parsed["dots"]:
         lhs_k = [d["lhs"][i] for i in d["lhs_contracting"]]
         assert lhs_k == [d["rhs"][i] for i in d["rhs_contracting"]]
         assert 32 in d["lhs"] or 32 in d["rhs"]  # every dot of the update touches the minibatch
     dot_flops = sum(d["flops"] * d["count"] for d in parsed["dots"])
-    assert 0 < dot_flops <= tt.flops_of(compiled)  # XLA's count adds the elementwise work
+    assert 0 < dot_flops <= update_dots.flops_of(compiled)  # XLA's count adds the elementwise work
     # Two agents, each a critic and an actor step: forward + backward of 3-layer MLPs, dozens of dots.
     assert sum(d["count"] for d in parsed["dots"]) >= 2 * 2 * 3
     biggest = parsed["dots"][0]
-    timing = tt.dot_time(biggest, repeats=2, target_s=0.002)
+    timing = update_dots.dot_time(biggest, repeats=2, target_s=0.002)
     assert timing["verified"] and timing["seconds"] > 0 and timing["chain"] >= 8
     profile = {
         "simple_speaker_listener": {
@@ -369,7 +368,7 @@ def test_update_round_dots_on_a_tiny_config():
             "unverified": 0,
         }
     }
-    line = tt.profile_markdown(profile)[-1]
+    line = update_dots.profile_markdown(profile)[-1]
     assert "| simple_speaker_listener | 8x8 | 3 | 1 | 1.000 (2.000) | 1.00 | 2.00 | 50% |" == line
 
 
