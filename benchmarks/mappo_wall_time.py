@@ -28,7 +28,8 @@ gather of its outputs timed together, as the logged `sps` times them; no logs or
 Then, for every task of the study's results (experiments/results/mappo_study.json, `report()`'s `common_return`:
 its level and per cell the first logged episode whose mean over seeds reaches it, or None), the wall time to the
 common return = that episode x the benchmark's seconds per episode (`wall_to_level`; MADDPG's warm-up episodes at
-its measured warm-up rate), with the compile time apart, beside the seconds the study logged. Results:
+its measured warm-up rate), with the compile time apart, beside the seconds the study logged (that combination and
+the markdown report: benchmarks/mappo_wall_time_report.py). Results:
 benchmarks/results/mappo_wall_time.{json,md} (`_tiny` with --tiny) with the command, commit, machine and every
 repeat's numbers. This machine is shared and noisy: compare ratios within one report, not absolute seconds across
 reports.
@@ -43,13 +44,12 @@ import pathlib
 import sys
 import time
 
-import numpy as np
-
 REPO = pathlib.Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:  # experiments/ is a top-level folder of the repo, like benchmarks/
     sys.path.insert(0, str(REPO))
 
 from benchmarks import machine_info, write_results  # noqa: E402
+from benchmarks.mappo_wall_time_report import combine, markdown, median  # noqa: E402
 from experiments import mappo_study as ms  # noqa: E402
 
 DEFAULT_OUT = pathlib.Path(__file__).parent / "results"
@@ -60,19 +60,6 @@ STUDY = REPO / "experiments" / "results" / "mappo_study.json"
 BUDGET = 12_500
 MEASURE_EPISODES = 1000  # per cell and repeat (8 iterations of 125 episodes)
 REPEATS = 3
-BUDGET_KEYS = ("episodes", "log_every", "checkpoint_every")  # what the short budget changes in a cell's config
-# keys of a run that the training iterations never read (the study's runner sets its own run directory and skips the
-# end-of-run evaluation and GIF, evaluating apart)
-RUN_KEYS = (
-    "run_dir",
-    "resume",
-    "render",
-    "eval_episodes",
-    "progress",
-    "tensorboard",
-    "checkpoint_async",
-    "save_buffer",
-)
 # --tiny: the scenario `simple` (the fastest compiles) in place of the task's, 1 seed, 1 repeat, 8x8 networks,
 # 25-episode MADDPG iterations whose first two are its warm-up
 TINY = {
@@ -96,10 +83,6 @@ def with_overrides(args: list, extra) -> list:
     new = dict(w.split("=", 1) for w in extra)
     out = [f"{k}={new.pop(k)}" if k in new else w for w in args for k in [w.split("=", 1)[0]]]
     return out + [f"{k}={v}" for k, v in new.items()]
-
-
-def median(values) -> float:
-    return float(np.median(np.asarray(values, float)))
 
 
 class Cell:
@@ -154,6 +137,7 @@ class Cell:
         return rec
 
     def walls(self, kind: str) -> list:
+        """The wall seconds (floats) of the iterations run so far whose kind is `kind`."""
         return [r["wall_s"] for r in self.log if r["kind"] == kind]
 
 
@@ -224,86 +208,7 @@ def run_task(task: str, seeds: int, repeats: int, measure_episodes: int, episode
 
 
 # ------------------------------------------------------------------------------------------------
-# The study's curves at the benchmark's rate
-# ------------------------------------------------------------------------------------------------
-def wall_to_level(episode, seconds_per_episode: float, warmup_episodes: float = 0.0, warmup_seconds=None):
-    """Training seconds (all seeds) to `episode` (per seed; None: the level is never reached, so None): the
-    warm-up's episodes at `warmup_seconds` per episode (default: the steady rate), the rest at the steady rate."""
-    if episode is None:
-        return None
-    warm = min(float(episode), warmup_episodes)
-    rate = seconds_per_episode if warmup_seconds is None else warmup_seconds
-    return warm * rate + (episode - warm) * seconds_per_episode
-
-
-def study_seconds_per_episode(curve: dict, warmup_episodes: float = 0.0):
-    """The study's own logged seconds per episode: the median over its rows past the first and past the warm-up."""
-    ep, sec = np.asarray(curve["episodes"], float), np.asarray(curve["seconds"], float)
-    rates = [(sec[i] - sec[i - 1]) / (ep[i] - ep[i - 1]) for i in range(1, len(ep)) if ep[i - 1] >= warmup_episodes]
-    return median(rates) if rates else None
-
-
-def config_differences(study_config: dict, bench_config: dict) -> dict:
-    """{"differ": dotted keys whose values differ between the study's cell config and the benchmark's, "added":
-    keys the study's lacks (switches added since it ran, at the benchmark's values)}, less BUDGET_KEYS and
-    RUN_KEYS."""
-
-    def flat(d, prefix=""):
-        out = {}
-        for k, v in d.items():
-            out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
-        return out
-
-    a, b = flat(study_config), flat(bench_config)
-    keys = sorted(k for k in a.keys() | b.keys() if k not in BUDGET_KEYS + RUN_KEYS)
-    return {
-        "differ": [k for k in keys if k in a and a[k] != b.get(k, "<absent>")],
-        "added": [f"{k}={b[k]}" for k in keys if k not in a],
-    }
-
-
-def combine(study: dict, tasks: dict) -> dict:
-    """{task: {level, cells: {name: {...}}}} for every benchmarked task with cells in the study's results."""
-    out = {}
-    for task, bench in tasks.items():
-        common = study.get("common_return", {}).get(task)
-        if not common:
-            continue
-        rows, maddpg = {}, None
-        for name, hit in common["cells"].items():
-            algo = ms.cells()[name][1]
-            b = bench["cells"].get(algo)
-            if b is None:
-                continue
-            episode = hit["episode"] if hit else None
-            s_cell = study["cells"].get(name, {})
-            study_cfg = s_cell.get("config", {})
-            rows[name] = {
-                "algo": algo,
-                "episode": episode,
-                "wall_s": wall_to_level(
-                    episode, b["seconds_per_episode"]["median"], b["warmup_episodes"], b["warmup_seconds_per_episode"]
-                ),
-                "compile_s": b["compile_s"],
-                "study_seconds": hit["seconds"] if hit else None,
-                "study_seconds_per_episode": study_seconds_per_episode(s_cell["curve"], b["warmup_episodes"])
-                if "curve" in s_cell
-                else None,
-                "seconds_per_episode": b["seconds_per_episode"]["median"],
-                "study_num_seeds": study_cfg.get("num_seeds"),
-                "num_seeds": b["num_seeds"],
-                "config_differences": config_differences(study_cfg, b["config"]) if study_cfg else None,
-            }
-            if algo == "maddpg":
-                maddpg = rows[name]["wall_s"]
-        for r in rows.values():
-            r["wall_ratio_to_maddpg"] = r["wall_s"] / maddpg if r["wall_s"] is not None and maddpg else None
-        out[task] = {"level": common["level"], "cells": rows}
-    return out
-
-
-# ------------------------------------------------------------------------------------------------
-# Run and report
+# Run (the report: benchmarks/mappo_wall_time_report.py)
 # ------------------------------------------------------------------------------------------------
 def run(
     tasks=tuple(ms.TASKS),
@@ -345,105 +250,6 @@ def run(
     study = json.loads(pathlib.Path(study_path).read_text()) if pathlib.Path(study_path).exists() else {}
     result["combined"] = combine(study, result["tasks"])
     return result
-
-
-def _ms(v) -> str:
-    return "-" if v is None else f"{v * 1e3:.2f}"
-
-
-def _s(v, digits: int = 0) -> str:
-    return "-" if v is None else f"{v:,.{digits}f}"
-
-
-def markdown(result: dict) -> str:
-    """The report: per task the throughput table, every repeat, then the wall time to the study's common return."""
-    m, s = result["meta"], result["settings"]
-    la0, la1 = result["load_average_start"], result["load_average_end"]
-    lines = [
-        f"# Training throughput of the MAPPO study's cells{' (tiny)' if result['tiny'] else ''}",
-        "",
-        f"Command: `{result['command']}`; commit {m['git_commit']}{' (+ local changes)' if m['git_dirty'] else ''},"
-        f" {m['date']}; {m['cpu_count']} CPUs, jax {m['jax']} ({m['backend']}, devices {', '.join(m['devices'])}); "
-        f"load average {la0[0]:.1f} at the start, {la1[0]:.1f} at the end; "
-        f"{'persistent compilation cache on' if result['compile_cache'] else 'no persistent compilation cache'}.",
-        "",
-        f"Each cell: `mappo_study.command(name, {s['seeds']}, {s['episodes']})`"
-        + (f" with `{' '.join(s['extra'])}`" if s["extra"] else "")
-        + f", {s['repeats']} repeat(s) of {s['measure_episodes']} episodes (whole iterations) per cell, the cells in "
-        "turn. Seconds per episode: training wall seconds per episode of every seed together (the vmapped seeds "
-        "advance one episode each), past the compile and MADDPG's warm-up; the median over repeats [range]. "
-        "Ratio: the median of the per-repeat ratios to the MADDPG repeat beside it [range]. This machine is shared "
-        "and noisy: the ratios are what compare.",
-        "",
-    ]
-    for task, t in result["tasks"].items():
-        lines += [
-            f"## {task}: {ms.TASKS[task].scenario}",
-            "",
-            "| cell | seeds | ms/episode | env-steps/s | ratio to MADDPG | init s | compile s | warm-up ms/episode |",
-            "|---|---:|---:|---:|---:|---:|---:|---:|",
-        ]
-        for algo, c in t["cells"].items():
-            sp, r = c["seconds_per_episode"], c["ratio_to_maddpg"]
-            lines.append(
-                f"| `{c['name']}` | {c['num_seeds']} | {_ms(sp['median'])} [{_ms(sp['min'])}, {_ms(sp['max'])}] | "
-                f"{c['env_steps_per_s']:,.0f} | {r['median']:.2f} [{r['min']:.2f}, {r['max']:.2f}] | "
-                f"{c['init_s']:.1f} | {c['compile_s']:.1f}{'' if c['reference'] else ' (upper bound)'} | "
-                f"{_ms(c['warmup_seconds_per_episode'])} |"
-            )
-        algos = list(t["cells"])
-        lines += [
-            "",
-            "Every repeat (ms/episode; load average at its start):",
-            "",
-            "| repeat | load | " + " | ".join(algos) + " |",
-            "|---:|---:|" + "---:|" * len(algos),
-        ]
-        for i, row in enumerate(t["repeats"]):
-            lines.append(
-                f"| {i} | {row['load_average'][0]:.1f} | "
-                + " | ".join(_ms(row[a]["seconds_per_episode"]) for a in algos)
-                + " |"
-            )
-        lines.append("")
-    if result["combined"]:
-        lines += [
-            "## Wall time to the study's common return",
-            "",
-            f"From `{result['study']}` (`common_return`: the level, and per cell the first logged episode whose mean "
-            "over seeds reaches it). Wall time = that episode x this benchmark's seconds per episode (MADDPG's "
-            "warm-up episodes at its warm-up rate), compile apart; beside it the seconds the study logged and its "
-            "own logged ms/episode (median over its rows past the warm-up), measured at other times beside other "
-            "jobs.",
-            "",
-        ]
-        for task, c in result["combined"].items():
-            lines += [
-                f"### {task}: level {c['level']:.2f}",
-                "",
-                "| cell | episode reached | wall s to it | + compile s | ratio to MADDPG | ms/episode | "
-                "study's logged s | study's ms/episode | note |",
-                "|---|---:|---:|---:|---:|---:|---:|---:|---|",
-            ]
-            for name, r in c["cells"].items():
-                notes = []
-                if r["study_num_seeds"] not in (None, r["num_seeds"]):
-                    notes.append(f"study ran {r['study_num_seeds']} seeds, benchmark {r['num_seeds']}")
-                diff = r["config_differences"] or {}
-                if diff.get("differ"):
-                    notes.append("config differs: " + ", ".join(diff["differ"]))
-                if diff.get("added"):
-                    notes.append("switches added since the study: " + ", ".join(diff["added"]))
-                ratio = "-" if r["wall_ratio_to_maddpg"] is None else f"{r['wall_ratio_to_maddpg']:.2f}"
-                lines.append(
-                    f"| `{name}` | {_s(r['episode'])} | {_s(r['wall_s'])} | {r['compile_s']:.0f} | {ratio} | "
-                    f"{_ms(r['seconds_per_episode'])} | {_s(r['study_seconds'])} | "
-                    f"{_ms(r['study_seconds_per_episode'])} | {'; '.join(notes) or '-'} |"
-                )
-            lines.append("")
-    else:
-        lines += ["No benchmarked task has cells in the study's results: nothing combined.", ""]
-    return "\n".join(lines)
 
 
 def main(argv=None) -> dict:

@@ -87,7 +87,7 @@ def benchmark_wall_time(common: dict, summaries: dict, path: pathlib.Path = ms.B
     reached taken from this report's own `common`."""
     if not path.exists():
         return None
-    from benchmarks.mappo_wall_time import combine  # it imports experiments.mappo_study
+    from benchmarks.mappo_wall_time_report import combine  # it imports experiments.mappo_study
 
     bench = json.loads(path.read_text())
     return {

@@ -1,5 +1,6 @@
 """benchmarks/mappo_wall_time.py: its tiny mode end to end in a child process (the JSON's structure, positive and
-finite numbers, the combination with a hand-made study), and the combining functions against hand numbers."""
+finite numbers, the combination with a hand-made study), and the combining functions of its report module
+(benchmarks/mappo_wall_time_report.py) against hand numbers."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ if str(REPO) not in sys.path:  # `benchmarks` is a top-level folder of the repo,
     sys.path.insert(0, str(REPO))
 
 from benchmarks import mappo_wall_time as mwt  # noqa: E402
+from benchmarks import mappo_wall_time_report as mwt_report  # noqa: E402
 from test_benchmarks import _bench_env  # noqa: E402  (tests/ is on sys.path: the tiny sections' child environment)
 
 
@@ -92,12 +94,12 @@ def test_tiny_run_writes_sane_results(tmp_path):
 
 
 def test_wall_to_level_hand_numbers():
-    assert mwt.wall_to_level(37_500, 0.02) == pytest.approx(750.0)  # episodes x seconds per episode
-    assert mwt.wall_to_level(None, 0.02) is None  # never reaches the level
+    assert mwt_report.wall_to_level(37_500, 0.02) == pytest.approx(750.0)  # episodes x seconds per episode
+    assert mwt_report.wall_to_level(None, 0.02) is None  # never reaches the level
     # 1,024 warm-up episodes at 2 ms, the other 2,976 at 10 ms
-    assert mwt.wall_to_level(4000, 0.01, 1024, 0.002) == pytest.approx(1024 * 0.002 + 2976 * 0.01)
-    assert mwt.wall_to_level(4000, 0.01, 1024) == pytest.approx(40.0)  # no warm-up rate: all at the steady one
-    assert mwt.wall_to_level(500, 0.01, 1024, 0.002) == pytest.approx(1.0)  # reached inside the warm-up
+    assert mwt_report.wall_to_level(4000, 0.01, 1024, 0.002) == pytest.approx(1024 * 0.002 + 2976 * 0.01)
+    assert mwt_report.wall_to_level(4000, 0.01, 1024) == pytest.approx(40.0)  # no warm-up rate: all at the steady one
+    assert mwt_report.wall_to_level(500, 0.01, 1024, 0.002) == pytest.approx(1.0)  # reached inside the warm-up
 
 
 def _bench(seconds: float, warmup_episodes: float = 0.0, warmup_seconds=None) -> dict:
@@ -128,7 +130,7 @@ def test_combine_hand_numbers(ippo_reaches):
         "cells": {"comm_mappo": {"config": {"num_seeds": 10, "episodes": 80000, "new": 1}}},
     }
     bench = {"comm": {"cells": {"mappo": _bench(0.02), "ippo": _bench(0.006), "maddpg": _bench(0.01, 1024, 0.002)}}}
-    out = mwt.combine(study, bench)
+    out = mwt_report.combine(study, bench)
     assert list(out) == ["comm"]  # reference was not benchmarked
     cells = out["comm"]["cells"]
     maddpg = 1024 * 0.002 + 2976 * 0.01
@@ -149,9 +151,9 @@ def test_combine_hand_numbers(ippo_reaches):
 
 def test_study_seconds_per_episode_and_overrides():
     curve = {"episodes": [800, 1600, 2400, 3200], "seconds": [20.0, 28.0, 36.0, 46.0]}
-    assert mwt.study_seconds_per_episode(curve) == pytest.approx(0.01)  # median of 8/800, 8/800, 10/800
-    assert mwt.study_seconds_per_episode(curve, 1024) == pytest.approx(0.01125)  # rows from 1,600 on: 8 and 10
-    assert mwt.study_seconds_per_episode({"episodes": [800], "seconds": [20.0]}) is None
+    assert mwt_report.study_seconds_per_episode(curve) == pytest.approx(0.01)  # median of 8/800, 8/800, 10/800
+    assert mwt_report.study_seconds_per_episode(curve, 1024) == pytest.approx(0.01125)  # rows from 1,600 on: 8 and 10
+    assert mwt_report.study_seconds_per_episode({"episodes": [800], "seconds": [20.0]}) is None
     args = ["seed=0", "scenario=simple_spread", "scenario.hidden=64", "log_every=125"]
     assert mwt.with_overrides(args, ["scenario.hidden=[8,8]", "warmup=100"]) == [
         "seed=0",
