@@ -8,17 +8,9 @@ final listener-goal distance d and mean d^2. Positions are read from the env's w
 (`mpe2/simple_speaker_listener/simple_speaker_listener.py`) the listener is `world.agents[1]` (size 0.075),
 the goal is `world.agents[0].goal_b` (landmark size 0.04), and the reward is -d^2 for both agents.
 
-Hyperparameters (`HP`) are AgileRL's own for MADDPG on this env: the repository config
-`configs/training/multi_agent/maddpg.yaml` (AgileRL/AgileRL on GitHub; its ENV_NAME is
-`pettingzoo.mpe.simple_speaker_listener_v4`; it is the config AgileRL's multi-agent benchmarking script
-and `agilerl.train` read): NUM_ENVS 16, Ornstein-Uhlenbeck action noise (EXPL_NOISE 0.1, MEAN_NOISE 0,
-THETA 0.15, DT 0.01), BATCH_SIZE 64, LR_ACTOR 1e-4, LR_CRITIC 1e-3, GAMMA 0.95, MEMORY_SIZE 100_000,
-LEARN_STEP 16, TAU 1e-3, LEARNING_DELAY 0. Two stored revisions of that file agree on all of these and
-differ only in POP_SIZE (1 / 4), TORCH_COMPILE (default / off) and NET_CONFIG; we use the revision whose
-NET_CONFIG leaves the output activation to AgileRL (GumbelSoftmax for Discrete spaces, as the MADDPG API
-page docs.agilerl.com/en/latest/api/algorithms/maddpg.html says it selects automatically): latent_dim 64,
-encoder MLP [64], head MLP [64, 64] ReLU (the other revision forces a Sigmoid output, meant for Box
-actions). The training loop is the one in AgileRL's MADDPG example (same API page) and
+Hyperparameters (`HP`, `NET_CONFIG`) are AgileRL's own for MADDPG on this env, from its repository config
+(benchmarks/peer_agilerl_report.py defines them and gives the config's source and revision). The training loop is
+the one in AgileRL's MADDPG example (docs.agilerl.com/en/latest/api/algorithms/maddpg.html) and
 `agilerl/training/train_multi_agent_off_policy.py`: per vector step, `get_action` (OU noise in training
 mode), store `MultiAgentTransition(obs, raw_action, reward, next_obs, done=termination)`, and since
 LEARN_STEP == NUM_ENVS, one `learn` on a batch of 64 per vector step (one update per 16 env steps);
@@ -54,7 +46,7 @@ CPU discipline: torch uses 1 intra-op and 1 inter-op thread, OMP/MKL 1 thread; r
     nice -n 15 .venv-agilerl/bin/python benchmarks/peer_agilerl.py --seeds 0,1,2 --episodes 25000 \\
         --eval-episodes 1000                                      # full: experiments/results/peer_agilerl.{json,md}
 
-Results are rewritten after every seed, so a stopped run keeps the seeds it finished.
+Results are rewritten (atomically) after every seed, so a stopped run keeps the seeds it finished.
 """
 
 from __future__ import annotations
@@ -69,12 +61,10 @@ import contextlib  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
 import pathlib  # noqa: E402
-import platform  # noqa: E402
 import random  # noqa: E402
 import shlex  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
-from importlib import metadata  # noqa: E402
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
@@ -91,51 +81,26 @@ from agilerl.modules.custom_components import GumbelSoftmax  # noqa: E402
 from mpe2 import simple_speaker_listener_v4  # noqa: E402
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
+if str(REPO) not in sys.path:  # run as a script (benchmarks/ first on sys.path), from its own venv
+    sys.path.insert(0, str(REPO))
+
+from benchmarks.peer_agilerl_report import (  # noqa: E402
+    HP,
+    HP_SOURCE,
+    MAX_CYCLES,
+    NET_CONFIG,
+    REACH_RADIUS,
+    versions,
+    write_results,
+)
+
 DEFAULT_OUT = REPO / "experiments" / "results" / "peer_agilerl"
-MAX_CYCLES = 25
-REACH_RADIUS = 0.075 + 0.04  # listener size + landmark size (mpe2 scenario)
 EVAL_SEED_BASE = 1_000_000  # eval episode e of seed s resets with EVAL_SEED_BASE * (s + 1) + e
 TRAIN_SEED_BASE = 10_000  # training sub-env i of seed s is first reset with TRAIN_SEED_BASE * s + i
 
-HP = {  # configs/training/multi_agent/maddpg.yaml (AgileRL/AgileRL), see the module docstring
-    "NUM_ENVS": 16,
-    "O_U_NOISE": True,
-    "EXPL_NOISE": 0.1,
-    "MEAN_NOISE": 0.0,
-    "THETA": 0.15,
-    "DT": 0.01,
-    "BATCH_SIZE": 64,
-    "LR_ACTOR": 1e-4,
-    "LR_CRITIC": 1e-3,
-    "GAMMA": 0.95,
-    "MEMORY_SIZE": 100_000,
-    "LEARN_STEP": 16,
-    "TAU": 1e-3,
-    "LEARNING_DELAY": 0,
-    "POP_SIZE": 1,
-    "TORCH_COMPILE": None,
-}
-NET_CONFIG = {
-    "latent_dim": 64,
-    "encoder_config": {"hidden_size": [64], "min_mlp_nodes": 64, "max_mlp_nodes": 500},
-    "head_config": {
-        "hidden_size": [64, 64],
-        "activation": "ReLU",
-        "min_hidden_layers": 1,
-        "max_hidden_layers": 2,
-        "min_mlp_nodes": 64,
-        "max_mlp_nodes": 500,
-    },
-}
-HP_SOURCE = (
-    "AgileRL/AgileRL configs/training/multi_agent/maddpg.yaml (ENV_NAME "
-    "pettingzoo.mpe.simple_speaker_listener_v4), revision with head [64, 64] and default output "
-    "activation; loop as in docs.agilerl.com/en/latest/api/algorithms/maddpg.html and "
-    "agilerl/training/train_multi_agent_off_policy.py"
-)
-
 
 def make_env():
+    """One mpe2 simple_speaker_listener_v4 parallel env: Discrete actions, MAX_CYCLES steps an episode."""
     return simple_speaker_listener_v4.parallel_env(max_cycles=MAX_CYCLES, continuous_actions=False)
 
 
@@ -157,19 +122,24 @@ class SyncPZVecEnv:
         self.finished = [False] * n
 
     def single_observation_space(self, agent):
+        """`agent`'s observation space in one sub-env (a gymnasium Box)."""
         return self.envs[0].observation_space(agent)
 
     def single_action_space(self, agent):
+        """`agent`'s action space in one sub-env (a gymnasium Discrete)."""
         return self.envs[0].action_space(agent)
 
     def _stack(self, per_env):
         return {a: np.stack([np.asarray(o[a], dtype=np.float32) for o in per_env]) for a in self.agents}
 
     def reset(self, seed: int | None = None):
+        """Reset every sub-env (sub-env i with seed + i, or unseeded): ({agent: float32 [n, obs_dim]}, {agent: {}})."""
         obs = [e.reset(seed=None if seed is None else seed + i)[0] for i, e in enumerate(self.envs)]
         return self._stack(obs), {a: {} for a in self.agents}
 
     def step(self, actions):
+        """Step sub-env i with int(actions[agent][i]), resetting one whose episode ended: (obs {agent: float32
+        [n, obs_dim]}, rewards {agent: [n]}, terminations, truncations {agent: bool [n]}, infos {agent: {}})."""
         obs, rew, term, trunc = [], [], [], []
         for i, e in enumerate(self.envs):
             o, r, te, tr, _ = e.step({a: int(np.asarray(actions[a])[i]) for a in self.agents})
@@ -187,11 +157,13 @@ class SyncPZVecEnv:
         )
 
     def close(self):
+        """Close every sub-env."""
         for e in self.envs:
             e.close()
 
 
 def make_vec_env(kind: str, n: int):
+    """`n` envs stepped together: kind "sync", a SyncPZVecEnv; "async", AgileRL's AsyncPettingZooVecEnv."""
     if kind == "sync":
         return SyncPZVecEnv(n)
     from agilerl.utils.utils import make_multi_agent_vect_envs
@@ -200,6 +172,7 @@ def make_vec_env(kind: str, n: int):
 
 
 def build_agent(vec_env) -> MADDPG:
+    """AgileRL's MADDPG for `vec_env`'s agents with HP and NET_CONFIG, on the CPU."""
     agents = list(vec_env.agents)
     return MADDPG(
         observation_spaces=[vec_env.single_observation_space(a) for a in agents],
@@ -224,7 +197,9 @@ def build_agent(vec_env) -> MADDPG:
 
 
 def train(agent: MADDPG, vec_env, rounds: int, seed: int, log) -> dict:
-    """AgileRL's off-policy multi-agent loop (no HPO) for `rounds` x 25 vector steps."""
+    """AgileRL's off-policy multi-agent loop (no HPO) for `rounds` x 25 vector steps; `log` takes one str. Returns
+    {episodes, env_steps, updates, train_s, env_steps_per_s, last1000_train_return_sum_agents,
+    last1000_train_final_d} (None when no distance was recorded: the async vec env records none)."""
     n = vec_env.num_envs
     memory = ReplayBuffer(max_size=HP["MEMORY_SIZE"], device="cpu")
     agent.set_training_mode(True)
@@ -305,6 +280,8 @@ def greedy_actors(agent: MADDPG):
 
 
 def evaluate(agent: MADDPG, mode: str, episodes: int, seed: int) -> dict:
+    """`episodes` evaluation episodes in `mode` (stochastic, agilerl_eval or greedy; the module docstring says each):
+    {episodes, reach_pct, d_mean, d2_mean, d_median, listener_return_mean, eval_s}: episodes an int, the rest floats."""
     n = HP["NUM_ENVS"]
     envs = [make_env() for _ in range(n)]
     agent_ids = list(envs[0].possible_agents)
@@ -341,80 +318,8 @@ def evaluate(agent: MADDPG, mode: str, episodes: int, seed: int) -> dict:
     }
 
 
-def versions() -> dict:
-    out = {"python": platform.python_version(), "platform": platform.platform()}
-    for pkg in ("agilerl", "torch", "mpe2", "pettingzoo", "tensordict", "numpy", "gymnasium"):
-        try:
-            out[pkg] = metadata.version(pkg)
-        except metadata.PackageNotFoundError:
-            out[pkg] = None
-    return out
-
-
-def summarize(per_seed: dict) -> dict:
-    out = {}
-    for mode in ("stochastic", "agilerl_eval", "greedy"):
-        rows = [r["eval"][mode] for r in per_seed.values() if mode in r.get("eval", {})]
-        if rows:
-            out[mode] = {
-                k: {
-                    "mean": float(np.mean([r[k] for r in rows])),
-                    "std": float(np.std([r[k] for r in rows])),
-                    "n_seeds": len(rows),
-                }
-                for k in ("reach_pct", "d_mean", "d2_mean")
-            }
-    return out
-
-
-def write_results(out: pathlib.Path, result: dict) -> None:
-    out.parent.mkdir(parents=True, exist_ok=True)
-    result["summary"] = summarize(result["per_seed"])
-    out.with_suffix(".json").write_text(json.dumps(result, indent=2) + "\n")
-    v, p = result["versions"], result["protocol"]
-    lines = [
-        "# AgileRL MADDPG on mpe2 simple_speaker_listener_v4 (peer for Table 1)",
-        "",
-        f"Command: `{result['command']}`",
-        "",
-        f"Versions: agilerl {v['agilerl']}, torch {v['torch']}, mpe2 {v['mpe2']}, pettingzoo {v['pettingzoo']}, "
-        f"python {v['python']}. CPU only, 1 torch thread, nice 15, shared 2-core machine (timings are "
-        "under load from other jobs).",
-        "",
-        f"Protocol: {p['episodes_trained']} training episodes of {MAX_CYCLES} steps requested "
-        f"({p['rounds']} rounds x {HP['NUM_ENVS']} envs), eval {p['eval_episodes']} episodes per mode; "
-        f"reach = final listener-goal distance < {REACH_RADIUS:.3f}. Vectorization: {p['vec']}.",
-        "",
-        f"Hyperparameters ({HP_SOURCE}): "
-        + ", ".join(f"{k}={v_}" for k, v_ in HP.items())
-        + f"; NET_CONFIG={json.dumps(NET_CONFIG)}.",
-        "",
-        "Eval modes: stochastic = training-mode exploration (OU noise + Gumbel sample); agilerl_eval = "
-        "AgileRL's eval mode (no OU noise, Gumbel sample still on); greedy = argmax of actor logits.",
-        "",
-        "| seed | mode | reach % | d | d^2 | train episodes | env steps | train s | env steps/s | total s |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for s, r in result["per_seed"].items():
-        tr = r["train"]
-        for mode, e in r.get("eval", {}).items():
-            lines.append(
-                f"| {s} | {mode} | {e['reach_pct']:.1f} | {e['d_mean']:.3f} | {e['d2_mean']:.4f} | "
-                f"{tr['episodes']} | {tr['env_steps']} | {tr['train_s']:.0f} | "
-                f"{tr['env_steps_per_s']:.0f} | {r['total_s']:.0f} |"
-            )
-    if result["summary"]:
-        lines += ["", "| mode | reach % (mean ± std over seeds) | d | d^2 | seeds |", "|---|---|---|---|---|"]
-        for mode, m in result["summary"].items():
-            lines.append(
-                f"| {mode} | {m['reach_pct']['mean']:.1f} ± {m['reach_pct']['std']:.1f} | "
-                f"{m['d_mean']['mean']:.3f} ± {m['d_mean']['std']:.3f} | "
-                f"{m['d2_mean']['mean']:.4f} ± {m['d2_mean']['std']:.4f} | {m['reach_pct']['n_seeds']} |"
-            )
-    out.with_suffix(".md").write_text("\n".join(lines) + "\n")
-
-
 def main(argv=None) -> None:
+    """The command line (argv: a list of str, default sys.argv[1:]): train and score each seed in turn."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seeds", default="0", help="comma-separated, run one after another")
     ap.add_argument("--episodes", type=int, default=25_000, help="training episodes per seed")
