@@ -121,6 +121,23 @@ CASES = {
         "t3_pp1_maddpg_ddpg",
         (("adversary", "touches_per_episode", 1), ("good", "touches_per_episode", -1)),
     ),
+    # PP1 DDPG v DDPG: strong predators, whose twin critics understate their return under tuned_matd3_bound
+    # (Q/G 0.27 against the Monte-Carlo return): the cell that tells the twins' minimum from the rest of the preset
+    "t3pp1_dd": Case(
+        (
+            "scenario=simple_tag",
+            "scenario.env.num_obstacles=3",
+            "scenario.env.good_max_speed=1.3",
+            "adversary=ddpg",
+            "good=ddpg",
+        ),
+        3,
+        60000,
+        ("touches_per_episode",),
+        {"touches_per_episode": 9.4},
+        "t3_pp1_ddpg_ddpg",
+        (("adversary", "touches_per_episode", 1), ("good", "touches_per_episode", -1)),
+    ),
     "t2n3_m": Case(
         ("scenario=simple_spread", "scenario.env.N=3", "good=maddpg"),
         3,
