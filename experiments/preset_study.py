@@ -213,6 +213,12 @@ CANDIDATES = {
         "tuned_matd3_bound with PopArt: each critic regresses its targets z-scored by running moments (beta 3e-4), "
         "its last layer rescaled so Q is preserved (van Hasselt et al. 2016; issue 30's scale-free target)",
     ),
+    "tuned_matd3_bound_wd3": (
+        MATD3_BOUND + ["algo.twin_min_weight=0.5"],
+        "tuned_matd3_bound with WD3's weighted twin target (He & Hou 2020), y from the mean of the twins' minimum "
+        "and their mean: the minimum understates strong predators' return (PP1 DDPG v DDPG Q/G 0.27) where one "
+        "critic overstates it (tuned_delay_bound)",
+    ),
     "tuned_delay_bound": (
         TUNED + DELAY + BOUND,
         "tuned + delayed actor and target updates + the reward-range bound, one critic: the delay fixed deception "

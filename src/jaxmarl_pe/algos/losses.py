@@ -11,9 +11,14 @@ from jaxmarl_pe import distributions
 VALUE_EPS = 1e-3
 
 
-def td_target(reward, not_done, q_next, gamma: float):
-    """y = r + gamma (1 - done) min_k Q'_k. reward, not_done: [B]; q_next: [B, K] -> [B] (no gradient)."""
-    return jax.lax.stop_gradient(reward + gamma * not_done * jnp.min(q_next, axis=-1))
+def td_target(reward, not_done, q_next, gamma: float, min_weight: float = 1.0):
+    """y = r + gamma (1 - done) Q', with Q' = w min_k Q'_k + (1 - w) mean_k Q'_k over the K target critics
+    (w = min_weight: 1, MATD3's clipped minimum; in between, WD3's weighted target, He & Hou 2020; 0, their
+    mean). reward, not_done: [B]; q_next: [B, K] -> [B] (no gradient). At w = 1 the program is the minimum's alone."""
+    if min_weight == 1.0:
+        return jax.lax.stop_gradient(reward + gamma * not_done * jnp.min(q_next, axis=-1))
+    q = min_weight * jnp.min(q_next, axis=-1) + (1.0 - min_weight) * jnp.mean(q_next, axis=-1)
+    return jax.lax.stop_gradient(reward + gamma * not_done * q)
 
 
 def bound_target(target, reward_range, gamma: float):

@@ -100,6 +100,11 @@ class MADDPGConfig:
         range=NON_NEGATIVE,
     )
     num_critics: int = field(1, help="2: MATD3's twin critics, y from the smaller target critic", range=count(1, 2))
+    twin_min_weight: float = field(
+        1.0,
+        help="num_critics=2: y from w min_k Q'_k + (1 - w) mean_k Q'_k (1: MATD3's minimum; 0.5: WD3, He & Hou 2020)",
+        range=UNIT,
+    )
     policy_delay: int = field(1, help="actor and target updates every policy_delay rounds (MATD3: 2)", range=count())
     gumbel_temp: float = field(1.0, help="Gumbel-softmax temperature (openai: 1)", range=POSITIVE)
     lr_decay: str = field(
@@ -153,3 +158,7 @@ class MADDPGConfig:
         validate(self)
         if self.infer_policies and self.action_mode == "continuous":
             raise ValueError("infer_policies=True fits categorical policies; it needs action_mode='discrete'")
+        if self.twin_min_weight != 1.0 and self.num_critics == 1:
+            raise ValueError(
+                f"twin_min_weight={self.twin_min_weight} weighs the twin critics' minimum; it needs num_critics=2"
+            )

@@ -28,7 +28,7 @@ def critic_target(learner, spec: AgentSpec, me, batch, next_act):
     stats = tuple(x[spec.group][spec.slot] for x in batch["rew_stats"]) if learner.reward_moments else None
     reward = learner.learnt_reward(batch["rew"][spec.group][:, spec.slot], stats)
     not_done = 1.0 - batch["terminated"].astype(reward.dtype)
-    y = td_target(reward, not_done, learner.value_out(q_next), learner.config.gamma)
+    y = td_target(reward, not_done, learner.value_out(q_next), learner.config.gamma, learner.config.twin_min_weight)
     if learner.bounded:  # the range first takes in this minibatch's rewards
         me = me.replace(reward_range=widen_range(me.reward_range, reward))
         y = bound_target(y, me.reward_range, learner.config.gamma)

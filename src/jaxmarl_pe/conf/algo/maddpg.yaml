@@ -19,6 +19,7 @@ reward_scale: 1.0               # the critic learns reward_scale * r
 reward_norm: none               # none | batch (minibatch z-score) | buffer (z-score over the replay)
 q_reg: 0.0                      # critic loss + q_reg * mean(Q^2) (pre-release trainer: 1e-3)
 num_critics: 1                  # 2: MATD3 twin critics (min target)
+twin_min_weight: 1.0            # twins: y from w min + (1 - w) mean of the target critics (WD3: 0.5)
 policy_delay: 1                 # actor + target updates every k rounds (MATD3: 2)
 gumbel_temp: 1.0                # Gumbel-softmax temperature
 lr_decay: constant              # constant | linear (to lr * lr_end_frac at the last round)
