@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import pathlib
 import shutil
 
 import pytest
@@ -64,25 +65,58 @@ def test_bad_arguments_are_one_line_and_exit_2(argv, needle, capsys):
     assert needle in err and err.count("\n") == 1
 
 
-@pytest.mark.parametrize("crash_at", [1, 2])
-def test_a_swap_interrupted_by_a_crash_is_finished_by_the_next_call(trained, tmp_path, monkeypatch, crash_at):
-    """crash_at 1: after the first rename (checkpoints -> old); 2: after both, before the config and deletion."""
-    run = _copy(trained, tmp_path / "run")
-    _, _, runner, _ = evaluate.load_run(trained)
+def _crash_after_rename(run, monkeypatch, crash_at):
+    """Prune `run` and kill the call after its `crash_at`-th rename of the swap (1: checkpoints -> old; 2: new ->
+    checkpoints, before the comparison, the config and the deletion), or "write": after the first rename of orbax's
+    write of the new checkpoint (os.rename is also orbax's: only renames into `run` itself are the swap's)."""
     real, calls = os.rename, []
 
     def rename(a, b):
         real(a, b)
-        calls.append(b)
-        if len(calls) == crash_at:
+        if crash_at == "write" or pathlib.Path(b).parent == run:
+            calls.append(b)
+        if len(calls) == (1 if crash_at == "write" else crash_at):
             raise KeyboardInterrupt  # the process dies here
 
     monkeypatch.setattr(prune.os, "rename", rename)
     with pytest.raises(KeyboardInterrupt):
         prune.drop_replay(run)
     monkeypatch.setattr(prune.os, "rename", real)
+
+
+def _files(run):
+    """{path relative to run: bytes} of every file under run."""
+    return {str(p.relative_to(run)): p.read_bytes() for p in sorted(run.rglob("*")) if p.is_file()}
+
+
+@pytest.mark.parametrize("crash_at", ["write", 1, 2])
+def test_a_swap_interrupted_by_a_crash_is_finished_by_the_next_call(trained, tmp_path, monkeypatch, crash_at):
+    run = _copy(trained, tmp_path / "run")
+    _, _, runner, _ = evaluate.load_run(trained)
+    _crash_after_rename(run, monkeypatch, crash_at)
+    assert (run / prune.OLD).exists() == (crash_at != "write") and (run / "checkpoints").exists() == (crash_at != 1)
+    real_same, compared = prune._same, []
+    monkeypatch.setattr(prune, "_same", lambda a, b: compared.append(real_same(a, b)) or compared[-1])
     assert prune.drop_replay(run) > 0
+    assert compared == [True]  # the next call compared the policies before it deleted the old checkpoints
     assert sorted(p.name for p in (run / "checkpoints").iterdir()) == ["2"]
     assert not (run / prune.OLD).exists() and not (run / prune.NEW).exists()
     assert json.loads((run / "config.json").read_text())["save_buffer"] is False
     assert prune._same(evaluate.load_run(run)[2], runner)
+
+
+@pytest.mark.parametrize("crash_at", [None, 2], ids=["prune", "finishing_call"])
+def test_policies_that_do_not_read_back_leave_the_run_unchanged(trained, tmp_path, monkeypatch, crash_at):
+    """The comparison fails (`_same` patched): in the prune itself, or in the call that finishes a swap a crash cut
+    short after both renames. Either way nothing is deleted: every file is as before the prune."""
+    run = _copy(trained, tmp_path / "run")
+    before = _files(run)
+    if crash_at:
+        _crash_after_rename(run, monkeypatch, crash_at)
+        assert (run / prune.OLD).exists()  # the swap is half done: the next call finishes it
+    compared = []
+    monkeypatch.setattr(prune, "_same", lambda a, b: compared.append(False))
+    with pytest.raises(RuntimeError, match="did not read back bit for bit; left unchanged"):
+        prune.drop_replay(run)
+    assert len(compared) == 1
+    assert _files(run) == before

@@ -108,11 +108,12 @@ def ensure_learning_curve(run_dir, config) -> pathlib.Path | None:
     return plot_metrics(run_dir, [config.seed + k for k in range(config.num_seeds)], path)
 
 
-def load_run(run_dir, buffer: bool = False):
+def load_run(run_dir, buffer: bool = False, checkpoints: str = "checkpoints"):
     """(config, Train, runner state with leading [num_seeds] axis, checkpoint meta) of a run's last checkpoint.
 
     The replay buffer is read only when `buffer` (and the run saved one); otherwise the learner's replay
     (`runner.learners.replay`) is None and the read skips it, so loading a policy costs no replay memory.
+    checkpoints: the folder of run_dir that holds the checkpoints (`jaxmarl_pe.prune` reads the old ones of a swap).
     ValueError when run_dir is not a run.
     """
     from jaxmarl_pe.checkpoint import Checkpointer
@@ -125,7 +126,7 @@ def load_run(run_dir, buffer: bool = False):
         raise ValueError(f"run={str(run_dir)!r} has no config.json (not a run directory)")
     config = from_dict(json.loads(cfg_path.read_text()))
     tr = make_train(config)
-    ckpt = Checkpointer(run_dir / "checkpoints")
+    ckpt = Checkpointer(run_dir / checkpoints)
     try:
         if ckpt.latest_step() is None:
             raise ValueError(f"run={str(run_dir)!r} has no checkpoint")

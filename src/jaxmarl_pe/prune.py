@@ -5,11 +5,13 @@ each of the two checkpoints kept), only so that an interrupted run resumes exact
 episodes nothing reads the replay: evaluation, cross-play, export and rendering load the policies only. `drop_replay`
 rewrites the newest checkpoint as a `save_buffer=false` run saves it (the same state with `buffer` None, the same
 metadata), deletes the older ones, and sets `save_buffer=false` in config.json, so that a later `resume=` (with
-nothing left to train) agrees with the checkpoint. It reads the policies back and compares them bit for bit before
-it deletes anything. An unfinished run is refused: its replay is what its exact resume needs.
+nothing left to train) agrees with the checkpoint. It reads the policies back and compares them bit for bit with
+those of the old newest checkpoint before it deletes anything; if they differ, the run is left as it was. An
+unfinished run is refused: its replay is what its exact resume needs.
 
 The swap survives a crash at any point: the new checkpoint is written beside the old one, the two directories
-are swapped by renames, and a later call finishes or undoes a swap it finds half done.
+are swapped by renames, and a later call undoes a swap it finds half done, or finishes one whose renames are done
+(with the same comparison, against the old checkpoints it finds).
 """
 
 from __future__ import annotations
@@ -44,26 +46,27 @@ def _same(a, b) -> bool:
     return ta == tb and all(np.array_equal(np.asarray(unwrap(x)), np.asarray(unwrap(y))) for x, y in zip(la, lb))
 
 
-def _finish(run_dir: pathlib.Path, expected) -> None:
-    """After the swap: config.json says save_buffer=false, the policies read back equal `expected` (None: not
-    checked, a swap found done by a later call), then the old checkpoints go."""
+def _finish(run_dir: pathlib.Path, expected, was: bool) -> None:
+    """After the swap: the policies of the new checkpoints read back equal `expected` (the old newest checkpoint's),
+    then config.json says save_buffer=false and the old checkpoints go. If they differ, the old checkpoints come
+    back, config.json says save_buffer=`was` (its value before the prune), and RuntimeError."""
     from jaxmarl_pe.evaluate import load_run
 
+    _, _, runner, _ = load_run(run_dir)
+    if not _same(runner, expected):  # undo: the old checkpoints and the old config come back
+        shutil.rmtree(run_dir / "checkpoints")
+        os.rename(run_dir / OLD, run_dir / "checkpoints")
+        _set_save_buffer(run_dir, was)
+        raise RuntimeError(f"{run_dir}: the rewritten checkpoint did not read back bit for bit; left unchanged")
     _set_save_buffer(run_dir, False)
-    if expected is not None:
-        _, _, runner, _ = load_run(run_dir)
-        if not _same(runner, expected):  # undo: the old checkpoints and the old config come back
-            shutil.rmtree(run_dir / "checkpoints")
-            os.rename(run_dir / OLD, run_dir / "checkpoints")
-            _set_save_buffer(run_dir, True)
-            raise RuntimeError(f"{run_dir}: the rewritten checkpoint did not read back bit for bit; left unchanged")
     shutil.rmtree(run_dir / OLD, ignore_errors=True)
 
 
 def drop_replay(run_dir) -> int:
     """Rewrite finished run `run_dir`'s newest checkpoint without its replay and delete the older checkpoints (see
     the module docstring). Returns the bytes freed (0 for a run that already has no replay). ValueError when
-    `run_dir` is not a run, has no checkpoint, or has not trained all its episodes."""
+    `run_dir` is not a run, has no checkpoint, or has not trained all its episodes; RuntimeError, the run left as
+    it was, when the rewritten policies do not read back bit for bit."""
     from jaxmarl_pe.checkpoint import Checkpointer
     from jaxmarl_pe.evaluate import load_run
 
@@ -76,7 +79,10 @@ def drop_replay(run_dir) -> int:
             os.rename(old, ckpt_dir)  # between the two renames: the old checkpoints come back, and it starts again
         else:
             freed = folder_bytes(old) - folder_bytes(ckpt_dir)
-            _finish(run_dir, None)  # both renames done: what was left is the config and the deletion
+            # both renames done: what was left is the comparison (with the old newest checkpoint), the config and
+            # the deletion
+            config, _, expected, meta = load_run(run_dir, checkpoints=OLD)
+            _finish(run_dir, expected, meta["config"]["save_buffer"] if "config" in meta else config.save_buffer)
             return freed
     shutil.rmtree(new, ignore_errors=True)
     config, _, runner, meta = load_run(run_dir)  # the policies only: the read skips the replay
@@ -96,7 +102,7 @@ def drop_replay(run_dir) -> int:
         fresh.save(steps[-1], runner, meta)
     os.rename(ckpt_dir, old)
     os.rename(new, ckpt_dir)
-    _finish(run_dir, runner)
+    _finish(run_dir, runner, config.save_buffer)
     return before - folder_bytes(ckpt_dir)
 
 
