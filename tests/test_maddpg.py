@@ -86,6 +86,9 @@ def _openai_updates(warmup, every, total):
 
 @pytest.mark.parametrize("num_envs", [1, 3, 4, 64, 100, 256, 1024])
 def test_update_schedule_matches_openai_cadence(num_envs):
+    """Each env step is followed by the rounds openai runs after the transitions it holds, (t_before, t_after]: on
+    openai's transitions themselves when num_envs divides update_every (1, 4, 100 here), up to num_envs - 1
+    transitions later otherwise; and over a split into two calls as over one."""
     cfg = compose([f"num_envs={num_envs}", f"episodes={100 * num_envs}", "warmup=25600", "update_every=100"])
     steps = 30000 // num_envs + 7
     total = steps * num_envs
@@ -93,9 +96,12 @@ def test_update_schedule_matches_openai_cadence(num_envs):
         [update_schedule(cfg, 0, steps // 2), update_schedule(cfg, (steps // 2) * num_envs, steps - steps // 2)]
     )
     expected = np.zeros(steps, np.int64)
-    for t in _openai_updates(25600, 100, total):
+    due = _openai_updates(25600, 100, total)
+    for t in due:
         expected[(t - 1) // num_envs] += 1  # rounds due within an env step run after it
     np.testing.assert_array_equal(counts, expected)
+    last = num_envs * (np.flatnonzero(counts) + 1)  # the last transition of each env step that rounds follow
+    assert (set(due) <= set(last.tolist())) == (100 % num_envs == 0)  # each round right after openai's transition
 
 
 @pytest.mark.parametrize(

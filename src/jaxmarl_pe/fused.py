@@ -9,8 +9,9 @@ a replay learner keeps its replay in its own state (`RunnerState.learners`).
   vectorized env steps; each step acts in `num_envs` envs, hands the transitions to the learner's `observe` (with
   the true next observation and terminated=False: the time limit bootstraps), resets the envs where the 25-step
   episode ends (a host-known boundary, so a real `cond`), and calls the learner's `update` with the update rounds
-  that fall due (`update_counts[k]` for step k, computed on the host by `update_schedule` so that updates happen
-  exactly at openai's transitions t % update_every == 0, t >= warmup, for any num_envs);
+  that fall due (`update_counts[k]` for step k, computed on the host by `update_schedule`): after each env step,
+  the rounds openai would have run by its last transition (t % update_every == 0, t >= warmup); they fall exactly
+  on openai's transitions when num_envs divides update_every;
   An on-policy learner (`learner.batch_episodes` > 0: REINFORCE, Actor-Critic, TRPO, IPPO, MAPPO) keeps no
   replay: its iteration is a scan over whole batches, each a scan of 25 * batch_episodes / num_envs env steps with
   the current policy, then one `update` on the batch's items, time-major [steps, num_envs, ...];
