@@ -84,8 +84,10 @@ def test_seeds_are_deterministic_independent_and_equal_alone():
     assert not _leaves_equal(pick(together, 0), pick(together, 1))
     assert int(np.asarray(out_a["num_updates"]).sum()) > 0
     other_mates, _ = _run([], [9, 6, 5])
-    # no interaction along the seed axis: seed 6 is bit-identical whatever runs beside it
+    first, _ = _run([], [6, 5, 7])
+    # no interaction along the seed axis: seed 6 is bit-identical whatever runs beside it, at any index
     assert _leaves_equal(pick(together, 1), pick(other_mates, 1))
+    assert _leaves_equal(pick(together, 1), pick(first, 0))
     # alone (no vmap at all): XLA picks other matmul kernels for unbatched shapes, so values agree to
     # float32 rounding (measured max 1.1e-6 on this config) rather than bit for bit
     tr = make_train(compose(SMALL))
