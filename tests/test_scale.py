@@ -213,6 +213,15 @@ def _two_processes(args, run_dir: pathlib.Path, tag: str):
     return [_cli(args, 1, logs[i], (port, 2, i)) for i in range(2)], logs
 
 
+def _final_leaves(run_dir: pathlib.Path):
+    """(episode, every leaf of the newest checkpoint with its replay, as numpy; typed PRNG keys as their data)."""
+    from jaxmarl_pe.evaluate import load_run
+
+    *_, runner, meta = load_run(run_dir, buffer=True)
+    unkey = lambda x: jax.random.key_data(x) if jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key) else x  # noqa: E731
+    return meta["episode"], [np.asarray(unkey(x)) for x in jax.tree.leaves(runner)]
+
+
 def _metrics(run_dir: pathlib.Path):
     """Per seed, every logged row without the timing fields."""
     rows = []
@@ -256,6 +265,12 @@ def test_two_processes_match_one_and_resume_after_sigkill(tmp_path):
     # per-device program as one process's) and those the resumed single process logged after it
     assert _metrics(killed) == _metrics(one)
     assert not list((killed / "metrics").glob("*.tmp*"))  # jaxmarl_pe.atomic's temporary files
+    # and every leaf of the final state (learners, replay, envs, keys, counters), resumed from the two processes'
+    # checkpoint, is one process's
+    (episode, final), (episode_one, final_one) = _final_leaves(killed), _final_leaves(one)
+    assert episode == episode_one == 80 and len(final) == len(final_one)
+    differ = [i for i, (x, y) in enumerate(zip(final, final_one)) if not np.array_equal(x, y)]
+    assert not differ, f"{len(differ)} of {len(final)} leaves differ"
 
 
 def test_distributed_needs_a_named_run_dir(tmp_path):
