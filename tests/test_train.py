@@ -160,19 +160,68 @@ def straight_run(tmp_path_factory):
     return run
 
 
+def _differing(a, b) -> list[str]:
+    """The paths of the leaves of two pytrees of the same structure that are not bit for bit equal."""
+    la, lb = jax.tree_util.tree_flatten_with_path(a)[0], jax.tree.leaves(b)
+    assert len(la) == len(lb)
+    return [jax.tree_util.keystr(path) for (path, x), y in zip(la, lb) if not np.array_equal(_raw(x), _raw(y))]
+
+
+def _stop_after(monkeypatch, episode: int) -> None:
+    """SIGTERM while the run logs `episode`: it stops there, at a checkpoint (`jaxmarl_pe.stopping`)."""
+    import os
+    import signal
+
+    from jaxmarl_pe.logger import RunLogger
+
+    real_log = RunLogger.log
+
+    def log(self, at, logs, sps):
+        if at == episode:
+            os.kill(os.getpid(), signal.SIGTERM)
+        return real_log(self, at, logs, sps)
+
+    monkeypatch.setattr(RunLogger, "log", log)
+
+
+ON_POLICY = ["algo.batch_episodes=10", "scenario.hidden=16"]
+QUIET = ["eval_episodes=0", "render=false"]  # no end summary (its evaluation and GIF): not what these cases test
+SLOW = pytest.mark.slow
+
+
+# stop "extend": the stopped run is a 40-episode run, resumed with episodes=80; "sigterm": the 80-episode run
+# stopped after episode 40, for a learner whose schedule depends on the run's length (DQN's epsilon falls over
+# eps_decay of the run's rounds, so a 40-episode run is not the first half of an 80-episode one). The fast tier
+# runs the first three and the two cheapest of the others (15 s of CPU for the two here, the on-policy program
+# cached by the case before them); the others are slow.
 @pytest.mark.parametrize(
-    "learner",
-    [[], ["algo.critic_norm=popart"], ["good=trpo", "algo.batch_episodes=10", "scenario.hidden=16"]],
-    ids=["maddpg", "maddpg_popart", "on_policy"],
+    "learner, stop",
+    [
+        pytest.param([], "extend", id="maddpg"),
+        pytest.param(["algo.critic_norm=popart"], "extend", id="maddpg_popart"),
+        pytest.param(["good=trpo", *ON_POLICY], "extend", id="on_policy"),
+        pytest.param(["good=trpo", *ON_POLICY, *QUIET, "save_buffer=false"], "extend", id="on_policy_no_buffer"),
+        pytest.param(["good=dqn", *QUIET], "sigterm", id="dqn"),
+        pytest.param(["good=actor_critic", *ON_POLICY, *QUIET], "extend", id="actor_critic", marks=SLOW),
+        pytest.param(["good=mappo", *ON_POLICY, *QUIET], "extend", id="mappo", marks=SLOW),
+        pytest.param(["scenario=simple_push", "adversary=ddpg", *QUIET], "extend", id="ddpg_team", marks=SLOW),
+        pytest.param(["good_ensemble=2", *QUIET], "extend", id="ensemble", marks=SLOW),
+        pytest.param(["algo=tuned_matd3_bound", *QUIET], "extend", id="tuned_matd3_bound", marks=SLOW),
+    ],
 )
-def test_resume_is_bit_identical(tmp_path, learner, monkeypatch, request):
+def test_resume_is_bit_identical(tmp_path, learner, stop, monkeypatch, request):
     straight, stopped = tmp_path / "straight", tmp_path / "stopped"
     common = SMALL + ["num_seeds=2", "checkpoint_every=20"] + learner
     if learner:
         assert train_mod.main(common + ["episodes=80", f"run_dir={straight}"]) == 0
     else:  # common + episodes=80 is STRAIGHT
         straight = request.getfixturevalue("straight_run")
-    assert train_mod.main(common + ["episodes=40", f"run_dir={stopped}"]) == 0
+    if stop == "extend":
+        assert train_mod.main(common + ["episodes=40", f"run_dir={stopped}"]) == 0
+    else:
+        with monkeypatch.context() as patch:
+            _stop_after(patch, 40)
+            assert train_mod.main(common + ["episodes=80", f"run_dir={stopped}"]) == train_mod.STOPPED
     real, targets = Checkpointer.restore, []
     real_save, waits = Checkpointer.save, []
 
@@ -196,7 +245,7 @@ def test_resume_is_bit_identical(tmp_path, learner, monkeypatch, request):
     step_a, a, _ = _final_learners(straight)
     step_b, b, meta = _final_learners(stopped)
     assert step_a == step_b == 4 and meta["episode"] == 80
-    assert _leaves_equal(a, b)  # parameters, targets, optimizer states, buffer, keys, counters
+    assert not _differing(a, b)  # parameters, targets, optimizer states, buffer, keys, counters
     rows = read_metrics(stopped)
     assert [r["episode"] for r in rows[0]] == [20, 40, 60, 80]
     ref = read_metrics(straight)
@@ -249,21 +298,12 @@ def test_a_signal_in_the_last_iteration_or_the_set_up_still_stops(tmp_path, monk
     import os
     import signal
 
-    from jaxmarl_pe.logger import RunLogger
-
     common = SMALL + ["num_seeds=2", "checkpoint_every=40", "episodes=80"]
-    real_log = RunLogger.log
-
-    def log(self, episode, logs, sps):
-        if episode == 80:
-            os.kill(os.getpid(), signal.SIGTERM)
-        return real_log(self, episode, logs, sps)
-
-    monkeypatch.setattr(RunLogger, "log", log)
     done = tmp_path / "done"
-    assert train_mod.main(common + [f"run_dir={done}"]) == train_mod.STOPPED
+    with monkeypatch.context() as patch:
+        _stop_after(patch, 80)
+        assert train_mod.main(common + [f"run_dir={done}"]) == train_mod.STOPPED
     assert "stopped by SIGTERM after episode 80 of 80" in capsys.readouterr().err
-    monkeypatch.setattr(RunLogger, "log", real_log)
     assert train_mod.main([f"resume={done}"]) == 0
     assert [r["episode"] for r in read_metrics(done)[0]] == [20, 40, 60, 80]
     real_place = train_mod.place
