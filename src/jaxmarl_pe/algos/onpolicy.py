@@ -36,12 +36,14 @@ Objectives, per agent on its whole batch, `epochs` passes per update, each one f
   Clipping changes the objective itself. kl_target 0.01 is TRPO's step size in rllab.
 * `objective="clipped"` (IPPO, MAPPO): PPO-clip's -mean(min(r A, clip(r, 1 -+ clip_eps) A)) - entropy_coef mean(H),
   the minibatches drawn by `ppo.minibatch_indices`.
-Switches of any objective, all picked when the learner is built (all off in the three baselines' presets, whose
-results they leave bit for bit as before): `value_clip` > 0 clips V's loss (`ppo.clipped_value_loss`);
-`value_norm` fits V to the targets z-scored by running moments (`ppo.norm_update`; V's outputs denormalised for the
-advantages); `time_limit="terminal"` cuts the bootstrap at the 25th step (MAPPO's code); `share_params` gives a group
-one policy and one V, learned from all its agents' samples (leaves [1, ...]; a group of one agent is unchanged). V sees
-o_i, or for `good=mappo` / `adversary=mappo` every agent's observation (`ppo.central_obs`, MAPPO's MPE choice).
+Switches of any objective, all picked in Python when the learner is built, so a switch that is off traces none of
+its code (all off in the three baselines' presets; that they left the baselines' results bit for bit as before was
+checked once, on a 200-episode speaker-listener run, when they were added in commit 0927ee4; no test pins it):
+`value_clip` > 0 clips V's loss (`ppo.clipped_value_loss`); `value_norm` fits V to the targets z-scored by running
+moments (`ppo.norm_update`; V's outputs denormalised for the advantages); `time_limit="terminal"` cuts the
+bootstrap at the 25th step (MAPPO's code); `share_params` gives a group one policy and one V, learned from all its
+agents' samples (leaves [1, ...]; a group of one agent is unchanged). V sees o_i, or for `good=mappo` /
+`adversary=mappo` every agent's observation (`ppo.central_obs`, MAPPO's MPE choice).
 The value loss mean((V(o) - target)^2) is added to the policy loss. The two MLPs share no weights, so each gets its
 own gradient; with per-tensor clipping (the default) each tensor is also clipped and scaled by Adam on its own, so
 no weight on the value loss is needed (`clip_mode="global"` couples the two through the global norm). V is fitted
