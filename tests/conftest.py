@@ -27,14 +27,14 @@ os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(tempfile.gettemp
 if _OWN_CACHE:
     os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 
-# The suite's programs are small and run for milliseconds, so its time is XLA's compile. It therefore compiles
-# with XLA's cheapest CPU backend settings (LLVM at -O0, no expensive passes): the same HLO programs, built
-# 2.5-3x faster (a 30-step simple_tag rollout: 10.1 s -> 4.0 s), whose results differ from the default build's
-# only by float32 rounding. `make test` took 988 s at XLA's defaults and 500 s with these (819 passed, 1 xfailed),
-# within the same hour on this machine. The users' build keeps its coverage: the float32 golden-trajectory parity
-# cases and the learners' init identity compile with DEFAULT_COMPILE explicitly, and JAXMARL_PE_TEST_COMPILE=default
-# runs the whole suite at XLA's defaults. Set before jax is imported (XLA reads XLA_FLAGS when the backend
-# starts); the xdist workers and the subprocesses inherit it.
+# The suite's programs are small and run for milliseconds, so its time is XLA's compile. It therefore compiles with
+# XLA's cheapest CPU backend settings (LLVM at -O0, no expensive passes): the same HLO programs, built 2.5-3x faster
+# (a 30-step simple_tag rollout: 10.1 s -> 4.0 s), whose operations may round float32 otherwise than the default
+# build's (which a training run's updates amplify: see FUSION_EMITTERS below). `make test` took 988 s at XLA's
+# defaults and 500 s with these (819 passed, 1 xfailed), within the same hour on this machine. The users' build keeps
+# its coverage: the float32 golden-trajectory parity cases and the learners' init identity compile with
+# DEFAULT_COMPILE explicitly, and JAXMARL_PE_TEST_COMPILE=default runs the whole suite at XLA's defaults. Set before
+# jax is imported (XLA reads XLA_FLAGS when the backend starts); the xdist workers and the subprocesses inherit it.
 # The cheap build also turns XLA's MLIR fusion emitters off (`--xla_cpu_use_fusion_emitters=false`): XLA's classic
 # CPU path fuses and emits the same HLO programs (into fewer fusions: 589 instead of 793 in one MADDPG update round).
 # A simple_spread training iteration (8x8 networks) compiled in 4.2 s of CPU instead of 11.4 s, and

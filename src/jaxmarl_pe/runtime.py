@@ -18,8 +18,10 @@ off.
   of the MADDPG update through YNNPACK fusions; on this project's 2-core AMD EPYC (AVX2) XLA's own Eigen dots
   are faster for these shapes: one speaker-listener update round 8.8 -> 6.7 ms, and the [1024,64]x[64,64]
   matmul rate 28 -> 52 GFLOP/s (measured side by side in one process each, in the session of the
-  speed issue; `benchmarks/results/profile_*.md` profiles the result). The results differ from YNNPACK's
-  only by float32 rounding (another summation order), and stay bit-identical run to run.
+  speed issue; `benchmarks/results/profile_*.md` profiles the result). The dots round otherwise than
+  YNNPACK's (another summation order), and a training run's updates amplify such per-operation float32
+  differences, so a run need not give YNNPACK's bits; it stays bit-identical run to run. No test compares the
+  two.
 * `--xla_force_host_platform_device_count=<usable cores>`: the CPU appears as one JAX device per core, so
   that `devices=auto` can split the seed axis of a sweep over them (`jaxmarl_pe.train`). A program placed
   on one device is unchanged by it.
