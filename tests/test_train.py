@@ -21,6 +21,7 @@ from jaxmarl_pe.logger import read_metrics
 from jaxmarl_pe.train import make_train, update_schedule
 
 SMALL = TINY_RUN
+ON_POLICY = ["algo.batch_episodes=10", "scenario.hidden=16"]  # an on-policy learner's tiny run
 
 
 def _raw(x):
@@ -98,12 +99,13 @@ def test_seeds_are_deterministic_independent_and_equal_alone():
         np.testing.assert_allclose(x, y, rtol=0, atol=1e-5)
 
 
-def test_placed_init_learners_are_the_default_compile_bit_for_bit():
+@pytest.mark.parametrize("learner", [[], ["good=dqn"], ["good=trpo", *ON_POLICY]], ids=["maddpg", "dqn", "on_policy"])
+def test_placed_init_learners_are_the_default_compile_bit_for_bit(learner):
     # place() compiles the learners' init with INIT_COMPILER_OPTIONS (XLA's unoptimised backend), apart from the
     # env reset and buffer; its parameters must be those of the default compile. Here simple, the cheapest to
-    # compile; the whole initial state against one default-compiled program, all nine scenarios at the paper
-    # protocol: benchmarks/init_compile.py
-    cfg = compose(SMALL + ["num_seeds=2"])
+    # compile, for each learner family; the whole initial state against one default-compiled program, all nine
+    # scenarios at the paper protocol (MADDPG): benchmarks/init_compile.py
+    cfg = compose(SMALL + ["num_seeds=2"] + learner)
     tr = make_train(cfg)
     placed = placement.place(tr, 1)
     default = jax.jit(jax.vmap(lambda s: tr.init_learners(jax.random.key(s))), compiler_options=DEFAULT_COMPILE)(
@@ -184,7 +186,6 @@ def _stop_after(monkeypatch, episode: int) -> None:
     monkeypatch.setattr(RunLogger, "log", log)
 
 
-ON_POLICY = ["algo.batch_episodes=10", "scenario.hidden=16"]
 QUIET = ["eval_episodes=0", "render=false"]  # no end summary (its evaluation and GIF): not what these cases test
 SLOW = pytest.mark.slow
 

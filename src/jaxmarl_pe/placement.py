@@ -96,10 +96,10 @@ class Placement:
 
 # The learners' initial parameters are random integer bits turned into floats by exact operations and scaled by
 # constants, so XLA's unoptimised backend computes them bit for bit as the default one does (tests/test_train.py
-# compares them) and compiles them faster: the learner init is chains of random-number fusions, run once. The
-# initial state's first call takes 1.5-2.5x less time than as one default-compiled program
-# (benchmarks/init_compile.py). A replay learner's empty replay comes with them (zeros: exact either way); the env
-# reset keeps the default compile: its float arithmetic may round differently without it.
+# compares them for MADDPG, DQN and the on-policy learner on simple) and compiles them faster: the learner init is
+# chains of random-number fusions, run once. The initial state's first call takes 1.5-2.5x less time than as one
+# default-compiled program (benchmarks/init_compile.py). A replay learner's empty replay comes with them (zeros:
+# exact either way); the env reset keeps the default compile: its float arithmetic may round differently without it.
 INIT_COMPILER_OPTIONS = {"xla_backend_optimization_level": 0}
 
 
