@@ -317,7 +317,8 @@ def markdown(preset: str, command: str, out: dict) -> str:
         )
         + ". Collapsed: the seeds at which every team scores below the same seed's untrained networks. "
         "Critics: each team's realised / implied reward per step at the end of training (value_drift), and Q / G "
-        "against the Monte-Carlo return (critic_honesty); `NOT` marks a critic outside the rule.",
+        "against the Monte-Carlo return (critic_honesty; the ratio of the means over seeds, which the rule judges; "
+        "every seed's ratio is in the JSON); `NOT` marks a critic outside the rule.",
         "",
         "| run | metric | preset | faithful | untrained | collapsed | critics (value_drift) | Q / G |",
         "|---|---|---|---|---|---|---|---|",
@@ -339,7 +340,8 @@ def markdown(preset: str, command: str, out: dict) -> str:
             "-"
             if "monte_carlo" not in r
             else "; ".join(
-                f"{t} {c['q_over_G']['mean']:.2f}{'' if c['honest'] else ' NOT'}" for t, c in r["monte_carlo"].items()
+                f"{t} {c['step_q']['mean'] / c['step_G']['mean']:.2f}{'' if c['honest'] else ' NOT'}"
+                for t, c in r["monte_carlo"].items()
             )
         )
         for i, (m, cell) in enumerate(r["cells"].items()):

@@ -116,6 +116,7 @@ def test_the_report_names_the_collapsed_seed_the_short_cell_and_the_dishonest_cr
     assert check["1"][1] is None and check["6"][1] is None  # no Table 1 record; one claim decided at most
     md = (results / f"preset_verdict_{PRESET}.md").read_text()
     assert "| 2. no collapse |" in md and "not finished" in md
+    assert "good 1.20; adversary 3.00 NOT" in md  # Q / G: the ratio of the means that the rule judges
     assert json.loads((results / f"preset_verdict_{PRESET}.json").read_text())["preset"] == PRESET
 
 
