@@ -78,7 +78,11 @@ def crosses_zero(config: dict) -> dict:
     `reward_signs`, built from the config's scenario, variant and env arguments; nothing is compiled)."""
     from jaxmarl_pe.envs.registry import make
 
-    env = make(config["scenario"], config["variant"], **config["env"])
+    return env_crosses_zero(make(config["scenario"], config["variant"], **config["env"]))
+
+
+def env_crosses_zero(env) -> dict:
+    """{team: whether its per-step reward takes both signs} of a built env (its scenario's `reward_signs`)."""
     return {team: lo < 0 < hi for team, (lo, hi) in env.reward_signs().items()}
 
 
@@ -203,7 +207,7 @@ def measure(run_dir: pathlib.Path, episodes: int, eval_seed: int) -> dict:
     q_h = np.asarray(q_h, np.float64).reshape(q_h.shape[:2] + (T, episodes, -1))  # [S, A, T, E, K]
     rew = np.asarray(rew, np.float64)  # [S, steps, E, A]
     teams, _ = team_agents(json.loads((run_dir / "config.json").read_text()))
-    cross = {team: lo < 0 < hi for team, (lo, hi) in tr.env.reward_signs().items()}
+    cross = env_crosses_zero(tr.env)
     out = {}
     for team, agents in teams.items():
         rows = team_rows(q_h, rew, [tr.env.agent_index[a] for a in agents], L)
