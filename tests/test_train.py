@@ -293,6 +293,48 @@ def test_a_signal_stops_at_a_checkpoint_and_the_resume_is_exact(tmp_path, monkey
     ]
 
 
+def test_extending_a_run_stretches_its_schedules_to_the_new_length(tmp_path, monkeypatch):
+    """docs/training.md: `resume=<dir> episodes=<more>` stretches a schedule over the run's update rounds to the new
+    length. DQN's epsilon (logged): the 40-episode run ends near eps_end; extended to 80, its epsilon after the
+    resume is the 80-episode run's at the same episode, not eps_end; so the two runs' first halves differ and the
+    extension is not the first part of the longer run. lr_decay=linear and message_logit_decay=linear take the
+    same horizon: the resumed learner is built for the new length's update rounds."""
+    from jaxmarl_pe.algos import maddpg_switches
+    from jaxmarl_pe.fused import total_update_rounds
+
+    common = SMALL + ["num_seeds=2", "checkpoint_every=20", "good=dqn", *QUIET]
+    short, long_ = tmp_path / "short", tmp_path / "long"
+    assert train_mod.main(common + ["episodes=40", f"run_dir={short}"]) == 0
+    assert train_mod.main(common + ["episodes=80", f"run_dir={long_}"]) == 0
+    assert train_mod.main([f"resume={short}", "episodes=80"]) == 0
+    eps = "train/epsilon/agent_0"
+    extended = {r["episode"]: r[eps] for r in read_metrics(short)[0]}
+    straight = {r["episode"]: r[eps] for r in read_metrics(long_)[0]}
+    assert sorted(extended) == sorted(straight) == [20, 40, 60, 80]
+    assert extended[40] < straight[40]  # the short run's epsilon fell over its own, shorter horizon
+    assert extended[60] == straight[60] > 0.05  # after the resume: the new length's schedule, not eps_end
+    assert extended[80] == straight[80]
+
+    horizons = []
+    real_optimizers, real_weight = maddpg_switches.optimizers, maddpg_switches.message_weight
+
+    def optimizers(cfg, total_rounds, rate=None):
+        horizons.append(total_rounds)
+        return real_optimizers(cfg, total_rounds, rate)
+
+    def message_weight(cfg, total_rounds):
+        horizons.append(total_rounds)
+        return real_weight(cfg, total_rounds)
+
+    linear = SMALL + ["num_seeds=1", "checkpoint_every=20", "algo.lr_decay=linear", *QUIET]
+    assert train_mod.main(linear + ["episodes=40", f"run_dir={tmp_path / 'lr'}"]) == 0
+    monkeypatch.setattr(maddpg_switches, "optimizers", optimizers)
+    monkeypatch.setattr(maddpg_switches, "message_weight", message_weight)
+    assert train_mod.main([f"resume={tmp_path / 'lr'}", "episodes=80"]) == 0
+    new_length = total_update_rounds(compose(linear + ["episodes=80"]))
+    assert len(horizons) > 1 and set(horizons) == {new_length} and new_length > total_update_rounds(compose(linear))
+
+
 def test_a_signal_in_the_last_iteration_or_the_set_up_still_stops(tmp_path, monkeypatch, capsys):
     """A stop requested during the last iteration still exits 4 (the caller asked to stop; the run is complete
     and its resume trains nothing); one during the set-up stops before the first iteration, with nothing saved."""
