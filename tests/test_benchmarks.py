@@ -21,7 +21,7 @@ if str(REPO) not in sys.path:  # `benchmarks` is a top-level folder of the repo,
     sys.path.insert(0, str(REPO))
 
 import benchmarks  # noqa: E402  (it notes XLA_FLAGS as launched; here conftest has applied the defaults already)
-from benchmarks import protocol, update_dots  # noqa: E402
+from benchmarks import protocol, protocol_run, update_dots  # noqa: E402
 from benchmarks import run as bench_run  # noqa: E402
 from conftest import CHEAP_COMPILE  # noqa: E402  (tests/ is on sys.path)
 
@@ -137,7 +137,7 @@ def test_gpu_scale_tiny_writes_sane_results(tmp_path):
 
 # --- protocol: commands, import of the baseline, report ------------------------------------------
 def test_protocol_commands():
-    cmd = protocol.train_command("/py", protocol.case_overrides("sl_protocol"), "/tmp/r")
+    cmd = protocol_run.train_command("/py", protocol.case_overrides("sl_protocol"), "/tmp/r")
     assert cmd == [
         "/py",
         "-m",
@@ -177,10 +177,10 @@ def test_protocol_commands():
         assert compose(protocol.case_overrides(name)).scenario in ("simple_speaker_listener", "simple_spread")
     for many, one, factor in protocol.RATIOS.values():
         assert many in protocol.CASES and one in protocol.CASES and factor == 4.0
-    env = protocol.child_env("/some/src")
+    env = protocol_run.child_env("/some/src")
     assert env["PYTHONPATH"].split(os.pathsep)[0] == "/some/src"
     assert env["JAX_COMPILATION_CACHE_DIR"] == ""  # no cache: JAX compiles everything
-    env = protocol.child_env("/some/src", "/tmp/c")
+    env = protocol_run.child_env("/some/src", "/tmp/c")
     assert env["JAX_COMPILATION_CACHE_DIR"] == env["JAXMARL_PE_CACHE_DIR"] == "/tmp/c"
     assert protocol.DEFAULT_BASELINE == "0346ce8"
 
@@ -191,11 +191,11 @@ def test_protocol_pythonpath_wins_over_the_editable_install(tmp_path, monkeypatc
         (tmp_path / side / "src" / "jaxmarl_pe").mkdir(parents=True)
         (tmp_path / side / "src" / "jaxmarl_pe" / "__init__.py").write_text("")
     shadow = tmp_path / "tree" / "src" / "jaxmarl_pe" / "__init__.py"
-    assert protocol.check_import(sys.executable, tmp_path / "tree" / "src", tmp_path) == str(shadow)
+    assert protocol_run.check_import(sys.executable, tmp_path / "tree" / "src", tmp_path) == str(shadow)
     # a src without the package falls through to whatever comes next on the path: refused
     monkeypatch.setenv("PYTHONPATH", str(tmp_path / "other" / "src"))
     with pytest.raises(RuntimeError, match="not from"):
-        protocol.check_import(sys.executable, tmp_path / "empty", tmp_path)
+        protocol_run.check_import(sys.executable, tmp_path / "empty", tmp_path)
 
 
 def test_protocol_children_get_the_launch_xla_flags(monkeypatch):
@@ -206,10 +206,10 @@ def test_protocol_children_get_the_launch_xla_flags(monkeypatch):
     defaults = " ".join(f"{k}={v}" for k, v in runtime.default_flags().items())
     monkeypatch.setenv("XLA_FLAGS", f"--xla_user_flag=1 {defaults}")
     monkeypatch.setattr(benchmarks, "LAUNCH_XLA_FLAGS_KNOWN", False)
-    assert protocol.child_env("/s")["XLA_FLAGS"] == "--xla_user_flag=1"
+    assert protocol_run.child_env("/s")["XLA_FLAGS"] == "--xla_user_flag=1"
     monkeypatch.setattr(benchmarks, "LAUNCH_XLA_FLAGS_KNOWN", True)
     monkeypatch.setattr(benchmarks, "LAUNCH_XLA_FLAGS", None)
-    assert "XLA_FLAGS" not in protocol.child_env("/s")
+    assert "XLA_FLAGS" not in protocol_run.child_env("/s")
 
 
 def _fake_result(quick=False):
@@ -240,7 +240,7 @@ def _fake_result(quick=False):
         "ratios": {
             "sl_seeds10_over_1": {"cases": ["sl_seeds10", "sl_seeds1"], "target": 4.0, "today": 3.0, "baseline": 10.0}
         },
-        "peer": protocol.recorded_peer(),
+        "peer": protocol_run.recorded_peer(),
     }
     result["targets"] = protocol.evaluate_targets(result)
     return result
@@ -254,7 +254,7 @@ def test_protocol_targets_and_report():
     report = protocol.markdown(result)
     assert "| sl_protocol |" in report and "4.00x" in report and "MISSED" in report
     assert "| sl_protocol | 15.0 | 7.5 | 2.00x |" in report  # cold against warm compilation cache
-    if protocol.PEER_RESULT.exists():  # the recorded peer, with its date, beside ours
+    if protocol_run.PEER_RESULT.exists():  # the recorded peer, with its date, beside ours
         assert result["peer"]["date"] and result["peer"]["per_seed"]
         assert "Recorded PyTorch peer (not rerun)" in report and result["peer"]["date"] in report
     assert protocol.evaluate_targets(_fake_result(quick=True)) == []  # targets are for the full size only
