@@ -184,7 +184,7 @@ FAMILIES = {
         "jaxmarl_pe.algos.popart",
     ),
     "dqn": ("jaxmarl_pe.algos.dqn",),
-    "onpolicy": ("jaxmarl_pe.algos.onpolicy", "jaxmarl_pe.algos.ppo"),
+    "onpolicy": ("jaxmarl_pe.algos.onpolicy", "jaxmarl_pe.algos.pg_losses", "jaxmarl_pe.algos.ppo"),
 }
 
 

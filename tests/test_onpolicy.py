@@ -10,9 +10,8 @@ import numpy as np
 import pytest
 
 from jaxmarl_pe.algos.common import AgentSpec
-from jaxmarl_pe.algos.onpolicy import (
-    PGConfig,
-    PolicyGradient,
+from jaxmarl_pe.algos.onpolicy import PGConfig, PolicyGradient
+from jaxmarl_pe.algos.pg_losses import (
     adapt_beta,
     discounted_returns,
     gae,

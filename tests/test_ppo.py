@@ -14,7 +14,8 @@ import pytest
 
 from jaxmarl_pe.algos import ppo
 from jaxmarl_pe.algos.common import AgentSpec
-from jaxmarl_pe.algos.onpolicy import NormedPGGroup, PGConfig, PolicyGradient, gae, pg_loss_fn
+from jaxmarl_pe.algos.onpolicy import NormedPGGroup, PGConfig, PolicyGradient
+from jaxmarl_pe.algos.pg_losses import gae, pg_loss_fn
 from jaxmarl_pe.config import compose
 from jaxmarl_pe.train import main, make_train
 

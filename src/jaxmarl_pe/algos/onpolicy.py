@@ -1,6 +1,7 @@
 """The paper's on-policy baselines of Table 1 and Fig. 4: REINFORCE, Actor-Critic and a first-order TRPO, and IPPO and
 MAPPO (PPO-clip, Yu et al. 2022), as one learner with switches (`PGConfig`; the presets conf/algo/reinforce.yaml,
-actor_critic.yaml, trpo.yaml, ippo.yaml and mappo.yaml; the PPO pieces are `jaxmarl_pe.algos.ppo`'s).
+actor_critic.yaml, trpo.yaml, ippo.yaml and mappo.yaml; the returns, advantages and losses as pure functions are
+`jaxmarl_pe.algos.pg_losses`'s, the PPO pieces `jaxmarl_pe.algos.ppo`'s).
 
 Each agent learns alone from its own observation and reward, as the paper's decentralised baselines do: a policy
 MLP on o_i gives logits per action chunk (movement 5, message c), and the agent acts by a categorical sample of
@@ -61,12 +62,10 @@ import optax
 from flax import struct
 
 from jaxmarl_pe import distributions
-from jaxmarl_pe.algos import ppo
+from jaxmarl_pe.algos import pg_losses, ppo
 from jaxmarl_pe.algos.common import CLIP_MODES, AgentSpec, gradient_clip, hidden_field, put, take
 from jaxmarl_pe.fields import NON_NEGATIVE, POSITIVE, UNIT, Range, count, field, validate
 from jaxmarl_pe.networks import MLP
-
-BETA_BOUNDS = (1e-4, 1e4)  # the adaptive KL penalty's range (keeps it finite over long runs)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -101,7 +100,7 @@ class PGConfig:
     )
     epochs: int = field(1, help="passes over the batch per update", range=count())
     kl_target: float = field(0.01, help="kl_penalty only: the KL the adaptive beta aims at", range=POSITIVE)
-    kl_beta: float = field(1.0, help="kl_penalty only: the initial beta", range=Range(float, *BETA_BOUNDS))
+    kl_beta: float = field(1.0, help="kl_penalty only: the initial beta", range=Range(float, *pg_losses.BETA_BOUNDS))
     clip_eps: float = field(
         0.2, help="objective=clipped: the ratio's bound eps, clip(r, 1 - eps, 1 + eps)", range=POSITIVE
     )
@@ -142,70 +141,13 @@ class NormedPGGroup(PGGroup):
     v_norm: jax.Array  # [n_g, 3] (`ppo.norm_update`)
 
 
-# --- pure functions: returns, advantages, losses ---------------------------------------------------------
-def discounted_returns(reward, last, gamma: float):
-    """Monte-Carlo reward-to-go, cut at each episode's end. reward, last: [T, ...] (last: the step ended its
-    episode) -> G [T, ...], G_t = r_t + gamma (1 - last_t) G_{t+1}."""
-
-    def body(g_next, x):
-        r, end = x
-        g = r + gamma * jnp.where(end, 0.0, g_next)
-        return g, g
-
-    _, g = jax.lax.scan(body, jnp.zeros_like(reward[0]), (reward, last), reverse=True)
-    return g
-
-
-def gae(reward, value, next_value, last, gamma: float, lam: float):
-    """GAE(lambda) advantages. reward, value (V(o_t)), next_value (V(o_{t+1}), the true next observation also at
-    the time limit), last: [T, ...] -> A [T, ...]: delta_t = r_t + gamma next_value_t - value_t,
-    A_t = delta_t + gamma lam (1 - last_t) A_{t+1}."""
-    delta = reward + gamma * next_value - value
-
-    def body(a_next, x):
-        d, end = x
-        a = d + gamma * lam * jnp.where(end, 0.0, a_next)
-        return a, a
-
-    _, a = jax.lax.scan(body, jnp.zeros_like(reward[0]), (delta, last), reverse=True)
-    return a
-
-
-def normalize(x, eps: float = 1e-8):
-    """z-score over every element: (x - mean) / (std + eps)."""
-    return (x - jnp.mean(x)) / (jnp.std(x) + eps)
-
-
-def pg_loss_fn(logp, advantage):
-    """The vanilla policy-gradient loss -mean(log pi(a|o) A). logp, advantage: [N] -> []."""
-    return -jnp.mean(logp * jax.lax.stop_gradient(advantage))
-
-
-def kl_penalty_loss_fn(logp, logp_old, advantage, kl, beta):
-    """First-order TRPO's loss -mean(exp(logp - logp_old) A) + beta mean(KL(pi_old || pi)).
-    logp, logp_old, advantage, kl: [N]; beta: [] -> []."""
-    ratio = jnp.exp(logp - jax.lax.stop_gradient(logp_old))
-    return -jnp.mean(ratio * jax.lax.stop_gradient(advantage)) + jax.lax.stop_gradient(beta) * jnp.mean(kl)
-
-
-def adapt_beta(beta, kl, target: float):
-    """The adaptive KL penalty: beta * 2 when kl > 1.5 target, beta / 2 when kl < target / 1.5, else beta,
-    within BETA_BOUNDS. beta, kl: [] -> []."""
-    beta = jnp.where(kl > 1.5 * target, beta * 2.0, jnp.where(kl < target / 1.5, beta / 2.0, beta))
-    return jnp.clip(beta, *BETA_BOUNDS)
-
-
-def value_loss_fn(value, target):
-    """mean((V(o) - target)^2). value, target: [N] -> []."""
-    return jnp.mean(jnp.square(value - jax.lax.stop_gradient(target)))
-
-
+# --- advantages per the config (the returns, advantages and losses: pg_losses) ---------------------------
 def advantages(config: PGConfig, reward, value, next_value, last):
     """(advantage, value target) of one agent's batch, per the config. All [T, E] -> ([T, E], [T, E])."""
     if config.advantage == "returns":
-        g = discounted_returns(reward, last, config.gamma)
+        g = pg_losses.discounted_returns(reward, last, config.gamma)
         return (g - value if config.baseline == "value" else g), g
-    a = gae(reward, value, next_value, last, config.gamma, config.gae_lambda)
+    a = pg_losses.gae(reward, value, next_value, last, config.gamma, config.gae_lambda)
     return a, a + value
 
 
@@ -244,8 +186,8 @@ class PolicyGradient:
         )
         self.needs_kl = config.objective == "kl_penalty"
         self.pi_loss = {
-            "vanilla": lambda logp, logp_old, adv, kl, beta: pg_loss_fn(logp, adv),
-            "kl_penalty": kl_penalty_loss_fn,
+            "vanilla": lambda logp, logp_old, adv, kl, beta: pg_losses.pg_loss_fn(logp, adv),
+            "kl_penalty": pg_losses.kl_penalty_loss_fn,
             "clipped": lambda logp, logp_old, adv, kl, beta: ppo.clipped_surrogate_loss(
                 logp, logp_old, adv, config.clip_eps
             ),
@@ -253,12 +195,14 @@ class PolicyGradient:
         self.v_loss = (
             (lambda v, v_old, target: ppo.clipped_value_loss(v, v_old, target, config.value_clip))
             if config.value_clip > 0
-            else (lambda v, v_old, target: value_loss_fn(v, target))
+            else (lambda v, v_old, target: pg_losses.value_loss_fn(v, target))
         )
         self.adapt = (
-            (lambda beta, kl: adapt_beta(beta, kl, config.kl_target)) if self.needs_kl else (lambda beta, kl: beta)
+            (lambda beta, kl: pg_losses.adapt_beta(beta, kl, config.kl_target))
+            if self.needs_kl
+            else (lambda beta, kl: beta)
         )
-        self.scale_adv = normalize if config.normalize_advantage else (lambda a: a)
+        self.scale_adv = pg_losses.normalize if config.normalize_advantage else (lambda a: a)
         self.cut = (
             (lambda next_value, last: jnp.where(last, 0.0, next_value))
             if config.time_limit == "terminal"
