@@ -112,14 +112,11 @@ def baseline_worktree(rev: str):
         shutil.rmtree(parent, ignore_errors=True)
 
 
-def folder_bytes(path: pathlib.Path) -> int:
-    """Total size of the files under `path`."""
-    return sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
-
-
 def time_run(cmd: list[str], env: dict, cwd, run_dir: pathlib.Path, timeout: float | None = None) -> dict:
     """Run `cmd` once, timed from process start to exit; returns {wall_s, rc, run_dir_bytes, output_tail}.
     The run directory is deleted afterwards (a 10-seed spread checkpoint holds gigabytes of replay)."""
+    from jaxmarl_pe.rundir import folder_bytes  # 0 when the run wrote no directory
+
     tic = time.perf_counter()
     try:
         res = subprocess.run(cmd, env=env, cwd=cwd, capture_output=True, text=True, timeout=timeout)
@@ -128,7 +125,7 @@ def time_run(cmd: list[str], env: dict, cwd, run_dir: pathlib.Path, timeout: flo
         rc, output = "timeout", f"{err.stdout or ''}{err.stderr or ''}"
         output = output.decode() if isinstance(output, bytes) else output
     wall = time.perf_counter() - tic
-    size = folder_bytes(run_dir) if run_dir.exists() else 0
+    size = folder_bytes(run_dir)
     shutil.rmtree(run_dir, ignore_errors=True)
     return {
         "wall_s": wall if rc == 0 else None,
