@@ -222,7 +222,8 @@ CANDIDATES = {
     "tuned_matd3_bound_wd3_75": (
         MATD3_BOUND + ["algo.twin_min_weight=0.75"],
         "tuned_matd3_bound_wd3 nearer MATD3's minimum (weight 0.75): at 0.5 both PP1 teams' critics are honest but "
-        "Table 1 falls to 81.1% (two stuck seeds), so does a weight between keep Table 1 and the predators' critics",
+        "Table 1 falls to 81.1% on seeds 0-9 (two stuck), so does a weight between keep Table 1 and the predators' "
+        "critics",
     ),
     "tuned_delay_bound": (
         TUNED + DELAY + BOUND,

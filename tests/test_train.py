@@ -188,6 +188,16 @@ def _stop_after(monkeypatch, episode: int) -> None:
 
 QUIET = ["eval_episodes=0", "render=false"]  # no end summary (its evaluation and GIF): not what these cases test
 SLOW = pytest.mark.slow
+DQN = ["good=dqn", *QUIET]
+
+
+@pytest.fixture(scope="module")
+def dqn_straight_run(tmp_path_factory):
+    """The uninterrupted 80-episode DQN run that test_resume_is_bit_identical[dqn] and the schedule-stretch test
+    compare with (STRAIGHT's shape with good=dqn); trained once per xdist worker, only read."""
+    run = tmp_path_factory.mktemp("dqn_straight") / "run"
+    assert train_mod.main(SMALL + ["num_seeds=2", "checkpoint_every=20", *DQN, "episodes=80", f"run_dir={run}"]) == 0
+    return run
 
 
 # stop "extend": the stopped run is a 40-episode run, resumed with episodes=80; "sigterm": the 80-episode run
@@ -202,7 +212,7 @@ SLOW = pytest.mark.slow
         pytest.param(["algo.critic_norm=popart"], "extend", id="maddpg_popart"),
         pytest.param(["good=trpo", *ON_POLICY], "extend", id="on_policy"),
         pytest.param(["good=trpo", *ON_POLICY, *QUIET, "save_buffer=false"], "extend", id="on_policy_no_buffer"),
-        pytest.param(["good=dqn", *QUIET], "sigterm", id="dqn"),
+        pytest.param(DQN, "sigterm", id="dqn"),
         pytest.param(["good=actor_critic", *ON_POLICY, *QUIET], "extend", id="actor_critic", marks=SLOW),
         pytest.param(["good=mappo", *ON_POLICY, *QUIET], "extend", id="mappo", marks=SLOW),
         pytest.param(["scenario=simple_push", "adversary=ddpg", *QUIET], "extend", id="ddpg_team", marks=SLOW),
@@ -213,10 +223,11 @@ SLOW = pytest.mark.slow
 def test_resume_is_bit_identical(tmp_path, learner, stop, monkeypatch, request):
     straight, stopped = tmp_path / "straight", tmp_path / "stopped"
     common = SMALL + ["num_seeds=2", "checkpoint_every=20"] + learner
-    if learner:
+    shared = {(): "straight_run", tuple(DQN): "dqn_straight_run"}.get(tuple(learner))  # common + episodes=80
+    if shared:
+        straight = request.getfixturevalue(shared)
+    else:
         assert train_mod.main(common + ["episodes=80", f"run_dir={straight}"]) == 0
-    else:  # common + episodes=80 is STRAIGHT
-        straight = request.getfixturevalue("straight_run")
     if stop == "extend":
         assert train_mod.main(common + ["episodes=40", f"run_dir={stopped}"]) == 0
     else:
@@ -293,7 +304,7 @@ def test_a_signal_stops_at_a_checkpoint_and_the_resume_is_exact(tmp_path, monkey
     ]
 
 
-def test_extending_a_run_stretches_its_schedules_to_the_new_length(tmp_path, monkeypatch):
+def test_extending_a_run_stretches_its_schedules_to_the_new_length(tmp_path, monkeypatch, dqn_straight_run):
     """docs/training.md: `resume=<dir> episodes=<more>` stretches a schedule over the run's update rounds to the new
     length. DQN's epsilon (logged): the 40-episode run ends near eps_end; extended to 80, its epsilon after the
     resume is the 80-episode run's at the same episode, not eps_end; so the two runs' first halves differ and the
@@ -302,14 +313,12 @@ def test_extending_a_run_stretches_its_schedules_to_the_new_length(tmp_path, mon
     from jaxmarl_pe.algos import maddpg_switches
     from jaxmarl_pe.fused import total_update_rounds
 
-    common = SMALL + ["num_seeds=2", "checkpoint_every=20", "good=dqn", *QUIET]
-    short, long_ = tmp_path / "short", tmp_path / "long"
-    assert train_mod.main(common + ["episodes=40", f"run_dir={short}"]) == 0
-    assert train_mod.main(common + ["episodes=80", f"run_dir={long_}"]) == 0
+    short = tmp_path / "short"
+    assert train_mod.main(SMALL + ["num_seeds=2", "checkpoint_every=20", *DQN, "episodes=40", f"run_dir={short}"]) == 0
     assert train_mod.main([f"resume={short}", "episodes=80"]) == 0
     eps = "train/epsilon/agent_0"
     extended = {r["episode"]: r[eps] for r in read_metrics(short)[0]}
-    straight = {r["episode"]: r[eps] for r in read_metrics(long_)[0]}
+    straight = {r["episode"]: r[eps] for r in read_metrics(dqn_straight_run)[0]}
     assert sorted(extended) == sorted(straight) == [20, 40, 60, 80]
     assert extended[40] < straight[40]  # the short run's epsilon fell over its own, shorter horizon
     assert extended[60] == straight[60] > 0.05  # after the resume: the new length's schedule, not eps_end
