@@ -22,7 +22,11 @@ section 3 and writes experiments/results/preset_verdict_<p>.{json,md}:
 2. no collapse: no seed of any run ends with every team below the same seed's untrained networks;
 3. cooperative cells (Table 2): the faithful mean inside the preset's 95% interval or on its worse side;
 4. competitive cells (Tables 3-5): each team's score beside the faithful row's; a team lower than there is listed
-   for explaining (the issue asks for an explanation, not a pass);
+   for explaining (the issue asks for an explanation, not a pass), with the difference of the means and its 95%
+   bootstrap interval (the two rows' seeds resampled independently, `stats.bootstrap_diff_ci`): a team is lower
+   beyond seed noise where the whole interval lies on the worse side of 0. With 3 seeds a row's bootstrap
+   interval is narrow (its resampled means cannot leave the seeds' range), so on Table 3 this errs towards
+   calling a gap real;
 5. honest critics: each team's implied per-step value within a factor 2 of what it realises, or within 0.5 where
    the team's reward crosses 0 (value_drift, the issue's rule, `critic_honesty.honest`, judged again from the
    stored numbers whenever the report is written), and the same against the Monte-Carlo return;
@@ -43,7 +47,9 @@ from experiments.appendix_claims import CLAIMS, tally, verdict
 from experiments.appendix_paper import TITLES
 from experiments.critic_honesty import crosses_zero, honest
 from experiments.preset_report import collapsed, end_drift
+from experiments.preset_verdict_page import markdown, word
 from jaxmarl_pe.atomic import write_text_atomic
+from jaxmarl_pe.stats import bootstrap_diff_ci
 
 # Each team's score per table, (team, metric, sign: +1 higher is better): the collapse test and the competitive
 # comparison. Predator-prey's two teams share the touch count, so the prey is scored by its return (touches and the
@@ -129,6 +135,17 @@ def cooperative_holds(cell: dict, faithful: dict, sign: int) -> bool:
     return faithful["mean"] >= lo if sign < 0 else faithful["mean"] <= hi
 
 
+def versus(cell: dict, faithful: dict, sign: int) -> dict:
+    """Target 4 for one team: {"difference": preset mean - faithful mean, "ci95": its 95% bootstrap interval (each
+    row's seeds resampled within itself), "lower_beyond_noise": the whole interval on the worse side of 0}."""
+    lo, hi = bootstrap_diff_ci(cell["per_seed"], faithful["per_seed"])
+    return {
+        "difference": cell["mean"] - faithful["mean"],
+        "ci95": [lo, hi],
+        "lower_beyond_noise": bool(hi < 0 if sign > 0 else lo > 0),
+    }
+
+
 def run_row(name: str, results: pathlib.Path) -> dict:
     """One confirmation run's part of every target (None where its record or measurement is missing)."""
     r = spec.RUNS[name]
@@ -150,6 +167,7 @@ def run_row(name: str, results: pathlib.Path) -> dict:
         row["lower_than_faithful"] = [
             team for team, m, s in TEAMS[r.table] if better(s, base[m]["mean"], block[m]["mean"])
         ]
+        row["versus_faithful"] = {team: versus(block[m], base[m], s) for team, m, s in TEAMS[r.table]}
     if meas is not None:
         row["collapsed_seeds"] = collapsed(rec["evals"], meas["floor"], TEAMS[r.table])
         row["floor"] = {m: runner.stat(s[m] for s in meas["floor"]["stochastic"]["per_seed"].values()) for m in metrics}
@@ -203,6 +221,12 @@ def checklist(rows: list, t1: dict | None, order: dict) -> list:
     coop = [r for r in done if "cooperative_holds" in r]
     coop_bad = [f"{r['name']} {m}" for r in coop for m, ok in r["cooperative_holds"].items() if not ok]
     lower = [f"{r['name']} ({', '.join(r['lower_than_faithful'])})" for r in done if r.get("lower_than_faithful")]
+    real = [
+        f"{r['name']} {team}"
+        for r in done
+        for team, v in r.get("versus_faithful", {}).items()
+        if v["lower_beyond_noise"]
+    ]
     dishonest = [f"{r['name']} {team}" for r in measured for team, d in r["drift"].items() if not d["honest"]]
     mc_bad = [f"{r['name']} {team}" for r in measured for team, c in r["monte_carlo"].items() if not c["honest"]]
     every = summed(order)
@@ -240,7 +264,8 @@ def checklist(rows: list, t1: dict | None, order: dict) -> list:
         (
             "4. competitive cells",
             "each team beside the faithful row; the lower ones explained",
-            f"lower than faithful: {'; '.join(lower) or 'none'}",
+            f"lower than faithful: {'; '.join(lower) or 'none'}; of them beyond seed noise (the difference's 95% "
+            f"interval wholly on the worse side of 0): {', '.join(real) or 'none'}",
             None,
         ),
         (
@@ -274,87 +299,6 @@ def summed(order: dict) -> dict:
     return {k: sum(o[k] for o in order.values()) for k in ("reproduced", "decided", "all")}
 
 
-def fmt(c: dict | None, digits: int = 3) -> str:
-    """mean [95% interval] (every seed), or '-'."""
-    if c is None:
-        return "-"
-    lo, hi = c["ci95"]
-    seeds = " ".join(f"{v:.{digits}g}" for v in c["per_seed"])
-    return f"{c['mean']:.{digits}g} [{lo:.{digits}g}, {hi:.{digits}g}] ({seeds})"
-
-
-def word(v: bool | None) -> str:
-    """A target's state."""
-    return "open" if v is None else "yes" if v else "no"
-
-
-def markdown(preset: str, command: str, out: dict) -> str:
-    """The report's page."""
-    lines = [
-        f"# Issue 30, section 3: `{preset}` against every target",
-        "",
-        f"Command: `{command}` (the runs' own: `python -m experiments.appendix_study all --preset {preset}`, then "
-        f"`python -m experiments.preset_verdict measure --preset {preset}`). Stochastic evaluation, 1000 episodes "
-        "per seed (evaluation seed 12345). A cell: the mean over seeds [95% bootstrap interval] (every seed).",
-        "",
-        "| target | asks | result | holds |",
-        "|---|---|---|---|",
-    ]
-    lines += [f"| {t} | {a} | {r} | {word(h)} |" for t, a, r, h in out["checklist"]]
-    t1 = out["table1"]
-    if t1 is not None:
-        lines += ["", "## Table 1 (the screening's records)", "", "| row | target_reach_pct |", "|---|---|"]
-        lines += [f"| MADDPG, seeds 0-9 | {fmt(t1['maddpg'])} |", f"| DDPG, seeds 0-9 | {fmt(t1['ddpg'])} |"]
-        lines.append(f"| MADDPG, seeds 10-19 | {fmt(t1['maddpg_seeds_10_19'])} |")
-    lines += [
-        "",
-        "## Every confirmation run",
-        "",
-        "Team scores: "
-        + "; ".join(
-            f"Table {t}: " + ", ".join(f"{team} `{m}` ({'higher' if s > 0 else 'lower'} is better)" for team, m, s in v)
-            for t, v in TEAMS.items()
-        )
-        + ". Collapsed: the seeds at which every team scores below the same seed's untrained networks. "
-        "Critics: each team's realised / implied reward per step at the end of training (value_drift), and Q / G "
-        "against the Monte-Carlo return (critic_honesty; the ratio of the means over seeds, which the rule judges; "
-        "every seed's ratio is in the JSON); `NOT` marks a critic outside the rule.",
-        "",
-        "| run | metric | preset | faithful | untrained | collapsed | critics (value_drift) | Q / G |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for r in out["runs"]:
-        if not r["finished"]:
-            lines.append(f"| `{r['name']}` | not finished | | | | | | |")
-            continue
-        gone = "-" if "collapsed_seeds" not in r else (", ".join(map(str, r["collapsed_seeds"])) or "none")
-        drift = (
-            "-"
-            if "drift" not in r
-            else "; ".join(
-                f"{t} {d['realised']:+.3f} / {d['implied']:+.3f}{'' if d['honest'] else ' NOT'}"
-                for t, d in r["drift"].items()
-            )
-        )
-        mc = (
-            "-"
-            if "monte_carlo" not in r
-            else "; ".join(
-                f"{t} {c['step_q']['mean'] / c['step_G']['mean']:.2f}{'' if c['honest'] else ' NOT'}"
-                for t, c in r["monte_carlo"].items()
-            )
-        )
-        for i, (m, cell) in enumerate(r["cells"].items()):
-            fai = "-" if r["faithful"] is None else f"{r['faithful'][m]['mean']:.3g}"
-            flo = "-" if "floor" not in r else f"{r['floor'][m]['mean']:.3g}"
-            first = (gone, drift, mc) if i == 0 else ("", "", "")
-            lines.append(f"| `{r['name']}` | {m} | {fmt(cell)} | {fai} | {flo} | " + " | ".join(first) + " |")
-    lines += ["", "## The paper's orderings on the preset's rows", "", "| table | claim | holds |", "|---|---|---|"]
-    for t, o in out["orderings"].items():
-        lines += [f"| {t} | {text} | {'not yet run' if v is None else word(v)} |" for text, v in o["claims"]]
-    return "\n".join(lines) + "\n"
-
-
 def report(preset: str, results: pathlib.Path, command: str) -> dict:
     """<results>/preset_verdict_<preset>.{json,md} from the records (see the module's docstring)."""
     rows = [run_row(n, results) for n in runs_of(preset)]
@@ -362,7 +306,7 @@ def report(preset: str, results: pathlib.Path, command: str) -> dict:
     out = {"command": command, "preset": preset, "table1": t1, "runs": rows, "orderings": order}
     out["checklist"] = checklist(rows, t1, order)
     runner.write_record(results / f"preset_verdict_{preset}.json", out, indent=2)
-    write_text_atomic(results / f"preset_verdict_{preset}.md", markdown(preset, command, out))
+    write_text_atomic(results / f"preset_verdict_{preset}.md", markdown(preset, command, out, TEAMS))
     for t, _, r, h in out["checklist"]:
         print(f"{t}: {word(h)} ({r})")
     print(f"wrote {results}/preset_verdict_{preset}.{{json,md}}")

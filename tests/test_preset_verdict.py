@@ -158,3 +158,50 @@ def test_measure_skips_runs_that_are_not_finished(tmp_path):
     assert pv.main(["measure", "--runs", str(runs), "--results", str(results)]) == 0
     assert not (results / "preset_verdict_runs").exists()
     assert runner.read_record(pv.verdict_path(results, "t5_ddpg_ddpg+" + PRESET)) is None
+
+
+def test_a_competitive_cell_is_lower_beyond_noise_only_when_its_whole_interval_is_worse():
+    faithful = {"per_seed": [50.0, 52.0, 48.0, 50.0], "mean": 50.0}
+    tight = pv.versus({"per_seed": [40.0, 41.0, 39.0, 40.0], "mean": 40.0}, faithful, 1)
+    assert tight["difference"] == pytest.approx(-10.0) and tight["ci95"][1] < 0 and tight["lower_beyond_noise"]
+    # one stuck seed drags the mean under the faithful one, but the interval reaches past 0
+    noisy = pv.versus({"per_seed": [60.0, 61.0, 59.0, 10.0], "mean": 47.5}, faithful, 1)
+    assert noisy["ci95"][0] < 0 < noisy["ci95"][1] and not noisy["lower_beyond_noise"]
+    # lower is better (a distance): a larger preset mean is the worse side
+    dist = pv.versus({"per_seed": [0.9, 0.91, 0.89], "mean": 0.9}, {"per_seed": [0.7, 0.71, 0.69], "mean": 0.7}, -1)
+    assert dist["ci95"][0] > 0 and dist["lower_beyond_noise"]
+    assert not pv.versus(faithful, {"per_seed": [40.0, 41.0, 39.0, 40.0], "mean": 40.0}, 1)["lower_beyond_noise"]
+
+
+def test_the_report_lists_the_gaps_beyond_seed_noise(tmp_path):
+    results = tmp_path / "results"
+    name = "t5_maddpg_maddpg+" + PRESET
+    bob = (99.0, 98.0, 99.5, 98.5)
+    write(
+        results,
+        "appendix_runs",
+        name,
+        {
+            "evals": evals(
+                {
+                    s: {"bob_success_pct": b, "eve_success_pct": e, "delta_pct": b - e}
+                    for s, (b, e) in enumerate(zip(bob, (40, 60, 30, 50)))
+                }
+            )
+        },
+    )
+    write(
+        results,
+        "appendix_runs",
+        "t5_maddpg_maddpg",
+        {"evals": evals({s: {"bob_success_pct": 99.9, "eve_success_pct": 46.0, "delta_pct": 53.9} for s in range(4)})},
+    )
+    out = pv.report(PRESET, results, "test")
+    row = next(r for r in out["runs"] if r["name"] == name)
+    assert row["lower_than_faithful"] == ["good", "adversary"]  # Bob 98.75 < 99.9 (seeds 98-99.5), Eve 45 < 46 (30-60)
+    assert row["versus_faithful"]["good"]["lower_beyond_noise"]
+    assert not row["versus_faithful"]["adversary"]["lower_beyond_noise"]
+    check = {t.split(".")[0]: r for t, _, r, _ in out["checklist"]}
+    assert f"beyond seed noise (the difference's 95% interval wholly on the worse side of 0): {name} good" in check["4"]
+    md = (results / f"preset_verdict_{PRESET}.md").read_text()
+    assert f"| `{name}` | good | bob_success_pct | -1.15 [" in md and "| beyond seed noise |" in md
