@@ -115,6 +115,18 @@ class PGConfig:
     )
     share_params: bool = field(False, help="one policy and one V per group, learned from all its agents' samples")
     value_norm: bool = field(False, help="V fits targets z-scored by running moments (MAPPO's ValueNorm)")
+    orthogonal: bool = field(
+        False,
+        help="orthogonal weights (gain sqrt 2 hidden, policy_gain for the policy's head, 1 for V's), as "
+        "marlbenchmark/on-policy; false: Glorot-uniform, as openai's MLPs",
+    )
+    policy_gain: float = field(
+        0.01, help="orthogonal only: the policy head's gain (on-policy's --gain)", range=POSITIVE
+    )
+    layer_norm: bool = field(
+        False,
+        help="LayerNorm on the input and after each hidden ReLU, as on-policy's MLPBase (use_feature_normalization)",
+    )
     time_limit: str = field(
         "bootstrap",
         help="bootstrap: V of the next observation at the 25th step | terminal: no bootstrap (an episode end)",
@@ -169,8 +181,11 @@ class PolicyGradient:
         self.batch_episodes = config.batch_episodes
         self.num_groups = max(s.group for s in specs) + 1
         self.group_specs = tuple(tuple(s for s in specs if s.group == g) for g in range(self.num_groups))
-        self.pi = tuple(MLP(config.hidden, gs[0].act_dim) for gs in self.group_specs)
-        self.v = MLP(config.hidden, 1)
+        net = dict(orthogonal=config.orthogonal, layer_norm=config.layer_norm)
+        self.pi = tuple(
+            MLP(config.hidden, gs[0].act_dim, head_gain=config.policy_gain, **net) for gs in self.group_specs
+        )
+        self.v = MLP(config.hidden, 1, head_gain=1.0, **net)
         clip = gradient_clip(config.clip_mode, config.grad_clip)
         self.tx = optax.chain(clip, optax.adam(config.lr))
         # --- the switches, picked here: the traced code below calls what they chose
@@ -211,8 +226,8 @@ class PolicyGradient:
         self.run_epochs = self.minibatch_epochs if config.minibatches > 1 else self.full_batch_epochs
 
     def init(self, key) -> tuple[PGGroup, ...]:
-        """Fresh policy and value networks per group (Glorot-uniform weights, zero biases): leaves [n_g, ...], or
-        [1, ...] with `share_params`; a NormedPGGroup per group with `value_norm`."""
+        """Fresh policy and value networks per group (Glorot-uniform or, with `orthogonal`, orthogonal weights; zero
+        biases): leaves [n_g, ...], or [1, ...] with `share_params`; a NormedPGGroup per group with `value_norm`."""
         groups = []
         for g, gs in enumerate(self.group_specs):
             n = 1 if self.shared else len(gs)
