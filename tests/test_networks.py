@@ -12,7 +12,7 @@ import numpy as np
 
 from jaxmarl_pe.algos.common import AgentSpec
 from jaxmarl_pe.algos.onpolicy import PGConfig, PolicyGradient
-from jaxmarl_pe.networks import MLP
+from jaxmarl_pe.networks import MLP, orthogonal_init
 
 
 def kernels(params) -> list:
@@ -68,3 +68,31 @@ def test_the_on_policy_learner_builds_its_networks_from_its_switches():
     pi_head, v_head = params["pi"]["params"]["Dense_2"]["kernel"][0], params["v"]["params"]["Dense_2"]["kernel"][0]
     np.testing.assert_allclose(pi_head.T @ pi_head, 0.25 * np.eye(5), atol=1e-6)  # the policy's gain, 0.5
     np.testing.assert_allclose(v_head.T @ v_head, np.eye(1), atol=1e-6)  # V's head: gain 1
+
+
+def test_orthogonal_init_is_the_polar_factor_of_its_gaussian_draw():
+    # the polar factor U V^T of the Gaussian the initializer draws, computed here by numpy's SVD (on the host)
+    key = jax.random.key(7)
+    for shape in ((64, 64), (64, 5), (3, 64)):
+        rows, cols = shape
+        a = np.asarray(jax.random.normal(key, (max(rows, cols), min(rows, cols))), np.float64)
+        u, _, vt = np.linalg.svd(a, full_matrices=False)
+        want = u @ vt if rows >= cols else (u @ vt).T
+        got = np.asarray(jax.jit(lambda k, s=shape: orthogonal_init(0.5)(k, s))(key))
+        np.testing.assert_allclose(got, 0.5 * want, atol=2e-5)
+
+
+def test_a_vmapped_orthogonal_init_calls_no_lapack_kernel():
+    """jaxlib 0.10.2's batched CPU QR deadlocks its thread pool when several run at once (networks' docstring): a
+    vmapped, jitted init of speaker-listener's on-policy networks over 3 seeds never returned with flax's
+    initializer. Ours is matrix products alone."""
+    specs = (AgentSpec(0, 0, 3, (3,), "mappo"), AgentSpec(1, 0, 11, (5,), "mappo"))
+    learner = PolicyGradient(specs, PGConfig(hidden=(64, 64), orthogonal=True, value_norm=True))
+    keys = jax.random.split(jax.random.key(0), 3)
+    assert "custom_call" not in jax.jit(jax.vmap(learner.init)).lower(keys).as_text()
+    params = jax.jit(jax.vmap(learner.init))(keys)
+    head = params[0].params["pi"]["params"]["Dense_2"]["kernel"]  # [3 seeds, 1 agent, 64, 3]
+    np.testing.assert_allclose(
+        np.einsum("saik,sail->sakl", head, head)[:, 0], np.broadcast_to(1e-4 * np.eye(3), (3, 3, 3)), atol=1e-9
+    )
+    assert not np.allclose(head[0], head[1])  # every seed its own draw
