@@ -80,6 +80,39 @@ def fmt(block: dict, digits: int = 3) -> str:
     return f"{block['mean']:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
 
 
+def ablation(summaries: dict) -> list:
+    """The network ablation's section: each finished <cell>+<variant> beside its cell (on-policy's network), the
+    stochastic evaluation's first metric and return, and the variant's difference from the cell with its 95%
+    bootstrap interval (each cell's seeds resampled within itself)."""
+    from jaxmarl_pe.stats import bootstrap_diff_ci
+
+    rows = [n for n in summaries if ms.is_ablation(n) and n.split("+")[0] in summaries]
+    if not rows:
+        return []
+    lines = [
+        "## The network ablation: on-policy's network against its parts and openai's MLP",
+        "",
+        "Each PPO cell above runs on-policy's network (conf/algo/ippo.yaml: orthogonal weights, the policy head at "
+        "gain 0.01, LayerNorm on the input and after each hidden layer). A variant turns parts of it off: "
+        + "; ".join(f"`{v}`: {' '.join(o)}" for v, o in ms.VARIANTS.items())
+        + ". Stochastic evaluation; the difference is the variant's mean minus the cell's [95% bootstrap interval].",
+        "",
+        "| variant | metric | variant | the cell | variant - cell | return: variant / cell |",
+        "|---|---|---:|---:|---:|---:|",
+    ]
+    for n in rows:
+        base, t = n.split("+")[0], summaries[n]["task"]
+        k = ms.TASKS[t].metrics[0]
+        a, b = summaries[n]["stochastic"], summaries[base]["stochastic"]
+        lo, hi = bootstrap_diff_ci(a[k]["per_seed"], b[k]["per_seed"])
+        digits = 1 if k.endswith("pct") else 3
+        lines.append(
+            f"| `{n}` | {k} | {fmt(a[k], digits)} | {fmt(b[k], digits)} | {a[k]['mean'] - b[k]['mean']:+.{digits}f} "
+            f"[{lo:+.{digits}f}, {hi:+.{digits}f}] | {a['return']['mean']:.1f} / {b['return']['mean']:.1f} |"
+        )
+    return lines + [""]
+
+
 def benchmark_wall_time(common: dict, summaries: dict, path: pathlib.Path = ms.BENCHMARK) -> dict | None:
     """Wall time to each task's common return at the training rates `benchmarks/mappo_wall_time.py` measured side
     by side (its results JSON at `path`; None without one): {source, commit, date, load_average, combined:
@@ -102,11 +135,12 @@ def benchmark_wall_time(common: dict, summaries: dict, path: pathlib.Path = ms.B
 def report(runs: pathlib.Path, results: pathlib.Path, command_line: str) -> None:
     """mappo_study.{json,md} and its two figures from the finished cells' run directories."""
     plt = pyplot()
-    done = [n for n in ms.cells() if ms.is_done(runs, n)]
+    finished = [n for n in ms.cells() if ms.is_done(runs, n)]
+    done = [n for n in finished if not ms.is_ablation(n)]  # the main cells: tables, common return, figures
     if not done:
         print(f"no finished cell under {runs}: the results stay as they are")
         return
-    summaries = {n: summary(runs, n) for n in done}
+    summaries = {n: summary(runs, n) for n in finished}
     common = {}
     for t in ms.TASKS:  # the common return: the lowest final return of the task's cells, which every cell reaches
         names = [n for n in done if summaries[n]["task"] == t]
@@ -200,9 +234,10 @@ def report(runs: pathlib.Path, results: pathlib.Path, command_line: str) -> None
                 f"| {wall} | {ratio} |"
             )
         lines.append("")
+    lines += ablation(summaries)
     lines += ["Commands:", ""] + [
         f"- `{n}`: `{summaries[n]['provenance']['command']}` (commit {summaries[n]['provenance']['commit'][:7]})"
-        for n in done
+        for n in finished
     ]
     write_text_atomic(results / "mappo_study.md", "\n".join(lines) + "\n")
 

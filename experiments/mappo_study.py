@@ -17,6 +17,9 @@ MADDPG about 0.3 h, 25 h and 0.5 h, scaled from the Table 1 and appendix runs (s
 60,000 episodes). PPO cells run 125 envs (one batch per vectorized collection), 2x64 MLPs (on-policy's hidden_size
 64) and the scripts' epochs (10 on spread, 15 on the others); MADDPG keeps its protocol (1 env, the scenario's width).
 
+The network ablation (`ABLATION`): the comm and reference PPO cells with openai's MLP in place of on-policy's
+network, and comm's MAPPO with each half of it alone.
+
 Each cell trains `python -m jaxmarl_pe.train ... num_seeds=10` (seeds 0..9, in one program) and evaluates its last
 checkpoint over 1000 episodes per seed with stochastic and with deterministic actions (evaluation seed 12345). A
 cell whose evaluations exist is skipped, so `run` resumes where it stopped. A spread cell (hours) also checkpoints
@@ -93,11 +96,32 @@ PAPER_MADDPG = {
 # table of values was found, so nothing is transcribed. A value from it goes in as {task: {metric: value}}.
 PAPER_MAPPO: dict = {}
 BASE = ["progress=false", "tensorboard=false", "seed=0"]
+# The network ablation: PPO cells with parts of on-policy's network turned off (conf/algo/ippo.yaml: orthogonal
+# weights with the policy head at gain 0.01, and LayerNorm on the input and after each hidden layer), named
+# <cell>+<variant>. They stand in their own section of the report, outside the main tables, the common return and
+# the figures. openai_mlp is the network these cells had before the switches existed (commit e229f7b and earlier).
+VARIANTS = {
+    "openai_mlp": ("algo.orthogonal=false", "algo.layer_norm=false"),
+    "orthogonal_only": ("algo.layer_norm=false",),
+    "layer_norm_only": ("algo.orthogonal=false",),
+}
+ABLATION = {
+    "comm_mappo": ("openai_mlp", "orthogonal_only", "layer_norm_only"),
+    "comm_ippo": ("openai_mlp",),
+    "reference_mappo": ("openai_mlp",),
+    "reference_ippo": ("openai_mlp",),
+}
 
 
 def cells() -> dict:
-    """{name: (task, algo)} of every cell, task by task."""
-    return {f"{t}_{a}": (t, a) for t in TASKS for a in ALGOS}
+    """{name: (task, algo)} of every cell, task by task, then the network ablation's (`ABLATION`)."""
+    main = {f"{t}_{a}": (t, a) for t in TASKS for a in ALGOS}
+    return main | {f"{n}+{v}": main[n] for n, vs in ABLATION.items() for v in vs}
+
+
+def is_ablation(name: str) -> bool:
+    """Whether a cell is one of the network ablation's (<cell>+<variant>)."""
+    return "+" in name
 
 
 def command(name: str, seeds: int, episodes: int | None, maddpg_episodes: int | None = None) -> list:
@@ -106,6 +130,7 @@ def command(name: str, seeds: int, episodes: int | None, maddpg_episodes: int | 
     replay; one of `checkpoints` > 1 saves every budget / checkpoints episodes (whole PPO batches), a MADDPG cell
     with its replay, so that `run_cell` resumes it exactly."""
     task_name, algo = cells()[name]
+    variant = VARIANTS[name.split("+")[1]] if is_ablation(name) else ()
     task = TASKS[task_name]
     cap = min(c for c in (episodes, maddpg_episodes if algo == "maddpg" else None, task.episodes) if c)
     budget = min(task.episodes, cap)
@@ -127,6 +152,7 @@ def command(name: str, seeds: int, episodes: int | None, maddpg_episodes: int | 
         f"num_envs={PPO_ENVS}",
         f"algo.epochs={task.ppo_epochs}",
         f"scenario.hidden={PPO_HIDDEN}",
+        *variant,
     ]
 
 

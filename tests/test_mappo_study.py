@@ -13,10 +13,36 @@ def words(cmd: list) -> dict:
     return dict(w.split("=", 1) for w in cmd)
 
 
-def test_cells_are_every_task_and_algorithm():
-    assert list(ms.cells()) == [
-        f"{t}_{a}" for t in ("comm", "spread", "reference") for a in ("mappo", "ippo", "maddpg")
+def test_cells_are_every_task_and_algorithm_then_the_network_ablation():
+    main = [f"{t}_{a}" for t in ("comm", "spread", "reference") for a in ("mappo", "ippo", "maddpg")]
+    ablation = [
+        "comm_mappo+openai_mlp",
+        "comm_mappo+orthogonal_only",
+        "comm_mappo+layer_norm_only",
+        "comm_ippo+openai_mlp",
+        "reference_mappo+openai_mlp",
+        "reference_ippo+openai_mlp",
     ]
+    assert list(ms.cells()) == main + ablation
+    assert [n for n in ms.cells() if ms.is_ablation(n)] == ablation
+
+
+def test_a_variant_is_its_cell_with_parts_of_the_network_off():
+    from jaxmarl_pe.config import compose
+
+    base = ms.command("comm_mappo", 10, None)
+    learner = compose(base).learner
+    assert learner.orthogonal and learner.layer_norm and learner.policy_gain == 0.01  # on-policy's network
+    for variant, want in (
+        ("openai_mlp", (False, False)),
+        ("orthogonal_only", (True, False)),
+        ("layer_norm_only", (False, True)),
+    ):
+        cmd = ms.command(f"comm_mappo+{variant}", 10, None)
+        assert cmd[: len(base)] == base  # the cell's command, then the variant's overrides
+        lc = compose(cmd).learner
+        assert (lc.orthogonal, lc.layer_norm) == want
+        assert lc == learner.__class__(**{**vars(learner), "orthogonal": want[0], "layer_norm": want[1]})
 
 
 @pytest.mark.parametrize("name", ["comm_mappo", "comm_ippo", "comm_maddpg"])

@@ -211,6 +211,7 @@ def test_presets_and_refusals(capsys):
     )
     assert (lc.lr, lc.gamma, lc.gae_lambda, lc.grad_clip, lc.batch_episodes) == (7e-4, 0.99, 0.95, 10.0, 125)
     assert lc.share_params and lc.value_norm and lc.normalize_advantage and lc.time_limit == "terminal"
+    assert lc.orthogonal and lc.layer_norm and lc.policy_gain == 0.01  # on-policy's network
     assert compose(["scenario=simple_spread", "good=ippo"]).learner == lc  # the same settings; V's input differs
     for override, needle in (
         ("algo.minibatches=0", "algo.minibatches"),

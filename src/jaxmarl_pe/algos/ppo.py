@@ -16,6 +16,13 @@ here for the same reason it is the only choice there: the MPE has no other globa
 observations put together: the trainer's batch carries observations, not the env's `State` (whose fields differ
 from scenario to scenario and are no one vector), so it needs no new replay field, and together the observations
 hold all that any agent sees. `central_obs` builds it, in env.agents order.
+
+What the presets (conf/algo/ippo.yaml, mappo.yaml) leave out of on-policy's MPE recipe:
+* its recurrent policy and V (the scripts' `rmappo`, a GRU): these are feed-forward;
+* its Huber value loss (delta 10, `use_huber_loss`): the squared error here; on values normalised by the running
+  moments the two differ only where |V - R| > 10 standard deviations.
+Its network is built (`networks.MLP`'s `orthogonal` and `layer_norm`, both on in the presets): orthogonal weights
+with the policy head at gain 0.01 and LayerNorm on the input and after each hidden layer.
 """
 
 from __future__ import annotations

@@ -1,7 +1,8 @@
 # IPPO (Yu et al. 2022): PPO-clip per agent with V(o_i), at the MAPPO paper's MPE settings (marlbenchmark/on-policy).
 # Sources: on-policy's onpolicy/config.py defaults and its MPE scripts train_mpe_{spread,comm,reference}.sh.
 # Not here (documented in jaxmarl_pe/algos/ppo.py): its recurrent policy (rmappo) and
-# the Huber value loss (delta 10, on normalised values: nearly the squared error). Its network is a switch below.
+# the Huber value loss (delta 10, on normalised values: nearly the squared error). Its network is on-policy's (the
+# last three settings); with both of them false, openai's MLP, as these presets had before 2026-12-25.
 lr: 0.0007                      # Adam learning rate of the policy and the value network (the MPE scripts: --lr 7e-4 --critic_lr 7e-4)
 gamma: 0.99                     # discount (on-policy config.py: gamma 0.99)
 grad_clip: 10.0                 # gradient norm bound (config.py: max_grad_norm 10, each network)
@@ -22,6 +23,6 @@ minibatches: 1                  # Adam steps per epoch, each on a random share o
 share_params: true              # one policy and one V per group from all its agents' samples (share_policy, true for spread and reference; comm's speaker and listener are groups of one)
 value_norm: true                # V fits targets z-scored by running moments (use_valuenorm, the paper's Suggestion 1)
 time_limit: terminal            # terminal: no bootstrap at the 25th step (on-policy's MPE ends episodes with done) | bootstrap: V of the next observation
-orthogonal: false               # orthogonal weights, gain sqrt 2 hidden and policy_gain for the policy head (on-policy: use_orthogonal true); false: openai's Glorot-uniform
+orthogonal: true                # orthogonal weights, gain sqrt 2 hidden and policy_gain for the policy head (on-policy: use_orthogonal true); false: openai's Glorot-uniform
 policy_gain: 0.01               # orthogonal only: the policy head's gain (the MPE scripts: --gain 0.01)
-layer_norm: false               # LayerNorm on the input and after each hidden ReLU (on-policy's MLPBase, use_feature_normalization true)
+layer_norm: true                # LayerNorm on the input and after each hidden ReLU (on-policy's MLPBase, use_feature_normalization true)
