@@ -59,22 +59,8 @@ def markdown(preset: str, command: str, out: dict, teams: dict) -> str:
             lines.append(f"| `{r['name']}` | not finished | | | | | | |")
             continue
         gone = "-" if "collapsed_seeds" not in r else (", ".join(map(str, r["collapsed_seeds"])) or "none")
-        drift = (
-            "-"
-            if "drift" not in r
-            else "; ".join(
-                f"{t} {d['realised']:+.3f} / {d['implied']:+.3f}{'' if d['honest'] else ' NOT'}"
-                for t, d in r["drift"].items()
-            )
-        )
-        mc = (
-            "-"
-            if "monte_carlo" not in r
-            else "; ".join(
-                f"{t} {c['step_q']['mean'] / c['step_G']['mean']:.2f}{'' if c['honest'] else ' NOT'}"
-                for t, c in r["monte_carlo"].items()
-            )
-        )
+        drift = critics(r, "drift", lambda d: f"{d['realised']:+.3f} / {d['implied']:+.3f}")
+        mc = critics(r, "monte_carlo", lambda c: f"{c['step_q']['mean'] / c['step_G']['mean']:.2f}")
         for i, (m, cell) in enumerate(r["cells"].items()):
             fai = "-" if r["faithful"] is None else f"{r['faithful'][m]['mean']:.3g}"
             flo = "-" if "floor" not in r else f"{r['floor'][m]['mean']:.3g}"
@@ -85,6 +71,14 @@ def markdown(preset: str, command: str, out: dict, teams: dict) -> str:
     for t, o in out["orderings"].items():
         lines += [f"| {t} | {text} | {'not yet run' if v is None else word(v)} |" for text, v in o["claims"]]
     return "\n".join(lines) + "\n"
+
+
+def critics(row: dict, key: str, text) -> str:
+    """One run's critics column: each team's `text(check)` of row[key], `NOT` after a dishonest one; '-' if
+    unmeasured."""
+    if key not in row:
+        return "-"
+    return "; ".join(f"{t} {text(c)}{'' if c['honest'] else ' NOT'}" for t, c in row[key].items())
 
 
 def competitive(rows: list, teams: dict) -> list:
