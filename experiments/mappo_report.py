@@ -96,6 +96,16 @@ def ablation(summaries: dict) -> list:
         "gain 0.01, LayerNorm on the input and after each hidden layer). A variant turns parts of it off: "
         + "; ".join(f"`{v}`: {' '.join(o)}" for v, o in ms.VARIANTS.items())
         + ". Stochastic evaluation; the difference is the variant's mean minus the cell's [95% bootstrap interval].",
+    ]
+    older = [
+        n for n in rows if not set(ms.VARIANTS[n.split("+")[1]]) <= set(summaries[n]["provenance"]["command"].split())
+    ]
+    if older:
+        lines[-1] += (
+            " Trained before the switches existed, so their commands name none (the network they ran is the one "
+            f"their variant selects): {', '.join(f'`{n}`' for n in older)}."
+        )
+    lines += [
         "",
         "| variant | metric | variant | the cell | variant - cell | return: variant / cell |",
         "|---|---|---:|---:|---:|---:|",
@@ -227,8 +237,11 @@ def report(runs: pathlib.Path, results: pathlib.Path, command_line: str) -> None
             hit, cv = c["cells"][n], summaries[n]["curve"]
             reached = (f"{hit['episode']:,}", f"{hit['seconds']:.0f}") if hit else ("-", "-")
             b = (bench or {}).get("combined", {}).get(t, {}).get("cells", {}).get(n, {})
+            stale = (b.get("config_differences") or {}).get("differ")  # benchmarked on another configuration
             wall = f"{b['wall_s']:.0f} (+{b['compile_s']:.0f})" if b.get("wall_s") is not None else "-"
             ratio = f"{b['wall_ratio_to_maddpg']:.1f}" if b.get("wall_ratio_to_maddpg") is not None else "-"
+            if stale:
+                wall, ratio = f"- (benchmarked with other {', '.join(stale)})", "-"
             lines.append(
                 f"| `{n}` | {reached[0]} | {reached[1]} | {cv['seconds'][-1]:.0f} | {final_return(cv):.2f} "
                 f"| {wall} | {ratio} |"

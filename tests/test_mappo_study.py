@@ -140,3 +140,28 @@ def test_benchmark_wall_time_uses_the_reports_own_episodes(tmp_path):
     assert rows["comm_maddpg"]["wall_s"] == pytest.approx(1000 * 0.002 + 3000 * 0.02)  # warm-up at its own rate
     assert rows["comm_mappo"]["wall_ratio_to_maddpg"] == pytest.approx(300.0 / 62.0)
     assert "comm_ippo" not in rows  # no benchmark of the cell's algorithm
+
+
+def test_the_ablation_section_gives_each_variant_beside_its_cell():
+    def cell(task, reach, command):
+        per = {"per_seed": reach, "mean": sum(reach) / len(reach), "ci95": [min(reach), max(reach)]}
+        ret = {"per_seed": [-12.0] * len(reach), "mean": -12.0, "ci95": [-12.0, -12.0]}
+        return {
+            "task": task,
+            "stochastic": {"target_reach_pct": per, "return": ret},
+            "provenance": {"command": command},
+        }
+
+    summaries = {
+        "comm_mappo": cell("comm", [97.0, 98.0, 99.0], "python -m jaxmarl_pe.train good=mappo"),
+        "comm_mappo+openai_mlp": cell("comm", [30.0, 35.0, 40.0], "python -m jaxmarl_pe.train good=mappo"),
+        "comm_mappo+layer_norm_only": cell(
+            "comm", [90.0, 91.0, 92.0], "python -m jaxmarl_pe.train good=mappo algo.orthogonal=false"
+        ),
+        "comm_ippo+openai_mlp": cell("comm", [10.0, 12.0, 14.0], "x"),  # its cell has not run: no row
+    }
+    text = "\n".join(mr.ablation(summaries))
+    assert "| `comm_mappo+openai_mlp` | target_reach_pct | 35.0 [30.0, 40.0] | 98.0 [97.0, 99.0] | -63.0 [" in text
+    assert "| `comm_mappo+layer_norm_only` | target_reach_pct |" in text and "comm_ippo+openai_mlp` |" not in text
+    assert "their variant selects): `comm_mappo+openai_mlp`." in text  # its command names no variant override
+    assert mr.ablation({"comm_mappo": summaries["comm_mappo"]}) == []
