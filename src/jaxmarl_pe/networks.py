@@ -23,12 +23,14 @@ from typing import Sequence
 
 import flax.linen as nn
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 LAYER_NORM_EPS = 1e-5  # PyTorch's nn.LayerNorm default, on-policy's
 
 
-POLAR_STEPS = 60  # Newton-Schulz steps: singular values from 1e-7 of the largest reach 1 within float32 precision
+# Newton-Schulz steps: 1.5**40 > 1e7, so a singular value 1e-7 of |A|_F nears 1 by step 40, then converges quadratically
+POLAR_STEPS = 60
 
 
 def orthogonal_init(gain: float = 1.0):
@@ -38,8 +40,7 @@ def orthogonal_init(gain: float = 1.0):
     polar(A)), by the Newton-Schulz iteration X <- 1.5 X - 0.5 X X^T X from X = A / |A|_F: every singular value
     starts in (0, 1], grows by up to 1.5x per step and converges to 1, with the singular vectors kept."""
 
-    def init(key, shape, dtype=jax.numpy.float32):
-        jnp = jax.numpy
+    def init(key, shape, dtype=jnp.float32):
         rows, cols = int(np.prod(shape[:-1])), shape[-1]
         a = jax.random.normal(key, (max(rows, cols), min(rows, cols)), jnp.float32)  # tall: X^T X is the small one
         x = a / jnp.linalg.norm(a)
@@ -83,7 +84,7 @@ class Ensemble(nn.Module):
 
     @nn.compact
     def __call__(self, x):
-        return jax.numpy.concatenate([MLP(self.hidden, 1, name=f"q{k}")(x) for k in range(self.num)], -1)
+        return jnp.concatenate([MLP(self.hidden, 1, name=f"q{k}")(x) for k in range(self.num)], -1)
 
 
 def init_mlp(key, hidden: Sequence[int], in_dim: int, out_dim: int):
