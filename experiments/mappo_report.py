@@ -1,8 +1,9 @@
 """The MAPPO study's report (`python -m experiments.mappo_study report`, and the end of its `all`): from the
-finished cells' run directories, <results>/mappo_study.{json,md} and the figures mappo_study_curves.png (team return
-against episodes and against training wall time) and mappo_study_metrics.png, with the helpers that read a cell's
-training curve and evaluations and the wall time to a task's common return (`curve`, `final_return`, `time_to`,
-`summary`, `benchmark_wall_time`). The cells, their commands and the runs are in experiments/mappo_study.py.
+cells' durable records (<results>/mappo_runs/), <results>/mappo_study.{json,md} and the figures
+mappo_study_curves.png (team return against episodes and against training wall time) and mappo_study_metrics.png,
+with the helpers that read a cell's training curve and evaluations and the wall time to a task's common return
+(`curve`, `final_return`, `time_to`, `summary`, `records`, `benchmark_wall_time`). The cells, their commands and
+the runs are in experiments/mappo_study.py.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import numpy as np
 
 from experiments import mappo_study as ms
 from experiments.figures import pyplot
-from experiments.runner import ROOT, stat
+from experiments.runner import ROOT, read_record, stat, write_record
 from jaxmarl_pe.atomic import savefig_atomic, write_json_atomic, write_text_atomic
 
 
@@ -81,19 +82,20 @@ def fmt(block: dict, digits: int = 3) -> str:
 
 
 def ablation(summaries: dict) -> list:
-    """The network ablation's section: each finished <cell>+<variant> beside its cell (on-policy's network), the
-    stochastic evaluation's first metric and return, and the variant's difference from the cell with its 95%
-    bootstrap interval (each cell's seeds resampled within itself)."""
+    """The ablation's section: each finished <cell>+<variant> beside its cell (on-policy's network, or MADDPG under
+    `ms.MADDPG_PRESET`), the stochastic evaluation's first metric and return, and the variant's difference from the
+    cell with its 95% bootstrap interval (each cell's seeds resampled within itself)."""
     from jaxmarl_pe.stats import bootstrap_diff_ci
 
     rows = [n for n in summaries if ms.is_ablation(n) and n.split("+")[0] in summaries]
     if not rows:
         return []
     lines = [
-        "## The network ablation: on-policy's network against its parts and openai's MLP",
+        "## The ablation: on-policy's network against its parts and openai's MLP, and MADDPG's presets",
         "",
         "Each PPO cell above runs on-policy's network (conf/algo/ippo.yaml: orthogonal weights, the policy head at "
-        "gain 0.01, LayerNorm on the input and after each hidden layer). A variant turns parts of it off: "
+        f"gain 0.01, LayerNorm on the input and after each hidden layer), each MADDPG cell `algo={ms.MADDPG_PRESET}`."
+        " A PPO variant turns parts of the network off, a MADDPG one names another preset: "
         + "; ".join(f"`{v}`: {' '.join(o)}" for v, o in ms.VARIANTS.items())
         + ". Stochastic evaluation; the difference is the variant's mean minus the cell's [95% bootstrap interval].",
     ]
@@ -142,15 +144,24 @@ def benchmark_wall_time(common: dict, summaries: dict, path: pathlib.Path = ms.B
     }
 
 
+def records(runs: pathlib.Path, results: pathlib.Path) -> dict:
+    """{cell: record} of every recorded cell, in `ms.cells()` order, after recording each finished cell of `runs`
+    that has no record yet (`summary`; a record is written once and never overwritten)."""
+    for n in ms.cells():
+        if ms.is_done(runs, n) and not ms.record_path(results, n).exists():
+            write_record(ms.record_path(results, n), summary(runs, n))
+    return {n: read_record(ms.record_path(results, n)) for n in ms.cells() if ms.record_path(results, n).exists()}
+
+
 def report(runs: pathlib.Path, results: pathlib.Path, command_line: str) -> None:
-    """mappo_study.{json,md} and its two figures from the finished cells' run directories."""
+    """mappo_study.{json,md} and its two figures from the cells' records (`records`)."""
     plt = pyplot()
-    finished = [n for n in ms.cells() if ms.is_done(runs, n)]
+    summaries = records(runs, results)
+    finished = list(summaries)
     done = [n for n in finished if not ms.is_ablation(n)]  # the main cells: tables, common return, figures
     if not done:
-        print(f"no finished cell under {runs}: the results stay as they are")
+        print(f"no recorded cell under {results / ms.RECORDS}: the results stay as they are")
         return
-    summaries = {n: summary(runs, n) for n in finished}
     common = {}
     for t in ms.TASKS:  # the common return: the lowest final return of the task's cells, which every cell reaches
         names = [n for n in done if summaries[n]["task"] == t]

@@ -17,16 +17,19 @@ MADDPG about 0.3 h, 25 h and 0.5 h, scaled from the Table 1 and appendix runs (s
 60,000 episodes). PPO cells run 125 envs (one batch per vectorized collection), 2x64 MLPs (on-policy's hidden_size
 64) and the scripts' epochs (10 on spread, 15 on the others); MADDPG keeps its protocol (1 env, the scenario's width).
 
-The network ablation (`ABLATION`): the comm and reference PPO cells with openai's MLP in place of on-policy's
-network, and comm's MAPPO with each half of it alone.
+The ablation (`ABLATION`): the comm and reference PPO cells with openai's MLP in place of on-policy's network,
+comm's MAPPO with each half of it alone, and comm's MADDPG under `tuned`, the Table 1 preset.
 
 Each cell trains `python -m jaxmarl_pe.train ... num_seeds=10` (seeds 0..9, in one program) and evaluates its last
-checkpoint over 1000 episodes per seed with stochastic and with deterministic actions (evaluation seed 12345). A
-cell whose evaluations exist is skipped, so `run` resumes where it stopped. A spread cell (hours) also checkpoints
-every tenth of its budget, a reference cell every sixth, a MADDPG one with its replay, and resumes exactly from its
-last checkpoint; a communication cell stopped mid-training starts again. `report` (experiments/mappo_report.py)
-writes <results>/mappo_study.{json,md} and the figures mappo_study_curves.png (team return against episodes and
-against training wall time) and mappo_study_metrics.png: per cell every seed's value, the mean and a 95% bootstrap
+checkpoint over 1000 episodes per seed with stochastic and with deterministic actions (evaluation seed 12345). Its
+durable record (command, config, provenance, training curve, every seed's evaluation) then goes to
+<results>/mappo_runs/<cell>.json, to be committed; `run` skips a cell with a record, so it resumes where it stopped,
+and to run a cell again remove its record and its run directory. Within a cell, a spread cell (hours) also
+checkpoints every tenth of its budget, a reference cell every sixth, a MADDPG one with its replay, and resumes exactly
+from its last checkpoint; a communication cell stopped mid-training starts again. `report`
+(experiments/mappo_report.py) writes <results>/mappo_study.{json,md} and the figures mappo_study_curves.png (team
+return against episodes and against training wall time) and mappo_study_metrics.png from the records (recording
+first any finished cell of --runs that has none): per cell every seed's value, the mean and a 95% bootstrap
 interval, the metrics of Tables 1 and 2 (`jaxmarl_pe.evaluate`), the paper values where there are any, and the wall
 time to a common return.
 """
@@ -45,7 +48,7 @@ from experiments.runner import ROOT, train_and_evaluate
 RESULTS = runner.RESULTS
 BENCHMARK = ROOT / "benchmarks" / "results" / "mappo_wall_time.json"  # the cells' training rates side by side
 SEEDS, EVAL_EPISODES, EVAL_SEED = 10, 1000, 12345
-MADDPG_PRESET = "tuned"  # the MADDPG side: the current best preset (conf/algo/tuned.yaml)
+MADDPG_PRESET = "tuned_matd3_bound"  # the MADDPG side: the trainer's default preset (issue 30)
 PPO_ENVS, PPO_HIDDEN = 125, 64  # a PPO cell's envs (= its preset's batch_episodes) and MLP width
 EVAL_ACTIONS = ("stochastic", "deterministic")
 ALGOS = ("mappo", "ippo", "maddpg")
@@ -96,31 +99,35 @@ PAPER_MADDPG = {
 # table of values was found, so nothing is transcribed. A value from it goes in as {task: {metric: value}}.
 PAPER_MAPPO: dict = {}
 BASE = ["progress=false", "tensorboard=false", "seed=0"]
-# The network ablation: PPO cells with parts of on-policy's network turned off (conf/algo/ippo.yaml: orthogonal
-# weights with the policy head at gain 0.01, and LayerNorm on the input and after each hidden layer), named
-# <cell>+<variant>. They stand in their own section of the report, outside the main tables, the common return and
-# the figures. openai_mlp is the network these cells had before the switches existed (commit e229f7b and earlier).
+# The ablation, named <cell>+<variant>: PPO cells with parts of on-policy's network turned off (conf/algo/ippo.yaml:
+# orthogonal weights with the policy head at gain 0.01, and LayerNorm on the input and after each hidden layer), and
+# MADDPG cells under another preset. They stand in their own section of the report, outside the main tables, the
+# common return and the figures. openai_mlp is the network the PPO cells had before the switches existed (commit
+# e229f7b and earlier); tuned is the Table 1 preset, the MADDPG side of the study until 2026-12-25.
 VARIANTS = {
     "openai_mlp": ("algo.orthogonal=false", "algo.layer_norm=false"),
     "orthogonal_only": ("algo.layer_norm=false",),
     "layer_norm_only": ("algo.orthogonal=false",),
+    "tuned": ("algo=tuned",),  # a MADDPG cell's preset in place of MADDPG_PRESET
 }
 ABLATION = {
     "comm_mappo": ("openai_mlp", "orthogonal_only", "layer_norm_only"),
     "comm_ippo": ("openai_mlp",),
+    "comm_maddpg": ("tuned",),
     "reference_mappo": ("openai_mlp",),
     "reference_ippo": ("openai_mlp",),
 }
+RECORDS = "mappo_runs"  # <results>/mappo_runs/<cell>.json: each finished cell's durable record, which `report` reads
 
 
 def cells() -> dict:
-    """{name: (task, algo)} of every cell, task by task, then the network ablation's (`ABLATION`)."""
+    """{name: (task, algo)} of every cell, task by task, then the ablation's (`ABLATION`)."""
     main = {f"{t}_{a}": (t, a) for t in TASKS for a in ALGOS}
     return main | {f"{n}+{v}": main[n] for n, vs in ABLATION.items() for v in vs}
 
 
 def is_ablation(name: str) -> bool:
-    """Whether a cell is one of the network ablation's (<cell>+<variant>)."""
+    """Whether a cell is one of the ablation's (<cell>+<variant>)."""
     return "+" in name
 
 
@@ -145,8 +152,8 @@ def command(name: str, seeds: int, episodes: int | None, maddpg_episodes: int | 
         f"checkpoint_every={every}",
         f"log_every={log_every}",
     ]
-    if algo == "maddpg":
-        return args + [f"algo={MADDPG_PRESET}"]
+    if algo == "maddpg":  # a variant names its own preset
+        return args + (list(variant) or [f"algo={MADDPG_PRESET}"])
     return args + [
         f"good={algo}",
         f"num_envs={PPO_ENVS}",
@@ -154,6 +161,11 @@ def command(name: str, seeds: int, episodes: int | None, maddpg_episodes: int | 
         f"scenario.hidden={PPO_HIDDEN}",
         *variant,
     ]
+
+
+def record_path(results: pathlib.Path, name: str) -> pathlib.Path:
+    """Where a finished cell's durable record lies: <results>/mappo_runs/<name>.json."""
+    return results / RECORDS / f"{name}.json"
 
 
 def is_done(runs: pathlib.Path, name: str) -> bool:
@@ -206,12 +218,19 @@ def main(argv=None) -> int:
         return 0
     failed = []
     if args.action in ("run", "all"):
+        from experiments.mappo_report import summary  # it imports this module
+
         for n in names:
+            if record_path(results, n).exists():
+                print(f"[{n}] recorded in {record_path(results, n)}: skipped", flush=True)
+                continue
             try:
                 run_cell(runs, n, command(n, args.seeds, args.episodes, args.maddpg_episodes), args.eval_episodes)
             except subprocess.CalledProcessError as err:  # keep going; the cell stays unfinished
                 print(f"[{n}] FAILED: {err}", flush=True)
                 failed.append(n)
+                continue
+            runner.write_record(record_path(results, n), summary(runs, n))
     if args.action in ("report", "all"):
         from experiments.mappo_report import report  # it imports this module
 

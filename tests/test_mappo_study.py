@@ -3,6 +3,8 @@ helpers of experiments/mappo_report.py against hand numbers, and bad input."""
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from experiments import mappo_report as mr
@@ -20,6 +22,7 @@ def test_cells_are_every_task_and_algorithm_then_the_network_ablation():
         "comm_mappo+orthogonal_only",
         "comm_mappo+layer_norm_only",
         "comm_ippo+openai_mlp",
+        "comm_maddpg+tuned",
         "reference_mappo+openai_mlp",
         "reference_ippo+openai_mlp",
     ]
@@ -43,6 +46,36 @@ def test_a_variant_is_its_cell_with_parts_of_the_network_off():
         lc = compose(cmd).learner
         assert (lc.orthogonal, lc.layer_norm) == want
         assert lc == learner.__class__(**{**vars(learner), "orthogonal": want[0], "layer_norm": want[1]})
+
+
+def test_a_maddpg_variant_names_its_preset_in_place_of_the_studys():
+    base, variant = ms.command("comm_maddpg", 10, None), ms.command("comm_maddpg+tuned", 10, None)
+    assert base[-1] == f"algo={ms.MADDPG_PRESET}" == "algo=tuned_matd3_bound"
+    assert variant == base[:-1] + ["algo=tuned"]  # one algo= only
+
+
+def test_run_records_each_finished_cell_and_skips_a_recorded_one(monkeypatch, tmp_path):
+    ran = []
+    monkeypatch.setattr(ms, "run_cell", lambda runs, name, args, eval_episodes: ran.append(name))
+    monkeypatch.setattr(mr, "summary", lambda runs, name: {"cell": name})
+    results = tmp_path / "results"
+    assert ms.main(["run", "--only", "comm_ippo", "--runs", str(tmp_path / "runs"), "--results", str(results)]) == 0
+    assert ran == ["comm_ippo"] and json.loads(ms.record_path(results, "comm_ippo").read_text()) == {
+        "cell": "comm_ippo"
+    }
+    assert ms.main(["run", "--only", "comm_ippo,comm_mappo", "--runs", str(tmp_path), "--results", str(results)]) == 0
+    assert ran == ["comm_ippo", "comm_mappo"]  # the recorded cell is not trained again
+
+
+def test_records_keep_what_is_written_and_add_finished_run_directories(monkeypatch, tmp_path):
+    from experiments.runner import write_record
+
+    write_record(ms.record_path(tmp_path, "comm_mappo"), {"cell": "old"})  # its run directory is gone
+    monkeypatch.setattr(ms, "is_done", lambda runs, name: name in ("comm_mappo", "comm_ippo"))
+    monkeypatch.setattr(mr, "summary", lambda runs, name: {"cell": f"from {name}'s run"})
+    out = mr.records(tmp_path / "runs", tmp_path)
+    assert out == {"comm_mappo": {"cell": "old"}, "comm_ippo": {"cell": "from comm_ippo's run"}}  # never overwritten
+    assert ms.record_path(tmp_path, "comm_ippo").exists()
 
 
 @pytest.mark.parametrize("name", ["comm_mappo", "comm_ippo", "comm_maddpg"])
