@@ -71,6 +71,10 @@ import pytest  # noqa: E402
 
 import jaxmarl_pe  # noqa: E402
 
+# openai's released recipe: the tests whose MADDPG / DDPG configs were written against its values name it, so that
+# a change of conf/train.yaml's default preset leaves them as they are. TINY_RUN names no preset, so that a test can
+# give it another family's teams (good=dqn), which then take that family's own.
+RECIPE = "algo=maddpg"
 # the overrides of a tiny training run (a few seconds): 40 episodes of `simple` with a few update rounds
 TINY_RUN = [
     "scenario=simple",
@@ -84,9 +88,10 @@ TINY_RUN = [
     "progress=false",
     "tensorboard=false",
 ]
-# a tiny speaker-listener run (2 seeds, checkpoints at episodes 20 and 40): `tiny_sl_run`
+# a tiny speaker-listener run (2 seeds, checkpoints at episodes 20 and 40) under openai's recipe: `tiny_sl_run`
 TINY_SL_RUN = [
     "scenario=simple_speaker_listener",
+    RECIPE,
     "episodes=40",
     "log_every=20",
     "checkpoint_every=20",

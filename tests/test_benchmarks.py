@@ -330,6 +330,7 @@ def test_update_round_dots_on_a_tiny_config():
     cfg = compose(
         [
             "scenario=simple_speaker_listener",
+            "algo=maddpg",  # the learner of train_throughput's rows, whose update round update_dots profiles
             "batch_size=32",
             "buffer_size=256",
             "scenario.hidden=8",

@@ -125,6 +125,7 @@ def test_a_short_ensemble_run_routes_each_episode_to_its_replay_and_evaluates(tm
     cfg = compose(
         [
             "scenario=simple_push",
+            "algo=maddpg",
             "adversary_ensemble=3",
             "episodes=40",
             "log_every=20",

@@ -1,5 +1,5 @@
-"""Every committed study and benchmark names the `algo=` preset of its MADDPG and DDPG runs, and naming it changes no
-configuration.
+"""Every committed study, benchmark and reproduction command names the `algo=` preset of its MADDPG and DDPG runs,
+and naming it changes no configuration.
 
 conf/train.yaml's default preset, openai's recipe (`algo=maddpg`), is to become issue 30's general preset; the runs
 behind the committed results must regenerate unchanged after that. So each MADDPG / DDPG command selects exactly
@@ -11,10 +11,13 @@ compile); each study's commands are all checked for their preset, and one per pr
 
 from __future__ import annotations
 
+import shlex
+
 import pytest
 
 import learner_pin  # tests/ is on sys.path (pytest's rootdir-relative import)
 from benchmarks import checkpoint_memory, compile_cache, gpu_scale, init_compile, profile_train, protocol
+from benchmarks import mappo_wall_time as mwt
 from benchmarks import train_throughput as tt
 from experiments import (
     appendix_runs,
@@ -31,6 +34,7 @@ from experiments import (
 from jaxmarl_pe.algos.learner import family_of
 from jaxmarl_pe.cli import parse_pairs
 from jaxmarl_pe.config import compose
+from test_readme import DOCUMENTS, ROOT, readme_commands
 
 RECIPE = "algo=maddpg"
 
@@ -64,7 +68,24 @@ def study_commands() -> dict:
         "mappo_study": {n: mappo_study.command(n, 10, None) for n in mappo_study.cells()},
         "benchmarks.protocol": {n: protocol.case_overrides(n) for n in protocol.CASES},
         "benchmarks.checkpoint_memory": {"full": checkpoint_memory.BASE, "tiny": checkpoint_memory.TINY},
+        "benchmarks.mappo_wall_time": {n: mwt.cell_args(n, 10, 1000) for n in mappo_study.cells()},
+        "docs.reproduction": reproduction_commands(),
     }
+
+
+def reproduction_commands() -> dict:
+    """{page:index: trainer arguments} of the `python -m jaxmarl_pe.train` commands of the ```bash blocks
+    (`test_readme`'s convention) of the pages under docs/reproduction/, which regenerate those pages' numbers."""
+    out = {}
+    for path in DOCUMENTS:
+        if path.parent.name == "reproduction":
+            for i, command in enumerate(readme_commands(path.read_text())):
+                words = shlex.split(command)
+                if words[:3] == ["python", "-m", "jaxmarl_pe.train"] and not any(
+                    w.startswith("resume=") for w in words
+                ):
+                    out[f"{path.relative_to(ROOT)}:{i}"] = words[3:]
+    return out
 
 
 class Composed(Exception):
@@ -158,7 +179,8 @@ def test_naming_openais_recipe_changes_no_configuration():
         for n, (o, _) in table1_study.LEVERS.items()
     }
     picked += sample(commands["table1_study"], kind.get)
-    for study in set(commands) - {"appendix_runs", "preset_study", "table1_study"}:
+    picked += sample(commands["docs.reproduction"], lambda n: n.split(":", 1)[0])  # one per page
+    for study in set(commands) - {"appendix_runs", "preset_study", "table1_study", "docs.reproduction"}:
         picked += sample(commands[study], lambda n: n)
     assert len(picked) <= 60  # about 0.1 s a pair on a busy machine: the file stays well under 30 s
     for args in picked:

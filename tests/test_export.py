@@ -52,7 +52,9 @@ def write_untrained_run(path: pathlib.Path, overrides: list[str]) -> pathlib.Pat
     return path
 
 
-SL_RUN = ["scenario=simple_speaker_listener", "variant=mpe2", "num_seeds=2", "seed=4"]
+# openai's recipe, named: the random parameters follow the runner state's leaves, so another preset's (twin critics)
+# would give the actors other values than the tolerances below were measured on
+SL_RUN = ["scenario=simple_speaker_listener", "variant=mpe2", "num_seeds=2", "seed=4", "algo=maddpg"]
 
 
 def untrained_run(tmp_path_factory, overrides: list[str]) -> pathlib.Path:

@@ -109,6 +109,7 @@ def test_a_short_run_with_inferred_policies():
     cfg = compose(
         [
             "scenario=simple_speaker_listener",
+            "algo=maddpg",
             "algo.infer_policies=true",
             "algo.infer_window=50",
             "episodes=40",

@@ -321,7 +321,7 @@ def test_bad_lever_values_rejected(override, needle):
 def test_tuned_preset_changes_three_learner_switches_and_not_the_task():
     import dataclasses
 
-    tuned, faithful = compose(["algo=tuned"]), compose([])
+    tuned, faithful = compose(["algo=tuned"]), compose(["algo=maddpg"])
     changed = {
         f.name: getattr(tuned.learner, f.name)
         for f in dataclasses.fields(MADDPGConfig)

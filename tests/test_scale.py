@@ -28,8 +28,11 @@ from jaxmarl_pe.placement import device_count, place
 from jaxmarl_pe.train import make_train
 
 TIMEOUT_S = 240
+# Both name openai's recipe, which the tolerances below were measured on, so that a change of conf/train.yaml's default
+# preset leaves them as they are.
 TINY = [
     "scenario=simple",
+    "algo=maddpg",
     "episodes=40",
     "log_every=10",
     "warmup=100",
@@ -123,6 +126,7 @@ def test_forced_cpu_devices_give_the_same_per_seed_results():
 # buffer, 2 envs, so that its three compiles stay cheap.
 SPREAD = [
     "scenario=simple_spread",
+    "algo=maddpg",
     "episodes=1000",
     "log_every=500",
     "num_envs=2",

@@ -15,7 +15,9 @@ def test_touches_are_the_predator_prey_contacts_of_the_positions(monkeypatch):
     from jaxmarl_pe.train import make_train, seed_keys
 
     monkeypatch.setattr(diag, "EPISODES", 64)
-    config = compose(["scenario=simple_tag", "num_seeds=2", "scenario.env.num_obstacles=0", "progress=false"])
+    config = compose(
+        ["scenario=simple_tag", "algo=maddpg", "num_seeds=2", "scenario.env.num_obstacles=0", "progress=false"]
+    )
     tr = make_train(config)
     learners = jax.vmap(tr.init_learners)(seed_keys(config))
     keys = jax.vmap(lambda k: jax.random.fold_in(jax.random.key(0), k))(jnp.arange(2))

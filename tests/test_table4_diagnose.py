@@ -17,7 +17,7 @@ def test_last_step_measures_are_consistent(monkeypatch):
     from jaxmarl_pe.train import make_train, seed_keys
 
     monkeypatch.setattr(diag, "EPISODES", 256)
-    config = compose(["scenario=simple_adversary", "scenario.env.N=2", "num_seeds=2", "progress=false"])
+    config = compose(["scenario=simple_adversary", "algo=maddpg", "scenario.env.N=2", "num_seeds=2", "progress=false"])
     tr = make_train(config)
     learners = jax.vmap(tr.init_learners)(seed_keys(config))
     keys = jax.vmap(lambda k: jax.random.fold_in(jax.random.key(0), k))(jnp.arange(2))

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import jaxmarl_pe.train as train_mod
-from conftest import TINY_RUN
+from conftest import RECIPE, TINY_RUN
 from jaxmarl_pe.algos import maddpg_update
 from jaxmarl_pe.algos.maddpg import MADDPG, AgentSpec, GroupLearner, MADDPGConfig
 from jaxmarl_pe.config import compose, from_dict
@@ -51,7 +51,7 @@ def _max_step(old, new) -> float:
 
 # --- null: nothing changes ------------------------------------------------------------------------------
 def test_null_switches_are_the_config_without_the_keys():
-    composed = compose(["scenario=simple_adversary"])
+    composed = compose(["scenario=simple_adversary", RECIPE])
     raw = copy.deepcopy(composed.to_dict())
     assert all(raw["learner"][name] is None for name in SWITCHES)  # maddpg.yaml lists them, null
     for name in SWITCHES:
@@ -209,7 +209,7 @@ ALL_SIX = [
 
 def test_a_short_run_with_all_six_resumes_bit_for_bit(tmp_path):
     straight, stopped = tmp_path / "straight", tmp_path / "stopped"
-    common = TINY_RUN + ALL_SIX + ["num_seeds=1", "checkpoint_every=20", "render=false", "eval_episodes=0"]
+    common = TINY_RUN + [RECIPE] + ALL_SIX + ["num_seeds=1", "checkpoint_every=20", "render=false", "eval_episodes=0"]
     assert train_mod.main(common + ["episodes=80", f"run_dir={straight}"]) == 0
     assert train_mod.main(common + ["episodes=40", f"run_dir={stopped}"]) == 0
     assert train_mod.main([f"resume={stopped}", "episodes=80"]) == 0

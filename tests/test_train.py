@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import jaxmarl_pe.train as train_mod
-from conftest import DEFAULT_COMPILE, TINY_RUN
+from conftest import DEFAULT_COMPILE, RECIPE, TINY_RUN
 from jaxmarl_pe import placement
 from jaxmarl_pe.checkpoint import Checkpointer
 from jaxmarl_pe.cli import ExitStatus
@@ -20,7 +20,7 @@ from jaxmarl_pe.config import compose, from_dict
 from jaxmarl_pe.logger import read_metrics
 from jaxmarl_pe.train import make_train, update_schedule
 
-SMALL = TINY_RUN
+SMALL = TINY_RUN + [RECIPE]  # a tiny MADDPG run under openai's recipe; TINY_RUN is the base of another family's
 ON_POLICY = ["algo.batch_episodes=10", "scenario.hidden=16"]  # an on-policy learner's tiny run
 
 
@@ -99,13 +99,15 @@ def test_seeds_are_deterministic_independent_and_equal_alone():
         np.testing.assert_allclose(x, y, rtol=0, atol=1e-5)
 
 
-@pytest.mark.parametrize("learner", [[], ["good=dqn"], ["good=trpo", *ON_POLICY]], ids=["maddpg", "dqn", "on_policy"])
+@pytest.mark.parametrize(
+    "learner", [[RECIPE], ["good=dqn"], ["good=trpo", *ON_POLICY]], ids=["maddpg", "dqn", "on_policy"]
+)
 def test_placed_init_learners_are_the_default_compile_bit_for_bit(learner):
     # place() compiles the learners' init with INIT_COMPILER_OPTIONS (XLA's unoptimised backend), apart from the
     # env reset and buffer; its parameters must be those of the default compile. Here simple, the cheapest to
     # compile, for each learner family; the whole initial state against one default-compiled program, all nine
     # scenarios at the paper protocol (MADDPG): benchmarks/init_compile.py
-    cfg = compose(SMALL + ["num_seeds=2"] + learner)
+    cfg = compose(TINY_RUN + ["num_seeds=2"] + learner)
     tr = make_train(cfg)
     placed = placement.place(tr, 1)
     default = jax.jit(jax.vmap(lambda s: tr.init_learners(jax.random.key(s))), compiler_options=DEFAULT_COMPILE)(
@@ -130,7 +132,7 @@ def test_truncation_bootstraps_and_stores_the_real_next_obs():
 
 
 def test_ddpg_and_maddpg_per_team_critic_sizes():
-    cfg = compose(["scenario=simple_tag", "good=ddpg", "adversary=maddpg"])
+    cfg = compose(["scenario=simple_tag", "good=ddpg", "adversary=maddpg", RECIPE])
     tr = make_train(cfg)
     assert tr.learner.critic_dims == (3 * 16 + 14 + 4 * 5, 14 + 5)
     learners = jax.eval_shape(tr.learner.init, jax.random.key(0)).agents
@@ -196,7 +198,7 @@ def dqn_straight_run(tmp_path_factory):
     """The uninterrupted 80-episode DQN run that test_resume_is_bit_identical[dqn] and the schedule-stretch test
     compare with (STRAIGHT's shape with good=dqn); trained once per xdist worker, only read."""
     run = tmp_path_factory.mktemp("dqn_straight") / "run"
-    assert train_mod.main(SMALL + ["num_seeds=2", "checkpoint_every=20", *DQN, "episodes=80", f"run_dir={run}"]) == 0
+    assert train_mod.main(TINY_RUN + ["num_seeds=2", "checkpoint_every=20", *DQN, "episodes=80", f"run_dir={run}"]) == 0
     return run
 
 
@@ -208,22 +210,22 @@ def dqn_straight_run(tmp_path_factory):
 @pytest.mark.parametrize(
     "learner, stop",
     [
-        pytest.param([], "extend", id="maddpg"),
-        pytest.param(["algo.critic_norm=popart"], "extend", id="maddpg_popart"),
+        pytest.param([RECIPE], "extend", id="maddpg"),
+        pytest.param([RECIPE, "algo.critic_norm=popart"], "extend", id="maddpg_popart"),
         pytest.param(["good=trpo", *ON_POLICY], "extend", id="on_policy"),
         pytest.param(["good=trpo", *ON_POLICY, *QUIET, "save_buffer=false"], "extend", id="on_policy_no_buffer"),
         pytest.param(DQN, "sigterm", id="dqn"),
         pytest.param(["good=actor_critic", *ON_POLICY, *QUIET], "extend", id="actor_critic", marks=SLOW),
         pytest.param(["good=mappo", *ON_POLICY, *QUIET], "extend", id="mappo", marks=SLOW),
-        pytest.param(["scenario=simple_push", "adversary=ddpg", *QUIET], "extend", id="ddpg_team", marks=SLOW),
-        pytest.param(["good_ensemble=2", *QUIET], "extend", id="ensemble", marks=SLOW),
+        pytest.param([RECIPE, "scenario=simple_push", "adversary=ddpg", *QUIET], "extend", id="ddpg_team", marks=SLOW),
+        pytest.param([RECIPE, "good_ensemble=2", *QUIET], "extend", id="ensemble", marks=SLOW),
         pytest.param(["algo=tuned_matd3_bound", *QUIET], "extend", id="tuned_matd3_bound", marks=SLOW),
     ],
 )
 def test_resume_is_bit_identical(tmp_path, learner, stop, monkeypatch, request):
     straight, stopped = tmp_path / "straight", tmp_path / "stopped"
-    common = SMALL + ["num_seeds=2", "checkpoint_every=20"] + learner
-    shared = {(): "straight_run", tuple(DQN): "dqn_straight_run"}.get(tuple(learner))  # common + episodes=80
+    common = TINY_RUN + ["num_seeds=2", "checkpoint_every=20"] + learner
+    shared = {(RECIPE,): "straight_run", tuple(DQN): "dqn_straight_run"}.get(tuple(learner))  # common + episodes=80
     if shared:
         straight = request.getfixturevalue(shared)
     else:
@@ -314,7 +316,9 @@ def test_extending_a_run_stretches_its_schedules_to_the_new_length(tmp_path, mon
     from jaxmarl_pe.fused import total_update_rounds
 
     short = tmp_path / "short"
-    assert train_mod.main(SMALL + ["num_seeds=2", "checkpoint_every=20", *DQN, "episodes=40", f"run_dir={short}"]) == 0
+    assert (
+        train_mod.main(TINY_RUN + ["num_seeds=2", "checkpoint_every=20", *DQN, "episodes=40", f"run_dir={short}"]) == 0
+    )
     assert train_mod.main([f"resume={short}", "episodes=80"]) == 0
     eps = "train/epsilon/agent_0"
     extended = {r["episode"]: r[eps] for r in read_metrics(short)[0]}
@@ -518,7 +522,7 @@ def test_a_stop_after_a_background_checkpoint_that_failed_is_the_write_failure(t
     ],
 )
 def test_learning_beats_a_random_policy(scenario, overrides, random_return, threshold):
-    cfg = compose([f"scenario={scenario}"] + overrides)
+    cfg = compose([f"scenario={scenario}", RECIPE] + overrides)
     tr = make_train(cfg)
     _, out = _sweep(tr, jax.vmap(jax.random.key)(jnp.arange(2)))
     reward = np.asarray(out["reward"]).mean(-1)  # [seed, iteration], mean over agents
