@@ -29,6 +29,8 @@ lint: $(STAMP)
 demo: $(STAMP)
 	$(PY) -m jaxmarl_pe.demo
 
+# The paper's protocol on cooperative communication (25,000 episodes) under the default preset, issue 30's general
+# preset `tuned_matd3_bound` (conf/train.yaml); openai's released recipe is one override away: add `algo=maddpg`.
 train: $(STAMP)
 	$(PY) -m jaxmarl_pe.train scenario=simple_speaker_listener
 
@@ -39,6 +41,7 @@ bench: $(STAMP)
 # rows and the accel5 lever's, then Table 3's diagnosis (what the trained predator-prey teams do), then the two
 # extensions (inferred policies; ensembles, Table 6 and Fig. 3 right). Days on 2 cores (the README gives the
 # logged times); the studies skip what is finished, and the appendix and ensembles studies resume a stopped run.
+# Every run names its preset (the faithful rows `algo=maddpg`, openai's recipe), not the default preset of `train`.
 reproduce: $(STAMP)
 	bash experiments/table1_speaker_listener.sh
 	$(PY) -m experiments.table1_baselines all

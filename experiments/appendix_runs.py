@@ -26,8 +26,9 @@ BASE = ["seed=0", "devices=1", "progress=false", "tensorboard=false", "checkpoin
 # agents.
 PROCESS_GIB = 1.5
 ALGOS = ("maddpg", "ddpg")
-# Each preset names its `algo=` group: conf/train.yaml's default preset is to change (issue 30), and a run keeps its
-# configuration. A lever names none: it goes on top of the faithful run's `algo=maddpg` (`Run.command`).
+# Each preset names its `algo=` group: conf/train.yaml's default preset changed (issue 30: openai's recipe, then
+# tuned_matd3_bound), and a run keeps its configuration. A lever names none: it goes on top of the faithful run's
+# `algo=maddpg` (`Run.command`).
 PRESETS = {
     "faithful": [runner.OPENAI_RECIPE],
     "tuned": ["algo=tuned"],

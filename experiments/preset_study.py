@@ -34,8 +34,8 @@ RESULTS = runner.RESULTS
 EVAL_EPISODES, EVAL_SEED = 1000, 12345
 EVAL_ACTIONS = ("stochastic", "deterministic")
 BASE = ["devices=1", "progress=false", "tensorboard=false", "checkpoint_async=false"]
-# Every candidate names its `algo=` preset: conf/train.yaml's default is to change (issue 30), and a run keeps its
-# configuration.
+# Every candidate names its `algo=` preset: conf/train.yaml's default changed (issue 30: openai's recipe, then
+# tuned_matd3_bound), and a run keeps its configuration.
 FAITHFUL = [runner.OPENAI_RECIPE]  # openai/maddpg's released recipe, conf/algo/maddpg.yaml
 TUNED = ["algo=tuned"]
 TWIN = ["algo.num_critics=2"]

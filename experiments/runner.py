@@ -42,9 +42,10 @@ def command_line(study: str, argv: list | None) -> str:
 
 def explicit_algo(args: list) -> list:
     """The preset word to add to the trainer arguments `args`: [OPENAI_RECIPE] where they select no `algo=` and
-    their teams (`good=`, `adversary=`; maddpg where unnamed) are MADDPG or DDPG, else []. Such a run takes
-    conf/train.yaml's default preset, openai's recipe today; naming it keeps the run's configuration when that
-    default changes (issue 30). A run of another family takes its family's preset from its teams (`config.compose`)."""
+    their teams (`good=`, `adversary=`; maddpg where unnamed) are MADDPG or DDPG, else []. Such a run would take
+    conf/train.yaml's default preset, openai's recipe until issue 30 made it `tuned_matd3_bound`; naming the recipe
+    keeps the configuration the study's runs were recorded with. A run of another family takes its family's preset
+    from its teams (`config.compose`)."""
     pairs, _ = parse_pairs(list(args), ("algo", "good", "adversary"))
     if any(key == "algo" for key, _ in pairs):
         return []

@@ -40,8 +40,9 @@ from jaxmarl_pe.train import make_train  # noqa: E402
 
 PATH = pathlib.Path(__file__).parent / "fixtures" / "learner_pin.npz"
 PINNED_AT = "9668c50"  # the commit whose code made the file: the last before the learner interface
-# algo=maddpg: the preset the pin was made with (openai's recipe, conf/train.yaml's default), named so that a change of
-# that default leaves the pinned configuration. 9668c50, where `--add-machine` runs this file, has the preset too.
+# algo=maddpg: the preset the pin was made with (openai's recipe, conf/train.yaml's default then; tuned_matd3_bound is
+# now), named so that the change of that default left the pinned configuration. 9668c50, where `--add-machine` runs
+# this file, has the preset too.
 OVERRIDES = [
     "scenario=simple_tag",
     "algo=maddpg",

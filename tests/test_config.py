@@ -19,7 +19,11 @@ def test_defaults_are_the_paper_protocol():
         100,
         25600,
     )
-    lc = cfg.learner
+    assert compose(["algo=maddpg"]).to_dict() | {"learner": None} == cfg.to_dict() | {"learner": None}
+
+
+def test_algo_maddpg_is_openais_recipe():
+    lc = compose(["algo=maddpg"]).learner
     assert (lc.lr, lc.gamma, lc.tau, lc.grad_clip, lc.logit_reg, lc.hidden) == (0.01, 0.95, 0.01, 0.5, 0.001, (64, 64))
     assert (lc.clip_mode, lc.actor_other_actions, lc.update_order, lc.hard_gumbel) == (
         "per_tensor",
@@ -27,6 +31,62 @@ def test_defaults_are_the_paper_protocol():
         "sequential",
         False,
     )
+    assert (lc.num_critics, lc.policy_delay, lc.twin_min_weight) == (1, 1, 1.0)
+    assert (lc.reward_scale, lc.value_transform, lc.target_bound, lc.actor_objective) == (1.0, "none", "none", "critic")
+    assert (lc.target_init, lc.target_actions, lc.target_update, lc.gumbel_temp) == (
+        "independent",
+        "sample",
+        "per_agent",
+        1.0,
+    )
+    assert (lc.reward_norm, lc.q_reg, lc.critic_norm, lc.lr_decay, lc.infer_policies) == (
+        "none",
+        0.0,
+        "none",
+        "constant",
+        False,
+    )
+    # every key at MADDPGConfig's defaults, which are openai's (the scenario sets `hidden`)
+    from jaxmarl_pe.algos.maddpg import MADDPGConfig
+
+    assert lc == MADDPGConfig(hidden=(64, 64))
+
+
+def test_without_algo_a_maddpg_run_takes_the_general_preset_tuned_matd3_bound():
+    """conf/train.yaml's default preset (issue 30): openai's recipe with six learner keys set otherwise, for MADDPG
+    and DDPG teams alike; `algo=maddpg` is openai's recipe, and another family's run still takes its own preset."""
+    import dataclasses
+
+    for teams in ([], ["good=ddpg"], ["scenario=simple_tag", "good=maddpg", "adversary=ddpg"]):
+        lc, recipe = compose(teams).learner, compose(teams + ["algo=maddpg"]).learner
+        assert lc == compose(teams + ["algo=tuned_matd3_bound"]).learner
+        assert (lc.num_critics, lc.policy_delay, lc.target_bound, lc.value_transform) == (2, 2, "reward_range", "sqrt")
+        assert (lc.lr, lc.reward_scale) == (0.005, 10.0)
+        assert lc == dataclasses.replace(
+            recipe,
+            lr=0.005,
+            reward_scale=10.0,
+            value_transform="sqrt",
+            num_critics=2,
+            policy_delay=2,
+            target_bound="reward_range",
+        )  # every other key at openai's value
+    assert compose(["good=dqn"]).learner == compose(["good=dqn", "algo=dqn"]).learner  # the family's own preset
+
+
+def test_the_presets_resolved_values_are_what_compose_gives():
+    """`usage.preset_values` (the learner defaults --help lists) resolves a preset's `defaults:` chain as Hydra
+    composes it, every learner key but the scenario's `hidden`."""
+    import dataclasses
+
+    from jaxmarl_pe.usage import default_preset, preset_bases, preset_values
+
+    assert default_preset() == "tuned_matd3_bound"
+    assert preset_bases("tuned_matd3_bound") == ["tuned_matd3", "tuned", "maddpg"] and preset_bases("maddpg") == []
+    for preset in ("maddpg", "tuned", "tuned_matd3", "tuned_matd3_bound", "tuned_twin_bound", "modern"):
+        composed = dataclasses.asdict(compose([f"algo={preset}"]).learner)
+        composed = {k: list(v) if isinstance(v, tuple) else v for k, v in composed.items() if k != "hidden"}
+        assert preset_values(preset) == composed, preset
 
 
 def test_scenario_group_sets_paper_widths_and_sizes():

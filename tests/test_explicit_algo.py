@@ -1,17 +1,20 @@
 """Every committed study, benchmark and reproduction command names the `algo=` preset of its MADDPG and DDPG runs,
-and naming it changes no configuration.
+and naming it changed no configuration when conf/train.yaml's default preset did.
 
-conf/train.yaml's default preset, openai's recipe (`algo=maddpg`), is to become issue 30's general preset; the runs
-behind the committed results must regenerate unchanged after that. So each MADDPG / DDPG command selects exactly
-one preset (a second `algo=` would silently win over the first: Hydra keeps the last), and composing it gives today
-the same config as composing it without its `algo=maddpg`. The runs of other families (DQN, the on-policy
-learners) take their family's preset from their teams and name none. Composing is cheap (about 0.05 s, no
-compile); each study's commands are all checked for their preset, and one per preset or lever is composed.
+conf/train.yaml's default preset was openai's recipe (`algo=maddpg`) and is now issue 30's general preset,
+`tuned_matd3_bound`; the runs behind the committed results must regenerate unchanged. So each MADDPG / DDPG command
+selects exactly one preset (a second `algo=` would silently win over the first: Hydra keeps the last), and composing
+it gives the config that composing it without its `algo=maddpg` gave before the change (`conf_before`: conf/ with
+train.yaml's default set back to openai's recipe). The runs of other families (DQN, the on-policy learners) take
+their family's preset from their teams and name none. Composing is cheap (about 0.05 s, no compile); each study's
+commands are all checked for their preset, and one per preset or lever is composed.
 """
 
 from __future__ import annotations
 
+import re
 import shlex
+import shutil
 
 import pytest
 
@@ -31,12 +34,33 @@ from experiments import (
     snapshot_figure,
     table1_study,
 )
+from jaxmarl_pe import config
 from jaxmarl_pe.algos.learner import family_of
 from jaxmarl_pe.cli import parse_pairs
 from jaxmarl_pe.config import compose
 from test_readme import DOCUMENTS, ROOT, readme_commands
 
 RECIPE = "algo=maddpg"
+DEFAULT = "tuned_matd3_bound"  # conf/train.yaml's default preset since issue 30 (openai's recipe before)
+
+
+@pytest.fixture(scope="module")
+def conf_before(tmp_path_factory):
+    """A copy of conf/ as it was before the default preset changed: train.yaml's `algo` default openai's recipe."""
+    conf = tmp_path_factory.mktemp("conf_before") / "conf"
+    shutil.copytree(config.CONF_DIR, conf)
+    train = conf / "train.yaml"
+    text, n = re.subn(rf"(?m)^(\s*- algo:\s*){DEFAULT}\b", r"\g<1>maddpg", train.read_text())
+    assert n == 1, "conf/train.yaml's default preset is no longer " + DEFAULT
+    train.write_text(text)
+    return conf
+
+
+def compose_before(conf, args: list):
+    """`compose(args)` over `conf` (`conf_before`): the config `args` gave while openai's recipe was the default."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(config, "CONF_DIR", conf)
+        return compose(args)
 
 
 def family(args: list) -> str:
@@ -130,11 +154,14 @@ def check_presets(commands: dict) -> None:
             assert RECIPE not in args and len(presets(args)) <= 1, (name, args)
 
 
-def same_config(args: list) -> None:
-    """Composing `args` gives the config of `args` without its `algo=maddpg`: today's default preset."""
+def same_config(conf_before, args: list) -> None:
+    """Composing `args` gives the config that `args` without its `algo=maddpg` gave while openai's recipe was the
+    default preset (`conf_before`), and not the one it gives now."""
     bare = [a for a in args if a != RECIPE]
     assert len(bare) == len(args) - 1, args
-    assert compose(args).to_dict() == compose(bare).to_dict(), args
+    now = compose(args).to_dict()
+    assert now == compose_before(conf_before, bare).to_dict(), args
+    assert now != compose(bare).to_dict(), args  # naming the recipe is what keeps it
 
 
 @pytest.mark.parametrize("study", list(study_commands()))
@@ -144,12 +171,12 @@ def test_every_maddpg_run_of_a_study_names_one_preset(study):
     check_presets(commands)
 
 
-def test_the_benchmarks_name_openais_recipe(monkeypatch):
+def test_the_benchmarks_name_openais_recipe(monkeypatch, conf_before):
     commands = benchmark_commands(monkeypatch)
     check_presets(commands)
     assert all(RECIPE in args for args in commands.values()), commands
     for args in commands.values():
-        same_config(args)
+        same_config(conf_before, args)
     # the child processes' scripts compose a list of their own
     assert f'"{RECIPE}"' in compile_cache.CHILD and f'"{RECIPE}"' in init_compile.CHILD
 
@@ -163,7 +190,7 @@ def sample(commands: dict, key) -> list:
     return list(picked.values())
 
 
-def test_naming_openais_recipe_changes_no_configuration():
+def test_naming_openais_recipe_changes_no_configuration(conf_before):
     commands = study_commands()
     runs = appendix_runs.RUNS
     picked = sample(commands["appendix_runs"], lambda n: (runs[n].preset, runs[n].table))  # a lever's too
@@ -184,7 +211,7 @@ def test_naming_openais_recipe_changes_no_configuration():
         picked += sample(commands[study], lambda n: n)
     assert len(picked) <= 60  # about 0.1 s a pair on a busy machine: the file stays well under 30 s
     for args in picked:
-        same_config(args)
+        same_config(conf_before, args)
 
 
 def test_the_command_builder_names_the_recipe_of_maddpg_and_ddpg_runs_only():
@@ -200,6 +227,14 @@ def test_the_command_builder_names_the_recipe_of_maddpg_and_ddpg_runs_only():
     assert cmd[-2:] == [RECIPE, "algo.lr=0.005"]
 
 
-def test_the_learner_pin_names_openais_recipe():
+def test_the_learner_pin_names_openais_recipe(conf_before):
     assert presets(learner_pin.OVERRIDES) == [RECIPE]
-    same_config(learner_pin.OVERRIDES)
+    same_config(conf_before, learner_pin.OVERRIDES)
+
+
+def test_the_copy_of_conf_before_the_change_differs_only_in_the_default_preset(conf_before):
+    changed = [p.relative_to(conf_before) for p in sorted(conf_before.rglob("*.yaml"))]
+    changed = [p for p in changed if (conf_before / p).read_text() != (config.CONF_DIR / p).read_text()]
+    assert [str(p) for p in changed] == ["train.yaml"]
+    assert compose_before(conf_before, []).to_dict() == compose([RECIPE]).to_dict()
+    assert compose([]).learner == compose([f"algo={DEFAULT}"]).learner != compose([RECIPE]).learner

@@ -86,6 +86,30 @@ def test_help_shows_every_fields_meaning_and_valid_values():
     assert by_key["eval_episodes"].valid == "an integer in [0, inf)"
 
 
+def test_help_names_the_default_preset_and_lists_its_learner_values_beside_openais():
+    text = help_text()
+    assert (
+        "algo=tuned_matd3_bound" in text.splitlines()[text.splitlines().index("Groups (a file of conf/<group>/):") + 2]
+    )
+    assert (
+        "Learner keys (defaults of algo=tuned_matd3_bound, the default preset: conf/algo/tuned_matd3_bound.yaml over "
+        "tuned_matd3, tuned, maddpg;\nin parentheses openai's released recipe, algo=maddpg, where it differs"
+    ) in text
+    lines = {line.split()[0]: line for line in text.splitlines() if line.startswith("  algo.")}
+    for key, value, openai in (
+        ("lr", "0.005", "0.01"),
+        ("reward_scale", "10.0", "1.0"),
+        ("value_transform", "sqrt", "none"),
+        ("num_critics", "2", "1"),
+        ("policy_delay", "2", "1"),
+        ("target_bound", "reward_range", "none"),
+    ):
+        assert lines[f"algo.{key}={value}"].endswith(f"(algo=maddpg: {openai})"), key
+    assert "algo=maddpg" not in lines["algo.gamma=0.95"] and "algo=maddpg" not in lines["algo.tau=0.01"]
+    by_key = {doc.key: doc for doc in config_keys()}
+    assert by_key["algo"].default == "tuned_matd3_bound" and by_key["algo.num_critics"].note == "algo=maddpg: 1"
+
+
 def test_the_exit_statuses_are_one_enum_listed_by_help_and_the_docs():
     assert {s.name: int(s) for s in ExitStatus} == dict(OK=0, BAD_INPUT=2, DIVERGED=3, STOPPED=4, WRITE_FAILED=5)
     assert set(EXIT_MEANINGS) == set(ExitStatus)

@@ -343,7 +343,8 @@ PATH_KEYS = ("run_dir", "resume")  # directory names, taken as written (`cli.spl
 def compose(overrides: list[str]) -> TrainConfig:
     """Compose conf/train.yaml with Hydra `key=value` overrides and validate. Errors are one-line ValueErrors.
 
-    Without `algo=`, a run of another family than MADDPG's (e.g. good=dqn) starts from that family's preset.
+    Without `algo=`, a MADDPG / DDPG run takes conf/train.yaml's default preset (`tuned_matd3_bound`; openai's
+    released recipe is `algo=maddpg`), and a run of another family (e.g. good=dqn) starts from that family's preset.
     `run_dir=` and `resume=` are directory names exactly as written (`cli.split_paths`), never numbers or
     booleans."""
     from hydra import compose as hydra_compose

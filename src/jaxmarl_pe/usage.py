@@ -2,8 +2,9 @@
 
 A key's meaning and valid values come from its typed field (`jaxmarl_pe.fields`): the run keys from
 `config.TrainConfig`, the learner keys from each family's config class, `scenario.hidden` from their `hidden`
-field; its default is the composed conf file's value (`conf/train.yaml`, `conf/algo/<preset>.yaml`; the presets
-set their own). The scenario arguments `scenario.env.*` are each scenario's `__init__` arguments, not fields:
+field; its default is the composed conf file's value (`conf/train.yaml`; for the learner keys, train.yaml's default
+preset with the presets it builds on resolved, `preset_values`, and openai's recipe's value, `algo=maddpg`, beside a
+key where it differs). The scenario arguments `scenario.env.*` are each scenario's `__init__` arguments, not fields:
 their meanings and ranges are what its module's `spec` declares (`envs.spec.Spec.help`, the `ArgRange`s that
 `config.scenario_ranges` converts), their defaults `conf/scenario/<name>.yaml`'s. The exit statuses are
 `cli.ExitStatus`.
@@ -48,13 +49,15 @@ def _flatten(tree: dict, prefix: str = "") -> dict:
 @dataclasses.dataclass(frozen=True)
 class KeyDoc:
     """One command-line key: `key` as written (`algo.lr`), its `default` as text, its `meaning` (its field's
-    help), what is `valid` ("" when anything of its type is) and the `section` it is listed under."""
+    help), what is `valid` ("" when anything of its type is), the `section` it is listed under and a `note` after it
+    ("" or, for a learner key, openai's value where the default preset sets another)."""
 
     key: str
     default: str
     meaning: str
     section: str
     valid: str = ""
+    note: str = ""
 
 
 def _text(value) -> str:
@@ -65,9 +68,33 @@ def _text(value) -> str:
     return str(value).replace(" ", "")
 
 
-# (preset, help section): the learner keys of algo/maddpg.yaml, then the keys only DQN's and the on-policy
-# baselines' presets have (listed with the default of that preset; the fields of its family's config class)
-OTHER_FAMILY_KEYS = (("maddpg", "algo"), ("dqn", "algo-dqn"), ("actor_critic", "algo-pg"), ("ippo", "algo-pg"))
+# (preset, help section): the keys only DQN's and the on-policy baselines' presets have, after MADDPG's (listed with
+# the default of that preset; the fields of its family's config class)
+OTHER_FAMILY_KEYS = (("dqn", "algo-dqn"), ("actor_critic", "algo-pg"), ("ippo", "algo-pg"))
+RECIPE = "maddpg"  # openai's released recipe, conf/algo/maddpg.yaml: every MADDPG switch at openai's value
+
+
+def default_preset() -> str:
+    """The learner preset of `python -m jaxmarl_pe.train` without `algo=`: conf/train.yaml's `defaults` entry."""
+    train = _yaml(CONF_DIR / "train.yaml")
+    return next(d["algo"] for d in train["defaults"] if isinstance(d, dict) and "algo" in d)
+
+
+def preset_bases(name: str) -> list[str]:
+    """The presets `name` builds on, nearest first (tuned_matd3_bound -> [tuned_matd3, tuned, maddpg])."""
+    bases = [d for d in _yaml(CONF_DIR / "algo" / f"{name}.yaml").get("defaults", []) if d != "_self_"]
+    return [b for base in bases for b in (base, *preset_bases(base))]
+
+
+def preset_values(name: str) -> dict:
+    """A preset's learner keys with its `defaults:` list resolved as Hydra composes it: each listed preset in turn,
+    the file's own keys at `_self_` (at the end where the list does not name it)."""
+    own = _yaml(CONF_DIR / "algo" / f"{name}.yaml")
+    chain = own.pop("defaults", [])
+    values = {}
+    for entry in chain if "_self_" in chain else [*chain, "_self_"]:
+        values.update(own if entry == "_self_" else preset_values(entry))
+    return values
 
 
 def _field_doc(cls, name: str, key: str, default, section: str) -> KeyDoc:
@@ -77,9 +104,9 @@ def _field_doc(cls, name: str, key: str, default, section: str) -> KeyDoc:
 
 def config_keys() -> list[KeyDoc]:
     """Every key of conf/: the groups, the run keys (TrainConfig's fields, with train.yaml's defaults), the
-    learner keys of algo/maddpg.yaml (the presets set a subset), those only the other families have
-    (`OTHER_FAMILY_KEYS`) and each scenario file's keys (`scenario.hidden`, `scenario.env.<argument>`, whose
-    meaning is its scenario's `spec.help(argument)`)."""
+    MADDPG learner keys at the default preset's values (`preset_values`; `note` gives openai's recipe's where it
+    differs), those only the other families have (`OTHER_FAMILY_KEYS`) and each scenario file's keys
+    (`scenario.hidden`, `scenario.env.<argument>`, whose meaning is its scenario's `spec.help(argument)`)."""
     train = _yaml(CONF_DIR / "train.yaml")
     keys = []
     for group, name in (("scenario", "scenario"), ("algo", "learner")):
@@ -88,8 +115,13 @@ def config_keys() -> list[KeyDoc]:
         doc = _field_doc(TrainConfig, name, group, default, "groups")
         keys.append(dataclasses.replace(doc, valid=" | ".join(options)))
     keys += [_field_doc(TrainConfig, key, key, value, "train") for key, value in train.items() if key != "defaults"]
-    seen = set()
-    for preset, section in OTHER_FAMILY_KEYS:  # MADDPG's keys, then those only the other families' presets have
+    recipe = preset_values(RECIPE)
+    for key, value in preset_values(default_preset()).items():  # MADDPG's keys, at the default preset's values
+        doc = _field_doc(FAMILIES["maddpg"].config, key, f"algo.{key}", value, "algo")
+        note = f"algo={RECIPE}: {_text(recipe[key])}" if recipe[key] != value else ""
+        keys.append(dataclasses.replace(doc, note=note))
+    seen = set(recipe)
+    for preset, section in OTHER_FAMILY_KEYS:  # then the keys only the other families' presets have
         for key, value in _yaml(CONF_DIR / "algo" / f"{preset}.yaml").items():
             if key != "defaults" and key not in seen:
                 seen.add(key)
@@ -111,7 +143,8 @@ def _entry(key: str, meaning: str) -> str:
 
 
 def _key_entry(doc: KeyDoc) -> str:
-    return _entry(f"{doc.key}={doc.default}", doc.meaning + (f" [{doc.valid}]" if doc.valid else ""))
+    text = doc.meaning + (f" [{doc.valid}]" if doc.valid else "") + (f" ({doc.note})" if doc.note else "")
+    return _entry(f"{doc.key}={doc.default}", text)
 
 
 def help_text(extra: dict[str, str] | None = None) -> str:
@@ -136,7 +169,13 @@ def help_text(extra: dict[str, str] | None = None) -> str:
     lines += [_entry(f"  algo={p.stem}", _header(p)) for p in sorted((CONF_DIR / "algo").glob("*.yaml"))]
     lines += ["", "Run keys (defaults of conf/train.yaml):"]
     lines += [_key_entry(k) for k in keys if k.section == "train"]
-    lines += ["", "Learner keys (conf/algo/maddpg.yaml, the default algo=maddpg; the presets change some):"]
+    preset = default_preset()
+    lines += [
+        "",
+        f"Learner keys (defaults of algo={preset}, the default preset: conf/algo/{preset}.yaml over "
+        f"{', '.join(preset_bases(preset))};",
+        f"in parentheses openai's released recipe, algo={RECIPE}, where it differs; the other presets change some):",
+    ]
     lines += [_key_entry(k) for k in keys if k.section == "algo"]
     lines += ["", "Learner keys of good=dqn only (conf/algo/dqn.yaml):"]
     lines += [_key_entry(k) for k in keys if k.section == "algo-dqn"]

@@ -30,7 +30,8 @@ Families: `FAMILIES[name]` gives the config class that `algo=` fills, the learne
 algorithm names (`good=`, `adversary=`) it implements. MADDPG's family implements "maddpg" and "ddpg", the
 independent-DQN family "dqn", and the on-policy families "reinforce", "actor_critic", "trpo", "ippo" and "mappo"
 one learner (`onpolicy.PolicyGradient`) with a preset each. A run takes one family (for the teams its scenario has);
-without an `algo=` override, a family's default preset is conf/algo/<family>.yaml.
+without an `algo=` override, a family's default preset is conf/algo/<family>.yaml, except MADDPG's, whose default is
+conf/train.yaml's (`tuned_matd3_bound`; openai's released recipe is `algo=maddpg`).
 """
 
 from __future__ import annotations

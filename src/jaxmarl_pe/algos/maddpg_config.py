@@ -33,7 +33,8 @@ def _team_field(team: str, name: str):
 
 @dataclasses.dataclass(frozen=True)
 class MADDPGConfig:
-    """Learner hyperparameters; defaults are openai/maddpg's (`experiments/train.py`, `trainer/maddpg.py`)."""
+    """Learner hyperparameters; defaults are openai/maddpg's (`experiments/train.py`, `trainer/maddpg.py`), as
+    conf/algo/maddpg.yaml (the command line's default preset, conf/train.yaml's, sets some switches otherwise)."""
 
     hidden: tuple[int, ...] = hidden_field()
     lr: float = field(1e-2, help="Adam learning rate of actors and critics", range=POSITIVE)

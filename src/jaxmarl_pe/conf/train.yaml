@@ -1,7 +1,8 @@
-# Defaults of `python -m jaxmarl_pe.train`: the paper's protocol (openai/maddpg experiments/train.py).
+# Defaults of `python -m jaxmarl_pe.train`: the paper's protocol (openai/maddpg experiments/train.py), learnt by
+# issue 30's general preset; openai's released recipe is `algo=maddpg`.
 defaults:
   - scenario: simple_speaker_listener   # the scenario and its paper defaults (team sizes, MLP width)
-  - algo: maddpg                        # the learner's preset
+  - algo: tuned_matd3_bound             # the learner's preset (issue 30's general preset); algo=maddpg: openai's recipe
   - _self_
 
 variant: paper          # paper (openai MPE 83ba4d1) | mpe2 (mpe2 1.1.1)

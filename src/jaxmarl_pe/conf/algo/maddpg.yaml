@@ -1,4 +1,5 @@
-# openai/maddpg, faithful: every switch at the original's behaviour.
+# openai/maddpg, faithful: every switch at the original's behaviour (openai's released recipe; not the default preset).
+# The committed results' faithful rows and the learner pin name it; conf/train.yaml's default is tuned_matd3_bound.
 lr: 0.01                        # Adam learning rate of actors and critics
 gamma: 0.95                     # discount
 tau: 0.01                       # Polyak rate of the target networks

@@ -2,7 +2,8 @@
 # reward x10) with twin critics and the reward-range bound on y, against its value overestimate. Not openai's code:
 # each line is a documented learner switch. Screened so far (experiments/results/preset_study.md): Table 1 90.6% over
 # 10 seeds; deception N = 2 over 5 seeds, AG 83.2% for DDPG v DDPG (tuned 3.0%, faithful 29.8%) and 58.0% for
-# MADDPG v MADDPG (faithful 69.0%). Not the default: the paper's protocol on every table is still to run.
+# MADDPG v MADDPG (faithful 69.0%). Not the default (tuned_matd3_bound is): the paper's protocol on every table is
+# still to run.
 defaults:
   - tuned
   - _self_
