@@ -3,7 +3,7 @@
 A key's meaning and valid values come from its typed field (`jaxmarl_pe.fields`): the run keys from
 `config.TrainConfig`, the learner keys from each family's config class, `scenario.hidden` from their `hidden`
 field; its default is the composed conf file's value (`conf/train.yaml`; for the learner keys, train.yaml's default
-preset with the presets it builds on resolved, `preset_values`, and openai's recipe's value, `algo=maddpg`, beside a
+preset as `config.compose` resolves it, `preset_values`, and openai's recipe's value, `algo=maddpg`, beside a
 key where it differs). The scenario arguments `scenario.env.*` are each scenario's `__init__` arguments, not fields:
 their meanings and ranges are what its module's `spec` declares (`envs.spec.Spec.help`, the `ArgRange`s that
 `config.scenario_ranges` converts), their defaults `conf/scenario/<name>.yaml`'s. The exit statuses are
@@ -18,7 +18,7 @@ import pathlib
 from jaxmarl_pe import fields
 from jaxmarl_pe.algos.learner import FAMILIES
 from jaxmarl_pe.cli import EXIT_MEANINGS
-from jaxmarl_pe.config import CONF_DIR, RANGES, TrainConfig
+from jaxmarl_pe.config import CONF_DIR, RANGES, TrainConfig, compose
 from jaxmarl_pe.envs.registry import scenario_spec
 
 
@@ -72,6 +72,7 @@ def _text(value) -> str:
 # the default of that preset; the fields of its family's config class)
 OTHER_FAMILY_KEYS = (("dqn", "algo-dqn"), ("actor_critic", "algo-pg"), ("ippo", "algo-pg"))
 RECIPE = "maddpg"  # openai's released recipe, conf/algo/maddpg.yaml: every MADDPG switch at openai's value
+RECIPE_FILE = CONF_DIR / "algo" / f"{RECIPE}.yaml"
 
 
 def default_preset() -> str:
@@ -87,14 +88,10 @@ def preset_bases(name: str) -> list[str]:
 
 
 def preset_values(name: str) -> dict:
-    """A preset's learner keys with its `defaults:` list resolved as Hydra composes it: each listed preset in turn,
-    the file's own keys at `_self_` (at the end where the list does not name it)."""
-    own = _yaml(CONF_DIR / "algo" / f"{name}.yaml")
-    chain = own.pop("defaults", [])
-    values = {}
-    for entry in chain if "_self_" in chain else [*chain, "_self_"]:
-        values.update(own if entry == "_self_" else preset_values(entry))
-    return values
+    """A preset's learner keys as `config.compose` resolves its `defaults:` chain ({key: value}, every learner key
+    of conf/algo/<RECIPE>.yaml, tuples as lists like the yaml's), so --help lists what a run gets."""
+    learner = dataclasses.asdict(compose([f"algo={name}"]).learner)
+    return {k: list(learner[k]) if isinstance(learner[k], tuple) else learner[k] for k in _yaml(RECIPE_FILE)}
 
 
 def _field_doc(cls, name: str, key: str, default, section: str) -> KeyDoc:
