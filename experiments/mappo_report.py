@@ -2,8 +2,8 @@
 cells' durable records (<results>/mappo_runs/), <results>/mappo_study.{json,md} and the figures
 mappo_study_curves.png (team return against episodes and against training wall time) and mappo_study_metrics.png,
 with the helpers that read a cell's training curve and evaluations and the wall time to a task's common return
-(`curve`, `final_return`, `time_to`, `summary`, `records`, `benchmark_wall_time`). The cells, their commands and
-the runs are in experiments/mappo_study.py.
+(`curve`, `final_return`, `time_to`, `summary`, `record`, `records`, `benchmark_wall_time`). The cells, their
+commands and the runs are in experiments/mappo_study.py.
 """
 
 from __future__ import annotations
@@ -144,13 +144,20 @@ def benchmark_wall_time(common: dict, summaries: dict, path: pathlib.Path = ms.B
     }
 
 
+def record(runs: pathlib.Path, results: pathlib.Path, name: str) -> None:
+    """Write a finished cell's durable record (`summary`) unless it has one: a record is never overwritten."""
+    path = ms.record_path(results, name)
+    if ms.is_done(runs, name) and not path.exists():
+        write_record(path, summary(runs, name))
+
+
 def records(runs: pathlib.Path, results: pathlib.Path) -> dict:
     """{cell: record} of every recorded cell, in `ms.cells()` order, after recording each finished cell of `runs`
-    that has no record yet (`summary`; a record is written once and never overwritten)."""
+    that has none yet (`record`)."""
     for n in ms.cells():
-        if ms.is_done(runs, n) and not ms.record_path(results, n).exists():
-            write_record(ms.record_path(results, n), summary(runs, n))
-    return {n: read_record(ms.record_path(results, n)) for n in ms.cells() if ms.record_path(results, n).exists()}
+        record(runs, results, n)
+    paths = {n: ms.record_path(results, n) for n in ms.cells()}
+    return {n: read_record(path) for n, path in paths.items() if path.exists()}
 
 
 def report(runs: pathlib.Path, results: pathlib.Path, command_line: str) -> None:

@@ -218,7 +218,7 @@ def main(argv=None) -> int:
         return 0
     failed = []
     if args.action in ("run", "all"):
-        from experiments.mappo_report import summary  # it imports this module
+        from experiments.mappo_report import record  # it imports this module
 
         for n in names:
             if record_path(results, n).exists():
@@ -230,7 +230,7 @@ def main(argv=None) -> int:
                 print(f"[{n}] FAILED: {err}", flush=True)
                 failed.append(n)
                 continue
-            runner.write_record(record_path(results, n), summary(runs, n))
+            record(runs, results, n)
     if args.action in ("report", "all"):
         from experiments.mappo_report import report  # it imports this module
 

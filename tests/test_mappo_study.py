@@ -57,6 +57,7 @@ def test_a_maddpg_variant_names_its_preset_in_place_of_the_studys():
 def test_run_records_each_finished_cell_and_skips_a_recorded_one(monkeypatch, tmp_path):
     ran = []
     monkeypatch.setattr(ms, "run_cell", lambda runs, name, args, eval_episodes: ran.append(name))
+    monkeypatch.setattr(ms, "is_done", lambda runs, name: name in ran)  # a cell that ran has its evaluations
     monkeypatch.setattr(mr, "summary", lambda runs, name: {"cell": name})
     results = tmp_path / "results"
     assert ms.main(["run", "--only", "comm_ippo", "--runs", str(tmp_path / "runs"), "--results", str(results)]) == 0
